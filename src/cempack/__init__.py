@@ -1,0 +1,38 @@
+"""cempack: packing density, particle packing and Portland-cement spacing for low-cement mixes.
+
+The public API follows the pipeline (PSD -> mix -> CPM / paste -> statistics):
+
+* :mod:`cempack.psd` - particle size distributions: reading, classes, truncation, fits.
+* :mod:`cempack.materials` - :class:`Material` and :class:`Mix`.
+* :mod:`cempack.cpm` - de Larrard's Compressible Packing Model.
+* :mod:`cempack.optimize` - combination grids and optimisation of blends.
+* :mod:`cempack.paste` - paste design per m3.
+* :mod:`cempack.compaction` - experimental packing density (compaction test).
+* :mod:`cempack.stats` - strength regressions.
+* :mod:`cempack.paper` - the paper's pastes and the reproduction of its study.
+"""
+
+from __future__ import annotations
+
+from importlib.metadata import PackageNotFoundError, version
+
+from .errors import CempackError, ConfigError, JammingError, PSDError
+from .materials import Material, Mix
+from .psd import PSD, read_psd
+
+try:
+    __version__ = version("cempack")
+except PackageNotFoundError:  # pragma: no cover - running from a source tree
+    __version__ = "0.0.0+unknown"
+
+__all__ = [
+    "PSD",
+    "read_psd",
+    "Material",
+    "Mix",
+    "CempackError",
+    "ConfigError",
+    "JammingError",
+    "PSDError",
+    "__version__",
+]

@@ -1,0 +1,406 @@
+"""The ``cempack`` command line (typer). A thin layer over the library.
+
+Every subcommand takes ``--json`` to print a machine-readable result on stdout; bad input
+ends with one sentence on stderr and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from .errors import CempackError
+
+app = typer.Typer(
+    name="cempack",
+    help="Packing density, paste design and PC spacing for concrete mixes with less cement.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+console = Console()
+err_console = Console(stderr=True)
+
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print a JSON result on stdout.")]
+
+
+def _emit_json(data: Any) -> None:
+    from .io import to_json
+
+    sys.stdout.write(to_json(data) + "\n")
+
+
+def _table(title: str, columns: list[str], rows: list[list[Any]]) -> None:
+    t = Table(title=title)
+    for c in columns:
+        t.add_column(c, justify="right" if c not in ("material", "mix", "quantity") else "left")
+    for r in rows:
+        t.add_row(*[f"{v:.4g}" if isinstance(v, float) else str(v) for v in r])
+    console.print(t)
+
+
+@app.command("psd")
+def psd_cmd(
+    file: Annotated[Path, typer.Argument(help="CSV/TSV file with a PSD (sizes in um).")],
+    size_col: Annotated[str, typer.Option(help="Size column: index from 0 or header name.")] = "0",
+    passing_col: Annotated[
+        str | None, typer.Option(help="Cumulative passing column (index or name).")
+    ] = None,
+    share_col: Annotated[
+        str | None, typer.Option(help="Per-class volume share column (index or name).")
+    ] = None,
+    unit: Annotated[str, typer.Option(help="auto, percent or fraction.")] = "auto",
+    share_bound: Annotated[
+        str, typer.Option(help="upper or lower class bound of a share row.")
+    ] = "upper",
+    decimal: Annotated[str, typer.Option(help="Decimal mark: . or ,")] = ".",
+    delimiter: Annotated[str | None, typer.Option(help="Column separator (auto).")] = None,
+    size_unit: Annotated[str, typer.Option(help="um or mm.")] = "um",
+    d_min: Annotated[float | None, typer.Option(help="Report truncation at d_min (um).")] = None,
+    density: Annotated[float | None, typer.Option(help="Density g/cm3 for cm2/g.")] = None,
+    plot: Annotated[Path | None, typer.Option(help="Write the grading curve to this PNG.")] = None,
+    json_: JsonOpt = False,
+) -> None:
+    """Characterise a PSD file: d10/d50/d90, specific surface, RRSB and log-normal fits."""
+    from .psd import fit_lognormal, fit_rrsb, read_psd
+
+    def col(v: str | None) -> int | str | None:
+        return int(v) if v is not None and v.isdigit() else v
+
+    psd = read_psd(
+        file,
+        size_col=col(size_col),
+        passing_col=col(passing_col),
+        share_col=col(share_col),
+        unit=unit,
+        share_bound=share_bound,
+        decimal=decimal,
+        delimiter=delimiter,
+        size_unit=size_unit,
+    )
+    fits = {f.model: f for f in (fit_rrsb(psd), fit_lognormal(psd))}
+    res: dict[str, Any] = {
+        "file": str(file),
+        "d10_um": psd.d10,
+        "d50_um": psd.d50,
+        "d90_um": psd.d90,
+        "d_lo_um": psd.d_min,
+        "d_hi_um": psd.d_max,
+        "specific_surface_cm2_cm3": psd.specific_surface(),
+        "fits": {k: {"params": f.params, "rmse": f.rmse, "r2": f.r2} for k, f in fits.items()},
+        "meta": psd.meta,
+    }
+    if density is not None:
+        res["specific_surface_cm2_g"] = psd.specific_surface(density)
+    if d_min is not None:
+        tr = psd.truncate(d_min=d_min)
+        res["truncation"] = {"d_min_um": d_min, "removed_below": tr.removed_below, "kept": tr.kept}
+    if plot is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        ax = psd.plot(d_min=d_min)
+        ax.figure.savefig(plot, dpi=120)
+        res["plot"] = str(plot)
+    if json_:
+        _emit_json(res)
+        return
+    rows = [
+        ["d10 [um]", psd.d10],
+        ["d50 [um]", psd.d50],
+        ["d90 [um]", psd.d90],
+        ["specific surface, spheres [cm2/cm3]", res["specific_surface_cm2_cm3"]],
+    ]
+    if density is not None:
+        rows.append(["specific surface, spheres [cm2/g]", res["specific_surface_cm2_g"]])
+    rows.append(
+        [
+            "RRSB x' [um], n (R2)",
+            f"{fits['rrsb'].params['x_prime']:.3g}, {fits['rrsb'].params['n']:.3g} "
+            f"({fits['rrsb'].r2:.4f})",
+        ]
+    )
+    rows.append(
+        [
+            "log-normal d50 [um], sigma (R2)",
+            f"{fits['lognormal'].params['d50']:.3g}, "
+            f"{fits['lognormal'].params['sigma']:.3g} ({fits['lognormal'].r2:.4f})",
+        ]
+    )
+    if d_min is not None:
+        rows.append([f"volume below d_min = {d_min:g} um", res["truncation"]["removed_below"]])
+    _table(f"PSD {file.name}", ["quantity", "value"], rows)
+
+
+@app.command("cpm")
+def cpm_cmd(
+    mix_file: Annotated[Path, typer.Argument(help="Mix TOML file.")],
+    k: Annotated[
+        float | None, typer.Option("--K", help="Compaction index (default: file's).")
+    ] = None,
+    json_: JsonOpt = False,
+) -> None:
+    """CPM packing density of a mix (de Larrard's Compressible Packing Model)."""
+    from .io import load_mix
+
+    mix, K = load_mix(mix_file)
+    K = K if k is None else k
+    r = mix.cpm(K)
+    cls = mix.classes()
+    res = {
+        "mix": mix.to_dict(),
+        "K": K,
+        "gamma": r.gamma,
+        "phi": r.phi,
+        "dominant_class_um": float(r.d[r.dominant]),
+        "n_classes": int(r.d.size),
+        "beta": {m.name: m.beta_for(cls.edges) for m in mix.materials},
+    }
+    if json_:
+        _emit_json(res)
+        return
+    _table(
+        f"{mix.name}: materials",
+        ["material", "fraction", "beta", "d50 [um]"],
+        [
+            [m.name, f, res["beta"][m.name], m.psd.d50]
+            for m, f in zip(mix.materials, mix.fractions, strict=True)
+        ],
+    )
+    console.print(
+        f"virtual packing density gamma = {r.gamma:.4f}, "
+        f"packing density Phi (K = {K:g}) = [bold]{r.phi:.4f}[/bold]"
+    )
+
+
+@app.command("optimize")
+def optimize_cmd(
+    config: Annotated[Path, typer.Argument(help="Optimisation TOML file.")],
+    top: Annotated[int | None, typer.Option(help="Rows to show (default: file's).")] = None,
+    plot: Annotated[Path | None, typer.Option(help="Packing-density map PNG (2-3 free).")] = None,
+    json_: JsonOpt = False,
+) -> None:
+    """Every blend on a simplex grid by CPM packing density, densest first."""
+    import time
+
+    from .io import load_optimize
+    from .optimize import combination_grid, maximize_packing
+
+    spec, mats = load_optimize(config)
+    lower = [m.min for m in spec.materials]
+    upper = [m.max for m in spec.materials]
+    fixed = {i: m.fixed for i, m in enumerate(spec.materials) if m.fixed is not None}
+    t0 = time.perf_counter()
+    grid = combination_grid(
+        mats,
+        spec.step,
+        spec.K,
+        lower=lower,
+        upper=upper,
+        fixed=fixed,
+        classes_per_decade=spec.classes_per_decade,
+    )
+    seconds = time.perf_counter() - t0
+    n_top = top or spec.top
+    res: dict[str, Any] = {
+        "K": spec.K,
+        "step": spec.step,
+        "n_blends": int(grid.phi.size),
+        "seconds": seconds,
+        "top": grid.table(n_top),
+    }
+    if spec.refine:
+        res["refined"] = maximize_packing(
+            mats,
+            spec.K,
+            lower=lower,
+            upper=upper,
+            fixed=fixed,
+            classes_per_decade=spec.classes_per_decade,
+        ).to_dict()
+    if plot is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        ax = grid.plot()
+        ax.figure.savefig(plot, dpi=120, bbox_inches="tight")
+        res["plot"] = str(plot)
+    if json_:
+        _emit_json(res)
+        return
+    names = grid.names
+    _table(
+        f"{grid.phi.size:,} blends in {seconds:.2f} s (K = {spec.K:g}), densest first",
+        [*names, "gamma", "Phi"],
+        [[row[n] for n in names] + [row["gamma"], row["phi"]] for row in res["top"]],
+    )
+    if spec.refine:
+        r = res["refined"]
+        console.print(
+            "refined (SLSQP): "
+            + ", ".join(f"{k} {v:.3f}" for k, v in r["fractions"].items())
+            + f" -> Phi = {r['phi']:.4f}"
+        )
+
+
+@app.command("paste")
+def paste_cmd(
+    pc_fraction: Annotated[float, typer.Option(help="Solid PC fraction by volume (0..1).")],
+    wc: Annotated[float | None, typer.Option(help="w/c ratio (series 1 style).")] = None,
+    solids_volume: Annotated[float | None, typer.Option(help="Solid volume dm3/m3.")] = None,
+    water: Annotated[float | None, typer.Option(help="Water kg/m3 (with --solids-volume).")] = None,
+    air: Annotated[float | None, typer.Option(help="Air content (fraction, paper 0.015).")] = None,
+    pc_density: Annotated[float, typer.Option(help="Cement density g/cm3.")] = 3.22,
+    json_: JsonOpt = False,
+) -> None:
+    """Paste design per m3: volumes and masses of PC and water, w/c (paper Tables 2-3)."""
+    from .paste import paste_from_solids, paste_from_wc
+
+    if wc is not None and (solids_volume is not None or water is not None):
+        raise CempackError("give either --wc or --solids-volume with --water, not both")
+    if wc is not None:
+        p = paste_from_wc(pc_fraction, wc, 0.015 if air is None else air, pc_density)
+    elif solids_volume is not None and water is not None:
+        p = paste_from_solids(pc_fraction, solids_volume, water, air, pc_density)
+    else:
+        raise CempackError("give --wc, or both --solids-volume and --water")
+    d = p.to_dict()
+    if json_:
+        _emit_json(d)
+        return
+    _table(
+        "paste per m3",
+        ["quantity", "value"],
+        [[k, v] for k, v in d.items() if not isinstance(v, dict)],
+    )
+
+
+@app.command("pd-exp")
+def pd_exp_cmd(
+    data: Annotated[Path, typer.Argument(help="CSV: pressure_mpa, volume_solids, volume_water.")],
+    plot: Annotated[Path | None, typer.Option(help="Write the fit to this PNG.")] = None,
+    json_: JsonOpt = False,
+) -> None:
+    """Experimental packing density from a compaction test (Lowke et al.; paper section 4)."""
+    from .compaction import read_compaction
+
+    fit = read_compaction(data)
+    res = fit.to_dict()
+    if plot is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        ax = fit.plot()
+        ax.figure.savefig(plot, dpi=120, bbox_inches="tight")
+    if json_:
+        _emit_json(res)
+        return
+    _table(
+        "packing density per pressure",
+        ["pressure [MPa]", "packing density"],
+        [[p["pressure_mpa"], p["packing_density"]] for p in res["points"]],
+    )
+    console.print(
+        f"quadratic fit R2 = {fit.r2:.4f}; packing density at zero pressure = "
+        f"[bold]{fit.packing_density_at_zero:.4f}[/bold]"
+    )
+
+
+@app.command("fit")
+def fit_cmd(
+    data: Annotated[Path, typer.Argument(help="CSV with a header.")],
+    x: Annotated[str, typer.Option(help="Column of the metric (e.g. nn100_um, wc).")],
+    y: Annotated[str, typer.Option(help="Column of the strength (e.g. cs_mpa).")],
+    plot: Annotated[Path | None, typer.Option(help="Write the fit to this PNG.")] = None,
+    json_: JsonOpt = False,
+) -> None:
+    """Linear regression of strength on a metric, with R2 and standard errors."""
+    from .io import numeric_column, read_table
+    from .stats import linear_fit
+
+    table = read_table(data)
+    xs = numeric_column(table, x, str(data))
+    ys = numeric_column(table, y, str(data))
+    fit = linear_fit(xs, ys, x, y)
+    if plot is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        ax = fit.plot(xs, ys)
+        ax.figure.savefig(plot, dpi=120, bbox_inches="tight")
+    if json_:
+        _emit_json(fit.to_dict())
+        return
+    console.print(
+        f"{y} = {fit.intercept:.4g} (+- {fit.intercept_stderr:.2g}) + {fit.slope:.4g} "
+        f"(+- {fit.slope_stderr:.2g}) x {x};  R2 = [bold]{fit.r2:.4f}[/bold], n = {fit.n}, "
+        f"p = {fit.p_value:.3g}"
+    )
+
+
+@app.command("paper")
+def paper_cmd(
+    out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/paper"),
+    materials: Annotated[Path | None, typer.Option(help="Folder of material TOML files.")] = None,
+    json_: JsonOpt = False,
+) -> None:
+    """Reproduce the paper's study with the example materials; writes a report and figures."""
+    from .paper import run_study
+
+    with console.status("running the paper's study", spinner="dots") if not json_ else _null():
+        r = run_study(out, materials)
+    if json_:
+        _emit_json(r)
+        return
+    rows = []
+    for p in r["pastes"]:
+        rows.append(
+            [
+                p["mix"],
+                p["pc_fraction"],
+                p["design"]["volume_pc_dm3"],
+                p["paper"]["volume_pc_dm3"],
+                p["design"]["wc"],
+                p["paper"]["wc"],
+                p["cpm"]["phi"],
+                p["paper"]["pd_exp"],
+                p["paper"]["cs_mpa"],
+            ]
+        )
+    _table(
+        "The paper's seven pastes",
+        ["mix", "PC frac", "V_pc dm3", "paper", "w/c", "paper", "CPM Phi", "PD exp", "CS MPa"],
+        rows,
+    )
+    for _k, f in r["regressions"].items():
+        console.print(f"strength vs {f['x_name']}: R2 = {f['r2']:.3f} (paper {f['paper_r2']})")
+    console.print(f"report: {out / 'report.md'}")
+
+
+class _null:
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, *a: Any) -> None:
+        return None
+
+
+def main() -> None:
+    """Entry point: run the app, turning cempack errors into one line and exit code 2."""
+    try:
+        app()
+    except CempackError as exc:
+        err_console.print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
+        sys.exit(2)
+    except FileNotFoundError as exc:
+        err_console.print(f"[red]error:[/red] no such file: {exc.filename}", soft_wrap=True)
+        sys.exit(2)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()
