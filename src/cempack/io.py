@@ -33,6 +33,7 @@ Mix file (``examples/mixes/*.toml``)::
 from __future__ import annotations
 
 import csv
+import difflib
 import json
 import tomllib
 from pathlib import Path
@@ -207,11 +208,16 @@ class OptimizeFile(_Strict):
 
 def format_validation_error(exc: ValidationError, source: str) -> str:
     """One sentence for the first error of a pydantic validation: file, field, value."""
-    err = exc.errors()[0]
+    errors = exc.errors()
+    # a misspelt key shows up as an unknown field plus a missing one: report the cause
+    err = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
     loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
     msg = err["msg"].removeprefix("Value error, ")
     if err["type"] == "extra_forbidden":
-        return f"{source}: unknown field {loc!r}"
+        missing = [str(e["loc"][-1]) for e in errors if e["type"] == "missing"]
+        close = difflib.get_close_matches(str(err["loc"][-1]), missing, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        return f"{source}: unknown field {loc!r}{hint}"
     if err["type"] == "missing":
         return f"{source}: field {loc!r} is missing"
     value = err.get("input")

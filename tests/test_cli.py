@@ -1,0 +1,140 @@
+"""The command line: JSON output, exit codes, one-line errors without tracebacks."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from .conftest import EXAMPLES
+
+
+def test_paste_contract_series_1(run_cli):
+    code, out, _ = run_cli(
+        "paste",
+        "--pc-fraction",
+        "0.28",
+        "--wc",
+        "0.597",
+        "--air",
+        "0.015",
+        "--pc-density",
+        "3.22",
+        "--json",
+    )
+    assert code == 0
+    d = json.loads(out)
+    for k in ("volume_pc_dm3", "mass_pc_kg", "mass_water_kg", "wc", "volume_solids_dm3"):
+        assert k in d
+    assert d["volume_pc_dm3"] == pytest.approx(179.30, rel=2e-3)  # paper Table 2
+
+
+def test_paste_contract_series_2(run_cli):
+    code, out, _ = run_cli(
+        "paste",
+        "--pc-fraction",
+        "0.26",
+        "--solids-volume",
+        "640.4",
+        "--water",
+        "344.56",
+        "--air",
+        "0.015",
+        "--json",
+    )
+    assert code == 0
+    assert json.loads(out)["wc"] == pytest.approx(0.642, rel=2e-3)  # paper Table 3
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        (["paste", "--pc-fraction", "28", "--wc", "0.6"], "pc_fraction"),
+        (["paste", "--pc-fraction", "0.28"], "give --wc"),
+        (["cpm", "missing.toml"], "no such file"),
+        (["pd-exp", str(EXAMPLES / "mixes" / "pc20_quartz.toml")], "needs the columns"),
+        (
+            ["fit", str(EXAMPLES / "paper" / "pastes.csv"), "--x", "nope", "--y", "cs_mpa"],
+            "no column 'nope'",
+        ),
+    ],
+)
+def test_bad_input_gives_one_line_and_exit_2(run_cli, args, match):
+    code, out, err = run_cli(*args)
+    assert code == 2
+    assert match in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) <= 2
+
+
+def test_cpm_json(run_cli):
+    code, out, _ = run_cli("cpm", EXAMPLES / "mixes" / "pc28_five_materials.toml", "--json")
+    assert code == 0
+    d = json.loads(out)
+    assert 0 < d["phi"] < d["gamma"] < 1 and d["K"] == 9.0
+
+
+def test_optimize_json_and_plot(run_cli, tmp_path):
+    png = tmp_path / "map.png"
+    code, out, _ = run_cli(
+        "optimize", EXAMPLES / "optimize" / "fillers_at_pc28.toml", "--json", "--plot", png
+    )
+    assert code == 0
+    d = json.loads(out)
+    assert d["n_blends"] == 703  # C(36 + 2, 2) blends of three fillers summing to 0.72
+    phis = [r["phi"] for r in d["top"]]
+    assert phis == sorted(phis, reverse=True)
+    assert all(r["CEM I 52.5 R"] == 0.28 for r in d["top"])
+    assert d["refined"]["phi"] >= phis[0] - 1e-12
+    assert png.stat().st_size > 1000
+
+
+def test_fit_reproduces_paper_r2(run_cli):
+    code, out, _ = run_cli(
+        "fit", EXAMPLES / "paper" / "pastes.csv", "--x", "nn100_um", "--y", "cs_mpa", "--json"
+    )
+    assert code == 0
+    assert json.loads(out)["r2"] == pytest.approx(0.677, abs=0.005)  # paper, Figure 7
+
+
+def test_pd_exp_and_psd(run_cli):
+    code, out, _ = run_cli("pd-exp", EXAMPLES / "compaction_example.csv", "--json")
+    assert code == 0 and 0 < json.loads(out)["packing_density_at_zero"] < 1
+    code, out, _ = run_cli(
+        "psd",
+        EXAMPLES / "psd" / "laser_export_example.csv",
+        "--share-col",
+        "1",
+        "--decimal",
+        ",",
+        "--d-min",
+        "6",
+        "--json",
+    )
+    assert code == 0
+    d = json.loads(out)
+    assert d["d10_um"] < d["d50_um"] < d["d90_um"]
+    assert 0 < d["truncation"]["removed_below"] < 1
+
+
+def test_every_subcommand_has_help():
+    out = subprocess.run(
+        [sys.executable, "-m", "cempack", "--help"], capture_output=True, text=True, check=True
+    ).stdout
+    for cmd in ("psd", "cpm", "optimize", "paste", "pd-exp", "fit", "paper"):
+        assert cmd in out
+        r = subprocess.run(
+            [sys.executable, "-m", "cempack", cmd, "--help"], capture_output=True, text=True
+        )
+        assert r.returncode == 0 and "--json" in r.stdout
+
+
+def test_paper_study_writes_report(run_cli, tmp_path):
+    code, out, _ = run_cli("paper", "--out", tmp_path, "--json")
+    assert code == 0
+    d = json.loads(out)
+    assert len(d["pastes"]) == 7
+    for name in ("paper.json", "report.md", "grading_curves.png", "regressions.png"):
+        assert (tmp_path / name).stat().st_size > 100
+    assert json.loads((tmp_path / "paper.json").read_text())["pastes"][0]["mix"] == "M_C28_0.60"
