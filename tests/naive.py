@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import random
 
 from scipy.optimize import brentq
 
@@ -70,3 +71,80 @@ def naive_simplex_grid(n, step, lower=None, upper=None):
         if all(lo - 1e-9 <= v <= hi + 1e-9 for v, lo, hi in zip(f, lower, upper, strict=True)):
             out.append(f)
     return out
+
+
+# ---------------------------------------------------------------------- placement (paper §7)
+def naive_pack(radii, box_edge, seed=0, boundary="walls", max_attempts=100_000):
+    """The paper's placement, written literally in plain Python.
+
+    Spheres one by one, biggest first; a random centre inside the container at least the
+    radius from every wall (or anywhere, periodic); a box around the candidate holding every
+    placed sphere it could touch (the paper gives the box "an edge length of the sum of the
+    radii of the currently placed particle and that of the largest placed particle"; a sphere
+    can touch it from up to that distance, so that sum is used here as the half-edge); an
+    exact overlap check against the spheres in the box; redraw until it fits.
+
+    Returns a list of (x, y, z, r) in placement order; stops at the first sphere that does
+    not fit within ``max_attempts``.
+    """
+    rng = random.Random(seed)
+    L = box_edge
+    periodic = boundary == "periodic"
+    order = sorted(range(len(radii)), key=lambda i: -radii[i])
+    placed = []
+    r_big = 0.0
+    for i in order:
+        r = radii[i]
+        for _ in range(max_attempts):
+            if periodic:
+                c = [rng.uniform(0, L) for _ in range(3)]
+            else:
+                c = [rng.uniform(r, L - r) for _ in range(3)]
+            half = r + r_big
+            fits = True
+            for px, py, pz, pr in placed:
+                d = [c[0] - px, c[1] - py, c[2] - pz]
+                if periodic:
+                    d = [v - L * round(v / L) for v in d]
+                if max(abs(v) for v in d) > half:
+                    continue  # outside the search box
+                if math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2) < r + pr:
+                    fits = False
+                    break
+            if fits:
+                placed.append((c[0], c[1], c[2], r))
+                r_big = max(r_big, r)
+                break
+        else:
+            return placed
+    return placed
+
+
+def naive_nearest_neighbour_distances(points, box_edge=None):
+    """Distance from each point to its nearest other point, by brute force."""
+    out = []
+    for i, p in enumerate(points):
+        best = math.inf
+        for j, q in enumerate(points):
+            if i == j:
+                continue
+            d = [p[k] - q[k] for k in range(3)]
+            if box_edge is not None:
+                d = [v - box_edge * round(v / box_edge) for v in d]
+            best = min(best, math.sqrt(sum(v * v for v in d)))
+        out.append(best)
+    return out
+
+
+def naive_overlapping_pairs(positions, radii, box_edge=None):
+    """Pairs (i, j) with centre distance < r_i + r_j, by brute force."""
+    bad = []
+    n = len(radii)
+    for i in range(n):
+        for j in range(i + 1, n):
+            d = [positions[i][k] - positions[j][k] for k in range(3)]
+            if box_edge is not None:
+                d = [v - box_edge * round(v / box_edge) for v in d]
+            if math.sqrt(sum(v * v for v in d)) < radii[i] + radii[j] - 1e-9:
+                bad.append((i, j))
+    return bad

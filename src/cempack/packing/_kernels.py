@@ -1,0 +1,553 @@
+"""Compiled kernels of the random sequential placement (numba). No materials, no files.
+
+Data structures
+---------------
+*Band grids* (the neighbour search). Spheres are sorted by size bands: band ``b`` holds radii
+in ``(R_b/2, R_b]`` with ``R_b = r_max / 2**b``, in a uniform grid of cells at least ``2 R_b``
+wide (head/next linked lists). A candidate of radius ``r`` meets sphere ``j`` of band ``b``
+only if their centres are closer than ``r + R_b``, so per band it visits at most 3 cells per
+axis when ``r <= R_b`` (always true when placing largest first). The cost per candidate is
+O(number of bands) = O(log(d_max/d_min)), not O((d_max/d_min)^3) as with one grid sized by
+the largest sphere.
+
+*Exclusion voxels* (where a centre can still go). A voxel of side ``vs`` cannot hold the
+centre of a sphere of radius ``r`` if it lies inside the exclusion sphere of radius
+``r + r_j`` around some placed sphere ``j``; the test is exact with the voxel's farthest
+corner. ``t[v] = min_j (farthest_corner(v, j) - r_j)`` is kept up to date as spheres land, so
+the voxel is excluded for every radius ``r >= t[v]``. Because radii only decrease, a voxel only
+needs updating where ``farthest_corner - r_j <= r`` for the radius being placed now.
+
+*Free-region sampling* (maximal Poisson-disk style). When blind draws fail repeatedly, the
+voxels not excluded for the group's smallest radius ``r_lo`` are listed and candidates are drawn
+only from them: a level is chosen with probability proportional to the volume it holds, an
+entry uniformly in it, a point uniformly in the entry. Entries that keep failing are split in
+8 and children excluded by a single sphere are dropped. This is still exact: a uniform draw
+over a superset of the free region followed by the exact overlap test is uniform over the
+free region. When no entry is left, no sphere of radius ``>= r_lo`` fits anywhere (jammed).
+
+Random numbers: splitmix64 on an explicit state, so a seed fixes the candidate stream.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+# status codes returned by place_group
+OK = 0
+JAM_NO_ROOM = 1  # the free-region list is empty: provably no room for radius r_lo
+JAM_MAX_ATTEMPTS = 2  # one sphere used up max_attempts
+
+# stats slots
+ST_ATTEMPTS = 0
+ST_TRACKED_ATTEMPTS = 1
+ST_TRACKED_ENTRIES = 2  # voxels listed when entering free-region sampling (summed)
+ST_SPLITS = 3
+ST_UNRESOLVED_VOLUME = 4  # volume of leaf cells dropped without proof of exclusion (um3)
+ST_TRACKED_STARTS = 5
+N_STATS = 6
+
+MAX_DEPTH_CONTINUOUS = 6
+SPLIT_AFTER = 4
+
+
+@nb.njit(cache=True, inline="always")
+def _next_u64(state):
+    state[0] += np.uint64(0x9E3779B97F4A7C15)
+    z = state[0]
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+@nb.njit(cache=True, inline="always")
+def rand01(state):
+    """Uniform double in [0, 1) from the splitmix64 state."""
+    return float(_next_u64(state) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@nb.njit(cache=True, inline="always")
+def randint(state, n):
+    """Uniform integer in [0, n)."""
+    k = int(rand01(state) * n)
+    return k if k < n else n - 1
+
+
+@nb.njit(cache=True, inline="always")
+def _delta(a, b, L, periodic):
+    d = a - b
+    if periodic:
+        d -= L * np.floor(d / L + 0.5)
+    return d
+
+
+@nb.njit(cache=True)
+def _cell_range(x, reach, cs, n, periodic):
+    lo = int(np.floor((x - reach) / cs))
+    hi = int(np.floor((x + reach) / cs))
+    if periodic:
+        if hi - lo + 1 >= n:
+            return 0, n - 1, False
+        return lo, hi, True
+    if lo < 0:
+        lo = 0
+    if hi > n - 1:
+        hi = n - 1
+    return lo, hi, False
+
+
+@nb.njit(cache=True)
+def overlaps(
+    x, y, z, r, pos, rad, band_R, band_cs, band_n, band_off, band_count, head, nxt, L, periodic
+):
+    """True if a sphere (x, y, z, r) overlaps a placed one: distance < r + r_j.
+
+    Bands are searched finest first: candidates that fail mostly fail on a near neighbour of
+    their own size, so the early exit comes sooner.
+    """
+    for bb in range(band_R.size):
+        b = band_R.size - 1 - bb
+        if band_count[b] == 0:
+            continue
+        reach = r + band_R[b]
+        cs = band_cs[b]
+        n = band_n[b]
+        off = band_off[b]
+        x0, x1, wx = _cell_range(x, reach, cs, n, periodic)
+        y0, y1, wy = _cell_range(y, reach, cs, n, periodic)
+        z0, z1, wz = _cell_range(z, reach, cs, n, periodic)
+        for cz in range(z0, z1 + 1):
+            iz = cz % n if wz else cz
+            for cy in range(y0, y1 + 1):
+                iy = cy % n if wy else cy
+                for cx in range(x0, x1 + 1):
+                    ix = cx % n if wx else cx
+                    j = head[off + (iz * n + iy) * n + ix]
+                    while j >= 0:
+                        dx = _delta(x, pos[j, 0], L, periodic)
+                        dy = _delta(y, pos[j, 1], L, periodic)
+                        dz = _delta(z, pos[j, 2], L, periodic)
+                        s = r + rad[j]
+                        if dx * dx + dy * dy + dz * dz < s * s:
+                            return True
+                        j = nxt[j]
+    return False
+
+
+@nb.njit(cache=True)
+def box_excluded(
+    cx,
+    cy,
+    cz,
+    half,
+    r,
+    pos,
+    rad,
+    band_R,
+    band_cs,
+    band_n,
+    band_off,
+    band_count,
+    head,
+    nxt,
+    L,
+    periodic,
+):
+    """True if the cube (centre c, half-width ``half``) lies inside one exclusion sphere.
+
+    Exclusion sphere of j for radius r: centre x_j, radius r + r_j. A cube is inside a ball
+    iff its farthest corner is, at distance sqrt(sum (|c_k - x_jk| + half)^2).
+    """
+    for b in range(band_R.size):
+        if band_count[b] == 0:
+            continue
+        reach = r + band_R[b] - half
+        if reach <= 0:
+            continue
+        cs = band_cs[b]
+        n = band_n[b]
+        off = band_off[b]
+        x0, x1, wx = _cell_range(cx, reach, cs, n, periodic)
+        y0, y1, wy = _cell_range(cy, reach, cs, n, periodic)
+        z0, z1, wz = _cell_range(cz, reach, cs, n, periodic)
+        for kz in range(z0, z1 + 1):
+            iz = kz % n if wz else kz
+            for ky in range(y0, y1 + 1):
+                iy = ky % n if wy else ky
+                for kx in range(x0, x1 + 1):
+                    ix = kx % n if wx else kx
+                    j = head[off + (iz * n + iy) * n + ix]
+                    while j >= 0:
+                        dx = abs(_delta(cx, pos[j, 0], L, periodic)) + half
+                        dy = abs(_delta(cy, pos[j, 1], L, periodic)) + half
+                        dz = abs(_delta(cz, pos[j, 2], L, periodic)) + half
+                        s = r + rad[j]
+                        if dx * dx + dy * dy + dz * dz <= s * s:
+                            return True
+                        j = nxt[j]
+    return False
+
+
+@nb.njit(cache=True, inline="always")
+def band_of(r, band_R):
+    """Band b with R_b / 2 < r <= R_b (the last band takes anything smaller)."""
+    b = 0
+    while b < band_R.size - 1 and r <= 0.5 * band_R[b]:
+        b += 1
+    return b
+
+
+@nb.njit(cache=True)
+def insert(j, pos, rad, band_R, band_cs, band_n, band_off, band_count, head, nxt):
+    """Register placed sphere j in the grid of its size band."""
+    b = band_of(rad[j], band_R)
+    cs = band_cs[b]
+    n = band_n[b]
+    ix = min(max(int(pos[j, 0] / cs), 0), n - 1)
+    iy = min(max(int(pos[j, 1] / cs), 0), n - 1)
+    iz = min(max(int(pos[j, 2] / cs), 0), n - 1)
+    cell = band_off[b] + (iz * n + iy) * n + ix
+    nxt[j] = head[cell]
+    head[cell] = j
+    band_count[b] += 1
+
+
+@nb.njit(cache=True)
+def update_voxels(x, y, z, rj, r_now, vox_t, nv, vs, ext, L, periodic):
+    """Lower t[v] = min(t[v], farthest_corner(v) - r_j) where the voxel is excluded for r_now.
+
+    ``ext`` is the extent of the candidate set inside a voxel (``vs`` for continuous
+    positions, ``vs - h`` for a lattice of spacing h).
+    """
+    R = rj + r_now
+    half = 0.5 * ext
+    lo_x = int(np.floor((x - R) / vs))
+    hi_x = int(np.floor((x + R) / vs))
+    lo_y = int(np.floor((y - R) / vs))
+    hi_y = int(np.floor((y + R) / vs))
+    lo_z = int(np.floor((z - R) / vs))
+    hi_z = int(np.floor((z + R) / vs))
+    if not periodic:
+        lo_x, lo_y, lo_z = max(lo_x, 0), max(lo_y, 0), max(lo_z, 0)
+        hi_x, hi_y, hi_z = min(hi_x, nv - 1), min(hi_y, nv - 1), min(hi_z, nv - 1)
+    elif hi_x - lo_x + 1 > nv:
+        lo_x, hi_x, lo_y, hi_y, lo_z, hi_z = 0, nv - 1, 0, nv - 1, 0, nv - 1
+    R2 = R * R
+    for kz in range(lo_z, hi_z + 1):
+        iz = kz % nv
+        dz = abs(_delta(iz * vs + half, z, L, periodic)) + half
+        if dz > R:
+            continue
+        for ky in range(lo_y, hi_y + 1):
+            iy = ky % nv
+            dy = abs(_delta(iy * vs + half, y, L, periodic)) + half
+            dyz = dy * dy + dz * dz
+            if dyz > R2:
+                continue
+            for kx in range(lo_x, hi_x + 1):
+                ix = kx % nv
+                dx = abs(_delta(ix * vs + half, x, L, periodic)) + half
+                d2 = dx * dx + dyz
+                if d2 <= R2:
+                    t = np.sqrt(d2) - rj
+                    v = (iz * nv + iy) * nv + ix
+                    if t < vox_t[v]:
+                        vox_t[v] = t
+
+
+@nb.njit(cache=True)
+def _draw_blind(state, r, L, periodic, h):
+    if h > 0.0:
+        if periodic:
+            m = int(np.floor(L / h + 1e-9))
+            return (randint(state, m) * h, randint(state, m) * h, randint(state, m) * h)
+        k0 = int(np.ceil(r / h - 1e-9))
+        k1 = int(np.floor((L - r) / h + 1e-9))
+        m = k1 - k0 + 1
+        return (
+            (k0 + randint(state, m)) * h,
+            (k0 + randint(state, m)) * h,
+            (k0 + randint(state, m)) * h,
+        )
+    if periodic:
+        return rand01(state) * L, rand01(state) * L, rand01(state) * L
+    w = L - 2.0 * r
+    return r + rand01(state) * w, r + rand01(state) * w, r + rand01(state) * w
+
+
+@nb.njit(cache=True, inline="always")
+def _pack(ix, iy, iz):
+    return ix | (iy << 21) | (iz << 42)
+
+
+@nb.njit(cache=True, inline="always")
+def _unpack(code):
+    m = (1 << 21) - 1
+    return code & m, (code >> 21) & m, (code >> 42) & m
+
+
+@nb.njit(cache=True)
+def _push(codes, fails, cnt, level, code):
+    if cnt[level] == codes.shape[1]:
+        new_c = np.empty((codes.shape[0], 2 * codes.shape[1]), dtype=np.int64)
+        new_f = np.zeros((fails.shape[0], 2 * fails.shape[1]), dtype=np.int32)
+        new_c[:, : codes.shape[1]] = codes
+        new_f[:, : fails.shape[1]] = fails
+        codes = new_c
+        fails = new_f
+    codes[level, cnt[level]] = code
+    fails[level, cnt[level]] = 0
+    cnt[level] += 1
+    return codes, fails
+
+
+@nb.njit(cache=True, inline="always")
+def _remove(codes, fails, cnt, level, i):
+    last = cnt[level] - 1
+    codes[level, i] = codes[level, last]
+    fails[level, i] = fails[level, last]
+    cnt[level] = last
+
+
+@nb.njit(cache=True)
+def _inside_allowed(o, ext, r_lo, L, periodic):
+    """Does the candidate box [o, o + ext] meet the allowed centre region [r_lo, L - r_lo]?"""
+    if periodic:
+        return o < L
+    return o + ext >= r_lo and o <= L - r_lo
+
+
+@nb.njit(cache=True)
+def place_group(
+    pos,
+    rad,
+    start,
+    stop,
+    r_lo,
+    L,
+    periodic,
+    h,
+    band_R,
+    band_cs,
+    band_n,
+    band_off,
+    band_count,
+    head,
+    nxt,
+    vox_t,
+    nv,
+    vs,
+    depth,
+    state,
+    max_attempts,
+    switch_fails,
+    stats,
+    split_after,
+):
+    """Place spheres start..stop-1 (radii sorted descending, all >= r_lo) one by one.
+
+    Returns (number placed, status). Spheres are placed at uniformly random centres (on the
+    lattice of spacing h if h > 0) in the free region, exactly as the paper's redraw loop
+    would, with free-region sampling once blind draws keep failing.
+    """
+    tracked = False
+    n_levels = depth + 1
+    codes = np.empty((n_levels, 16), dtype=np.int64)
+    fails = np.zeros((n_levels, 16), dtype=np.int32)
+    cnt = np.zeros(n_levels, dtype=np.int64)
+    size = np.empty(n_levels)
+    ext = np.empty(n_levels)
+    weight = np.empty(n_levels)
+    for lv in range(n_levels):
+        size[lv] = vs / (2.0**lv)
+        ext[lv] = size[lv] - h if h > 0.0 else size[lv]
+        if h > 0.0:
+            m = round(size[lv] / h)
+            weight[lv] = float(m * m * m)
+        else:
+            weight[lv] = size[lv] ** 3
+    placed = 0
+    x = y = z = 0.0
+    for i in range(start, stop):
+        r = rad[i]
+        attempts = 0
+        found = False
+        while not found:
+            if attempts >= max_attempts:
+                return placed, JAM_MAX_ATTEMPTS
+            if not tracked and attempts >= switch_fails and nv > 0:
+                # list the voxels not excluded for r_lo
+                tracked = True
+                stats[ST_TRACKED_STARTS] += 1
+                for lv in range(n_levels):
+                    cnt[lv] = 0
+                for iz in range(nv):
+                    if not _inside_allowed(iz * vs, ext[0], r_lo, L, periodic):
+                        continue
+                    for iy in range(nv):
+                        if not _inside_allowed(iy * vs, ext[0], r_lo, L, periodic):
+                            continue
+                        base = (iz * nv + iy) * nv
+                        for ix in range(nv):
+                            if vox_t[base + ix] > r_lo and _inside_allowed(
+                                ix * vs, ext[0], r_lo, L, periodic
+                            ):
+                                codes, fails = _push(codes, fails, cnt, 0, _pack(ix, iy, iz))
+                stats[ST_TRACKED_ENTRIES] += cnt[0]
+            attempts += 1
+            stats[ST_ATTEMPTS] += 1
+            if not tracked:
+                x, y, z = _draw_blind(state, r, L, periodic, h)
+                if nv > 0:
+                    # cheap rejection: the candidate's voxel lies inside an exclusion sphere
+                    vx = min(int(x / vs), nv - 1)
+                    vy = min(int(y / vs), nv - 1)
+                    vz = min(int(z / vs), nv - 1)
+                    if vox_t[(vz * nv + vy) * nv + vx] <= r_lo:
+                        continue
+                if not overlaps(
+                    x,
+                    y,
+                    z,
+                    r,
+                    pos,
+                    rad,
+                    band_R,
+                    band_cs,
+                    band_n,
+                    band_off,
+                    band_count,
+                    head,
+                    nxt,
+                    L,
+                    periodic,
+                ):
+                    found = True
+                continue
+            stats[ST_TRACKED_ATTEMPTS] += 1
+            total = 0.0
+            for lv in range(n_levels):
+                total += cnt[lv] * weight[lv]
+            if total <= 0.0:
+                return placed, JAM_NO_ROOM
+            u = rand01(state) * total
+            lv = 0
+            while lv < n_levels - 1 and u >= cnt[lv] * weight[lv]:
+                u -= cnt[lv] * weight[lv]
+                lv += 1
+            if cnt[lv] == 0:
+                continue
+            k = randint(state, cnt[lv])
+            ix, iy, iz = _unpack(codes[lv, k])
+            if lv == 0 and vox_t[(iz * nv + iy) * nv + ix] <= r_lo:
+                _remove(codes, fails, cnt, 0, k)  # excluded since it was listed
+                continue
+            s = size[lv]
+            ox, oy, oz = ix * s, iy * s, iz * s
+            if h > 0.0:
+                m = int(round(s / h))
+                x = ox + randint(state, m) * h
+                y = oy + randint(state, m) * h
+                z = oz + randint(state, m) * h
+            else:
+                x = ox + rand01(state) * s
+                y = oy + rand01(state) * s
+                z = oz + rand01(state) * s
+            inside = True
+            if periodic:
+                inside = x < L and y < L and z < L
+            else:
+                for c in (x, y, z):
+                    if c < r or c > L - r:
+                        inside = False
+            if inside and not overlaps(
+                x,
+                y,
+                z,
+                r,
+                pos,
+                rad,
+                band_R,
+                band_cs,
+                band_n,
+                band_off,
+                band_count,
+                head,
+                nxt,
+                L,
+                periodic,
+            ):
+                found = True
+                continue
+            fails[lv, k] += 1
+            if lv == n_levels - 1:
+                if h > 0.0:
+                    # one lattice point: drop it once it is excluded for r_lo (exact)
+                    if (not inside and r == r_lo) or overlaps(
+                        x,
+                        y,
+                        z,
+                        r_lo,
+                        pos,
+                        rad,
+                        band_R,
+                        band_cs,
+                        band_n,
+                        band_off,
+                        band_count,
+                        head,
+                        nxt,
+                        L,
+                        periodic,
+                    ):
+                        _remove(codes, fails, cnt, lv, k)
+                elif fails[lv, k] >= split_after:
+                    stats[ST_UNRESOLVED_VOLUME] += s * s * s
+                    _remove(codes, fails, cnt, lv, k)
+                continue
+            if fails[lv, k] < split_after:
+                continue
+            # split the entry in 8 and keep the children not excluded by a single sphere
+            _remove(codes, fails, cnt, lv, k)
+            stats[ST_SPLITS] += 1
+            cs = 0.5 * s
+            ce = cs - h if h > 0.0 else cs
+            for c in range(8):
+                jx = 2 * ix + (c & 1)
+                jy = 2 * iy + ((c >> 1) & 1)
+                jz = 2 * iz + ((c >> 2) & 1)
+                px, py, pz = jx * cs, jy * cs, jz * cs
+                if not (
+                    _inside_allowed(px, ce, r_lo, L, periodic)
+                    and _inside_allowed(py, ce, r_lo, L, periodic)
+                    and _inside_allowed(pz, ce, r_lo, L, periodic)
+                ):
+                    continue
+                if box_excluded(
+                    px + 0.5 * ce,
+                    py + 0.5 * ce,
+                    pz + 0.5 * ce,
+                    0.5 * ce,
+                    r_lo,
+                    pos,
+                    rad,
+                    band_R,
+                    band_cs,
+                    band_n,
+                    band_off,
+                    band_count,
+                    head,
+                    nxt,
+                    L,
+                    periodic,
+                ):
+                    continue
+                codes, fails = _push(codes, fails, cnt, lv + 1, _pack(jx, jy, jz))
+        pos[i, 0] = x
+        pos[i, 1] = y
+        pos[i, 2] = z
+        insert(i, pos, rad, band_R, band_cs, band_n, band_off, band_count, head, nxt)
+        if nv > 0:
+            update_voxels(x, y, z, r, r_lo, vox_t, nv, vs, ext[0], L, periodic)
+        placed += 1
+    return placed, OK

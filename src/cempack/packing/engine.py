@@ -1,0 +1,350 @@
+"""Random sequential placement of spheres, largest first (paper, section 7).
+
+:func:`pack_spheres` places spheres one by one, largest first, each at a uniformly random
+centre (optionally on a lattice, the paper uses 1 um) in a cubic container, redrawing any
+candidate that overlaps a placed sphere (centre distance < r_i + r_j). That is the paper's
+algorithm; the compiled kernel (:mod:`cempack.packing._kernels`) gives the same distribution
+of packings, only faster: a size-banded grid makes each candidate cost O(log(d_max/d_min))
+instead of growing with the size ratio, and once blind draws keep failing it draws candidates
+only where a centre can still go, which also detects exactly when no room is left.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..errors import CempackError, JammingError
+from . import _kernels as K
+
+__all__ = ["Packing", "pack_spheres", "Boundary"]
+
+Boundary = Literal["walls", "periodic"]
+
+#: Blind draws for one sphere before switching to free-region sampling.
+SWITCH_FAILS = 2000
+#: Cap on cells per axis of one band grid and of the voxel grid (memory bound).
+MAX_GRID_AXIS = 256
+#: Failed draws in a free-region entry before it is split in 8.
+SPLIT_AFTER = 4
+
+
+@dataclass(frozen=True, eq=False)
+class Packing:
+    """A packing of spheres in a cube.
+
+    Attributes
+    ----------
+    positions : ndarray (N, 3)
+        Centres of the placed spheres (um), in placement order (largest first).
+    radii : ndarray (N,)
+        Their radii (um).
+    index : ndarray (N,)
+        Index of each placed sphere in the radii given to :func:`pack_spheres`.
+    box_edge : float
+        Edge of the cubic container (um).
+    boundary : {'walls', 'periodic'}
+    resolution : float or None
+        Lattice spacing of the centres (um), None for continuous positions.
+    seed : int
+    n_requested : int
+        Number of spheres asked for.
+    jammed : bool
+        True if not every sphere could be placed (only with ``on_jam='stop'``).
+    jam : dict or None
+        What stopped the placement: sphere, radius, criterion, fraction reached.
+    stats : dict
+        Attempts and the work of the free-region sampling.
+    """
+
+    positions: NDArray[np.float64]
+    radii: NDArray[np.float64]
+    index: NDArray[np.int64]
+    box_edge: float
+    boundary: str
+    resolution: float | None
+    seed: int
+    n_requested: int
+    jammed: bool = False
+    jam: dict[str, Any] | None = None
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        """Number of placed spheres."""
+        return int(self.radii.size)
+
+    @property
+    def packing_fraction(self) -> float:
+        """Solid volume fraction of the container, sum(4/3 pi r^3) / L^3."""
+        return float(np.sum(4.0 / 3.0 * np.pi * self.radii**3) / self.box_edge**3)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-friendly summary (no per-particle arrays)."""
+        return {
+            "n_requested": self.n_requested,
+            "n_placed": self.n,
+            "packing_fraction": self.packing_fraction,
+            "box_edge_um": self.box_edge,
+            "boundary": self.boundary,
+            "resolution_um": self.resolution,
+            "seed": self.seed,
+            "jammed": self.jammed,
+            "jam": self.jam,
+            "stats": self.stats,
+        }
+
+
+def _seed_state(seed: int) -> NDArray[np.uint64]:
+    ss = np.random.SeedSequence(int(seed))
+    return ss.generate_state(1, dtype=np.uint64).copy()
+
+
+def _bands(r_max: float, r_min: float, L: float) -> tuple[NDArray, ...]:
+    n_bands = max(1, int(math.floor(math.log2(r_max / r_min))) + 1)
+    band_R = r_max / 2.0 ** np.arange(n_bands)
+    band_n = np.maximum(1, np.minimum(MAX_GRID_AXIS, np.floor(L / (2 * band_R)))).astype(np.int64)
+    band_cs = L / band_n
+    band_off = np.concatenate([[0], np.cumsum(band_n**3)[:-1]]).astype(np.int64)
+    head = np.full(int(np.sum(band_n**3)), -1, dtype=np.int32)
+    return band_R, band_cs, band_n, band_off, head
+
+
+def _voxels(L: float, r_min: float, h: float, periodic: bool) -> tuple[int, float, int]:
+    """Voxel grid for free-region tracking: (cells per axis, voxel size, lattice depth)."""
+    target = max(r_min, L / MAX_GRID_AXIS)
+    if h <= 0:
+        nv = int(L // target) if periodic else int(math.ceil(L / target))
+        nv = max(1, min(nv, MAX_GRID_AXIS))
+        vs = L / nv if periodic else target
+        if not periodic:
+            nv = int(math.ceil(L / vs))
+        return nv, vs, K.MAX_DEPTH_CONTINUOUS
+    k = max(0, int(math.ceil(math.log2(target / h))))
+    if periodic:
+        m = round(L / h)
+        while k > 0 and m % (2**k):
+            k -= 1
+    vs = h * 2**k
+    nv = round(L / vs) if periodic else int(math.ceil(L / vs))
+    if nv > 2 * MAX_GRID_AXIS:
+        return 0, vs, k  # too fine to track: blind draws only
+    return nv, vs, k
+
+
+def _groups(rad: NDArray, ratio: float, chunk: int) -> list[tuple[int, int]]:
+    out = []
+    i, n = 0, rad.size
+    while i < n:
+        j = i + 1
+        lim = rad[i] / ratio
+        while j < n and rad[j] >= lim and j - i < chunk:
+            j += 1
+        out.append((i, j))
+        i = j
+    return out
+
+
+def pack_spheres(
+    radii: ArrayLike,
+    box_edge: float,
+    *,
+    boundary: Boundary = "walls",
+    seed: int = 0,
+    resolution: float | None = None,
+    max_attempts: int = 1_000_000,
+    on_jam: Literal["raise", "stop"] = "raise",
+    tracking: bool = True,
+    progress: Callable[[int, int], None] | None = None,
+    group_ratio: float = 1.05,
+    chunk: int = 200_000,
+) -> Packing:
+    """Place spheres largest first at uniformly random non-overlapping positions.
+
+    Parameters
+    ----------
+    radii : array_like
+        Sphere radii in um (any order; placed largest first, ties in input order).
+    box_edge : float
+        Edge of the cubic container in um (the paper: 1000, twice the largest diameter).
+    boundary : {'walls', 'periodic'}
+        ``walls``: each centre at least its radius from every face (the paper).
+        ``periodic``: minimum-image overlap test, no wall effect; needs every diameter
+        <= box_edge / 2.
+    seed : int
+        Seed of the candidate stream; same seed, same packing.
+    resolution : float, optional
+        Lattice spacing of the centres in um (the paper: 1 um); continuous if None.
+    max_attempts : int
+        Candidates allowed for one sphere before giving up.
+    on_jam : {'raise', 'stop'}
+        ``raise``: :class:`cempack.JammingError` naming the sphere, the number placed and
+        the packing fraction reached. ``stop``: return what was placed, ``jammed=True``.
+    tracking : bool
+        Free-region sampling once blind draws keep failing (default). ``False`` is the
+        paper's plain redraw loop: same distribution, but it can only give up by
+        ``max_attempts``.
+    progress : callable, optional
+        ``progress(n_done, n_total)`` called between groups of spheres.
+    group_ratio, chunk : float, int
+        Spheres within a radius ratio ``group_ratio`` (and at most ``chunk`` of them) share
+        one free-region list.
+
+    Returns
+    -------
+    Packing
+
+    Examples
+    --------
+    >>> p = pack_spheres([5.0] * 20 + [2.0] * 50, 60.0, seed=1)
+    >>> p.n, round(p.packing_fraction, 4)
+    (70, 0.0562)
+    """
+    r = np.asarray(radii, dtype=float).ravel()
+    L = float(box_edge)
+    if not (math.isfinite(L) and L > 0):
+        raise CempackError(f"box_edge must be a positive number of um, got {box_edge!r}")
+    if r.size == 0:
+        raise CempackError("no spheres to place")
+    if not np.all(np.isfinite(r)) or np.any(r <= 0):
+        bad = r[~(np.isfinite(r) & (r > 0))][0]
+        raise CempackError(f"radii must be positive numbers, got {bad!r}")
+    if boundary not in ("walls", "periodic"):
+        raise CempackError(f"boundary must be 'walls' or 'periodic', got {boundary!r}")
+    if on_jam not in ("raise", "stop"):
+        raise CempackError(f"on_jam must be 'raise' or 'stop', got {on_jam!r}")
+    periodic = boundary == "periodic"
+    d_max = 2 * float(r.max())
+    if not periodic and d_max > L:
+        raise CempackError(
+            f"the largest sphere (diameter {d_max:g} um) is larger than the box edge {L:g} um"
+        )
+    if periodic and d_max > L / 2:
+        raise CempackError(
+            f"a periodic box needs every diameter <= box_edge/2 = {L / 2:g} um; "
+            f"the largest is {d_max:g} um"
+        )
+    h = 0.0
+    if resolution is not None:
+        h = float(resolution)
+        if not (math.isfinite(h) and h > 0):
+            raise CempackError(
+                f"resolution must be a positive lattice spacing in um, got {resolution!r}"
+            )
+        if periodic and abs(L / h - round(L / h)) > 1e-9:
+            raise CempackError(
+                f"a periodic lattice needs box_edge/resolution to be whole, got {L:g}/{h:g}"
+            )
+        if not periodic and math.ceil(r.max() / h - 1e-9) * h > L - r.max() + 1e-9:
+            raise CempackError(
+                f"no lattice point of spacing {h:g} um is at least "
+                f"{r.max():g} um from every wall of a {L:g} um box"
+            )
+    if int(max_attempts) < 1:
+        raise CempackError(f"max_attempts must be >= 1, got {max_attempts!r}")
+
+    order = np.argsort(-r, kind="stable")
+    rad = np.ascontiguousarray(r[order])
+    n = rad.size
+    pos = np.zeros((n, 3))
+    band_R, band_cs, band_n, band_off, head = _bands(rad[0], rad[-1], L)
+    band_count = np.zeros(band_R.size, dtype=np.int64)
+    nxt = np.full(n, -1, dtype=np.int32)
+    if tracking:
+        nv, vs, depth = _voxels(L, rad[-1], h, periodic)
+    else:
+        nv, vs, depth = 0, 1.0, 0
+    vox_t = np.full(max(nv, 1) ** 3 if nv else 1, np.inf, dtype=np.float32)
+    state = _seed_state(seed)
+    stats = np.zeros(K.N_STATS)
+    t0 = time.perf_counter()
+    placed = 0
+    status = K.OK
+    for start, stop in _groups(rad, group_ratio, chunk):
+        r_lo = float(rad[stop - 1])
+        k, status = K.place_group(
+            pos,
+            rad,
+            start,
+            stop,
+            r_lo,
+            L,
+            periodic,
+            h,
+            band_R,
+            band_cs,
+            band_n,
+            band_off,
+            band_count,
+            head,
+            nxt,
+            vox_t,
+            nv,
+            vs,
+            depth,
+            state,
+            int(max_attempts),
+            SWITCH_FAILS if tracking else int(max_attempts) + 1,
+            stats,
+            SPLIT_AFTER,
+        )
+        placed += k
+        if progress is not None:
+            progress(placed, n)
+        if status != K.OK:
+            break
+    wall = time.perf_counter() - t0
+    st = {
+        "attempts": int(stats[K.ST_ATTEMPTS]),
+        "attempts_per_sphere": float(stats[K.ST_ATTEMPTS]) / max(placed, 1),
+        "tracked_attempts": int(stats[K.ST_TRACKED_ATTEMPTS]),
+        "tracked_starts": int(stats[K.ST_TRACKED_STARTS]),
+        "tracked_voxels_listed": int(stats[K.ST_TRACKED_ENTRIES]),
+        "splits": int(stats[K.ST_SPLITS]),
+        "unresolved_volume_um3": float(stats[K.ST_UNRESOLVED_VOLUME]),
+        "voxel_size_um": vs if nv else None,
+        "n_bands": int(band_R.size),
+        "wall_time_s": wall,
+    }
+    packing = Packing(
+        positions=pos[:placed].copy(),
+        radii=rad[:placed].copy(),
+        index=order[:placed].astype(np.int64),
+        box_edge=L,
+        boundary=boundary,
+        resolution=None if resolution is None else h,
+        seed=int(seed),
+        n_requested=int(n),
+        stats=st,
+    )
+    if status == K.OK:
+        return packing
+    criterion = (
+        f"no room left anywhere for radius {rad[placed]:g} um (free-region search exhausted)"
+        if status == K.JAM_NO_ROOM
+        else f"{int(max_attempts):,} candidates for one sphere all overlapped (max_attempts)"
+    )
+    jam = {
+        "sphere": int(placed),
+        "radius_um": float(rad[placed]),
+        "diameter_um": float(2 * rad[placed]),
+        "n_placed": int(placed),
+        "n_requested": int(n),
+        "packing_fraction_reached": packing.packing_fraction,
+        "requested_packing_fraction": float(np.sum(4 / 3 * np.pi * rad**3) / L**3),
+        "criterion": "no_room" if status == K.JAM_NO_ROOM else "max_attempts",
+        "message": criterion,
+    }
+    if on_jam == "raise":
+        raise JammingError(
+            f"placement jammed at spheres of diameter {2 * rad[placed]:g} um: {placed:,} of "
+            f"{n:,} placed, packing fraction {packing.packing_fraction:.4f} of "
+            f"{jam['requested_packing_fraction']:.4f} requested; {criterion}"
+        )
+    return Packing(**{**packing.__dict__, "jammed": True, "jam": jam})

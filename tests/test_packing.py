@@ -1,0 +1,151 @@
+"""Random sequential placement: invariants, the paper's algorithm as twin, RSA physics."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cempack.errors import CempackError, JammingError
+from cempack.packing import pack_spheres, verify_packing
+
+from .naive import naive_nearest_neighbour_distances, naive_overlapping_pairs, naive_pack
+
+
+def mixed_radii(rng, n):
+    return np.concatenate([rng.uniform(3, 6, n // 10), rng.uniform(0.8, 2.0, n - n // 10)])
+
+
+@pytest.mark.parametrize("boundary", ["walls", "periodic"])
+@pytest.mark.parametrize("resolution", [None, 0.5])
+@pytest.mark.parametrize("tracking", [True, False])
+def test_invariants(boundary, resolution, tracking):
+    rng = np.random.default_rng(0)
+    radii = mixed_radii(rng, 400)
+    L = 40.0
+    p = pack_spheres(radii, L, boundary=boundary, seed=3, resolution=resolution, tracking=tracking)
+    # exactly the requested spheres, each once, largest first
+    assert p.n == radii.size and not p.jammed
+    assert sorted(p.index.tolist()) == list(range(radii.size))
+    np.testing.assert_array_equal(p.radii, radii[p.index])
+    assert np.all(np.diff(p.radii) <= 0)
+    # no overlaps, inside the container: checked by brute force (independent code)
+    assert (
+        naive_overlapping_pairs(
+            p.positions.tolist(), p.radii.tolist(), L if boundary == "periodic" else None
+        )
+        == []
+    )
+    chk = verify_packing(p.positions, p.radii, L, boundary)
+    assert chk.ok
+    if boundary == "walls":
+        assert np.all(p.positions >= p.radii[:, None]) and np.all(
+            p.positions <= L - p.radii[:, None]
+        )
+    else:
+        assert np.all((p.positions >= 0) & (p.positions < L))
+    if resolution is not None:
+        np.testing.assert_allclose(
+            p.positions / resolution, np.round(p.positions / resolution), atol=1e-9
+        )
+    assert p.packing_fraction == pytest.approx(np.sum(4 / 3 * np.pi * radii**3) / L**3)
+
+
+def test_same_seed_same_packing_other_seed_other_packing():
+    radii = mixed_radii(np.random.default_rng(1), 300)
+    a = pack_spheres(radii, 45.0, seed=5)
+    b = pack_spheres(radii, 45.0, seed=5)
+    c = pack_spheres(radii, 45.0, seed=6)
+    np.testing.assert_array_equal(a.positions, b.positions)
+    assert not np.allclose(a.positions, c.positions)
+
+
+def _stats(points, radii, L, periodic):
+    nn = naive_nearest_neighbour_distances(points, L if periodic else None)
+    wall = [min(min(c), min(L - v for v in c)) for c in points]
+    return np.mean(nn), np.mean(wall)
+
+
+@pytest.mark.parametrize("boundary", ["walls", "periodic"])
+def test_distribution_matches_the_papers_algorithm(boundary):
+    # same radii, several seeds: the kernel and the literal paper algorithm must give the
+    # same distribution of structures (mean nearest-neighbour distance, distance to walls)
+    rng = np.random.default_rng(2)
+    radii = np.concatenate([np.full(8, 2.5), np.full(60, 1.2), rng.uniform(0.5, 0.9, 80)])
+    L = 20.0
+    periodic = boundary == "periodic"
+    fast, slow = [], []
+    for s in range(12):
+        p = pack_spheres(radii, L, boundary=boundary, seed=100 + s)
+        fast.append(_stats(p.positions.tolist(), p.radii, L, periodic))
+        q = naive_pack(radii.tolist(), L, seed=200 + s, boundary=boundary)
+        assert len(q) == radii.size
+        slow.append(_stats([c[:3] for c in q], [c[3] for c in q], L, periodic))
+    fast, slow = np.array(fast), np.array(slow)
+    for k in range(2):
+        se = np.sqrt(fast[:, k].var(ddof=1) / 12 + slow[:, k].var(ddof=1) / 12)
+        assert abs(fast[:, k].mean() - slow[:, k].mean()) < 4 * se + 1e-3
+
+
+def test_rsa_saturation_of_equal_spheres():
+    # Random sequential addition of equal spheres saturates at a packing fraction of 0.3841
+    # (Torquato, Uche & Stillinger 2006, PRE 74, 061308). Periodic box of 16 diameters.
+    fractions = []
+    for seed in range(2):
+        p = pack_spheres(np.full(5000, 0.5), 16.0, boundary="periodic", seed=seed, on_jam="stop")
+        assert p.jammed and p.jam["criterion"] == "no_room"
+        assert verify_packing(p.positions, p.radii, 16.0, "periodic").ok
+        fractions.append(p.packing_fraction)
+    assert np.mean(fractions) == pytest.approx(0.3841, abs=0.006)
+
+
+def test_jam_raises_with_a_clear_message_or_stops():
+    radii = np.full(400, 1.0)
+    with pytest.raises(
+        JammingError,
+        match=r"diameter 2 um: \d+ of 400 placed, packing "
+        r"fraction 0\.\d+",
+    ):
+        pack_spheres(radii, 10.0, seed=0)
+    p = pack_spheres(radii, 10.0, seed=0, on_jam="stop")
+    assert p.jammed and 0 < p.n < 400 and p.jam["n_placed"] == p.n
+    assert p.jam["packing_fraction_reached"] == pytest.approx(p.packing_fraction)
+    assert verify_packing(p.positions, p.radii, 10.0).ok
+    # the paper's plain redraw loop can only give up by max_attempts
+    q = pack_spheres(radii, 10.0, seed=0, on_jam="stop", tracking=False, max_attempts=2000)
+    assert q.jammed and q.jam["criterion"] == "max_attempts"
+
+
+def test_lattice_saturation_is_exact():
+    # on a lattice the free-region search can prove that no lattice point is left
+    p = pack_spheres(np.full(3000, 1.0), 12.0, resolution=0.5, seed=1, on_jam="stop")
+    assert p.jam["criterion"] == "no_room"
+    pts = np.arange(2, 21) * 0.5  # every lattice point at least r = 1 from the walls
+    g = np.stack(np.meshgrid(pts, pts, pts, indexing="ij"), axis=-1).reshape(-1, 3)
+    d = np.sqrt(((g[:, None, :] - p.positions[None, :, :]) ** 2).sum(-1))
+    assert np.all((d < 2.0 - 1e-12).any(axis=1))  # every lattice point is blocked
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"radii": [1.0, -1.0], "box_edge": 10}, "positive"),
+        ({"radii": [6.0], "box_edge": 10}, "larger than the box"),
+        ({"radii": [3.0], "box_edge": 10, "boundary": "periodic"}, "box_edge/2"),
+        ({"radii": [1.0], "box_edge": 10, "boundary": "torus"}, "boundary"),
+        ({"radii": [1.0], "box_edge": 10, "resolution": 0.0}, "resolution"),
+        ({"radii": [1.0], "box_edge": float("nan")}, "box_edge"),
+    ],
+)
+def test_bad_input(kwargs, match):
+    with pytest.raises(CempackError, match=match):
+        pack_spheres(**kwargs)
+
+
+def test_verify_detects_overlaps_and_escapes():
+    pos = np.array([[5.0, 5, 5], [6.5, 5, 5], [0.5, 5, 5]])
+    chk = verify_packing(pos, [1.0, 1.0, 1.0], 10.0)
+    assert chk.n_overlapping_pairs == 1 and chk.max_overlap_um == pytest.approx(0.5)
+    assert chk.n_outside == 1 and not chk.ok
+    # periodic: spheres across the boundary overlap through the minimum image
+    chk = verify_packing(np.array([[0.2, 5, 5], [9.5, 5, 5]]), [0.5, 0.5], 10.0, "periodic")
+    assert chk.n_overlapping_pairs == 1
