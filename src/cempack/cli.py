@@ -7,6 +7,7 @@ ends with one sentence on stderr and exit code 2, never a traceback.
 from __future__ import annotations
 
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -380,6 +381,86 @@ def paper_cmd(
     for _k, f in r["regressions"].items():
         console.print(f"strength vs {f['x_name']}: R2 = {f['r2']:.3f} (paper {f['paper_r2']})")
     console.print(f"report: {out / 'report.md'}")
+
+
+@contextmanager
+def _progress_bar(label: str, enabled: bool):
+    """A rich progress bar with ETA; yields a callback(n_done, n_total) or None."""
+    if not enabled:
+        yield None
+        return
+    from rich.progress import (
+        BarColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    with Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total} particles"),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=err_console,
+        transient=True,
+    ) as bar:
+        task = bar.add_task(label, total=1)
+
+        def cb(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        yield cb
+
+
+@app.command("pack")
+def pack_cmd(
+    config: Annotated[Path, typer.Argument(help="Packing TOML file ([pack] and a mix).")],
+    out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/pack"),
+    seed: Annotated[int | None, typer.Option(help="Seed (overrides the file's).")] = None,
+    vtu: Annotated[bool, typer.Option("--vtu", help="Also write particles.vtu.")] = False,
+    json_: JsonOpt = False,
+) -> None:
+    """Pack a mix: population, largest-first placement, PC labels; writes particles + summary."""
+    from .io import load_pack_config
+    from .pipeline import run_pack, write_pack_outputs
+
+    spec, mix, raw = load_pack_config(config)
+    with _progress_bar("placing", not json_) as cb:
+        run = run_pack(spec, mix, seed=seed, progress=cb)
+    resolved = dict(raw, pack=run.spec.model_dump())
+    paths = write_pack_outputs(run, out, vtu=vtu, config=resolved)
+    summary = run.summary(resolved)
+    if json_:
+        _emit_json({**summary, "files": {k: str(v) for k, v in paths.items()}})
+        return
+    rows = [
+        [
+            m["material"],
+            m["n_requested"],
+            m["n_placed"],
+            m["requested_volume_fraction"],
+            m["realised_placed_fraction"],
+        ]
+        for m in summary["materials"]
+    ]
+    _table(
+        f"{mix.name}: {summary['n_placed']:,} particles in a {summary['box_edge_um']:g} um "
+        f"box ({summary['boundary']})",
+        ["material", "N requested", "N placed", "fraction requested", "fraction placed"],
+        rows,
+    )
+    att = summary["attempts"]
+    console.print(
+        f"solid fraction {summary['realised_solid_fraction']:.4f} of "
+        f"{summary['requested_solid_fraction']:.4f} requested; "
+        f"{att['attempts_per_sphere']:.1f} attempts per particle; "
+        f"{summary['timings_s']['total']:.1f} s"
+    )
+    if summary["jammed"]:
+        console.print(f"[yellow]jammed:[/yellow] {summary['jam']['message']}")
+    console.print(f"wrote {', '.join(str(p) for p in paths.values())}")
 
 
 class _null:

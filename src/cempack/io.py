@@ -51,6 +51,7 @@ __all__ = [
     "load_material",
     "load_mix",
     "load_optimize",
+    "load_pack_config",
     "read_table",
     "write_json",
     "format_validation_error",
@@ -285,18 +286,7 @@ def load_mix(path: str | Path) -> tuple[Mix, float]:
     """Load a mix TOML file; returns the :class:`Mix` and its compaction index K."""
     p = Path(path)
     spec = _validate(MixFile, load_toml(p), str(p)).mix
-    mats = []
-    for i, comp in enumerate(spec.components):
-        mats.append(
-            load_material(
-                resolve_material_path(comp.material, p.parent, f"{p}: mix.components[{i}].material")
-            )
-        )
-    try:
-        mix = Mix(mats, [c.fraction for c in spec.components], spec.name, spec.classes_per_decade)
-    except CempackError as exc:
-        raise ConfigError(f"{p}: {exc}") from None
-    return mix, spec.K
+    return mix_from_spec(spec, p.parent, str(p)), spec.K
 
 
 def load_optimize(path: str | Path) -> tuple[OptimizeSpec, list[Material]]:
@@ -310,6 +300,64 @@ def load_optimize(path: str | Path) -> tuple[OptimizeSpec, list[Material]]:
         for i, m in enumerate(spec.materials)
     ]
     return spec, mats
+
+
+class PackSpec(_Strict):
+    """The ``[pack]`` table of a packing config."""
+
+    mix: str | None = None
+    packing_density: Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False)]
+    d_min: Positive = 6.0
+    d_max: Positive | None = None
+    box_edge: Positive | None = None
+    boundary: Literal["walls", "periodic"] = "walls"
+    resolution: Positive | None = None
+    diameters: Literal["representative", "continuous"] = "representative"
+    classes_per_decade: Annotated[int, Field(ge=1, le=100)] = 10
+    seed: Annotated[int, Field(ge=0)] = 0
+    on_jam: Literal["raise", "stop"] = "raise"
+    max_attempts: Annotated[int, Field(ge=1)] = 1_000_000
+    algorithm: Literal["rsa"] = "rsa"
+
+
+class PackFile(_Strict):
+    pack: PackSpec
+    mix: MixSpec | None = None
+
+    @model_validator(mode="after")
+    def _one_mix(self) -> PackFile:
+        if (self.pack.mix is None) == (self.mix is None):
+            raise ValueError("give the mix either as pack.mix = 'file.toml' or as a [mix] table")
+        return self
+
+
+def mix_from_spec(spec: MixSpec, base: Path, source: str) -> Mix:
+    """Build a :class:`Mix` from a validated ``[mix]`` table (materials relative to base)."""
+    mats = []
+    for i, comp in enumerate(spec.components):
+        mats.append(
+            load_material(
+                resolve_material_path(
+                    comp.material, base, f"{source}: mix.components[{i}].material"
+                )
+            )
+        )
+    try:
+        return Mix(mats, [c.fraction for c in spec.components], spec.name, spec.classes_per_decade)
+    except CempackError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
+
+
+def load_pack_config(path: str | Path) -> tuple[PackSpec, Mix, dict[str, Any]]:
+    """Load a packing config: the ``[pack]`` spec, the mix, and the raw TOML (for records)."""
+    p = Path(path)
+    raw = load_toml(p)
+    spec = _validate(PackFile, raw, str(p))
+    if spec.mix is not None:
+        mix = mix_from_spec(spec.mix, p.parent, str(p))
+    else:
+        mix, _ = load_mix(p.parent / spec.pack.mix)
+    return spec.pack, mix, raw
 
 
 def read_table(path: str | Path) -> dict[str, list[str]]:
@@ -358,4 +406,121 @@ def write_json(path: str | Path, data: Any) -> Path:
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     p.write_text(to_json(data) + "\n")
+    return p
+
+
+# ---------------------------------------------------------------------- particle files
+def write_particles(
+    path: str | Path,
+    positions: np.ndarray,
+    radii: np.ndarray,
+    material: np.ndarray,
+    material_names: list[str],
+    is_pc: np.ndarray,
+    metadata: dict[str, Any] | None = None,
+) -> Path:
+    """Write particles to Parquet: columns x, y, z, r (um), material, is_pc.
+
+    ``material`` holds indices into ``material_names`` (stored dictionary-encoded).
+    ``metadata`` is stored as JSON in the file's schema metadata under ``cempack``.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    mat = pa.DictionaryArray.from_arrays(
+        pa.array(np.asarray(material, dtype=np.int32)), pa.array(material_names)
+    )
+    table = pa.table(
+        {
+            "x": positions[:, 0],
+            "y": positions[:, 1],
+            "z": positions[:, 2],
+            "r": radii,
+            "material": mat,
+            "is_pc": np.asarray(is_pc, dtype=bool),
+        }
+    )
+    if metadata is not None:
+        table = table.replace_schema_metadata({"cempack": to_json(metadata)})
+    pq.write_table(table, p)
+    return p
+
+
+def read_particles(path: str | Path) -> dict[str, Any]:
+    """Read a particle file written by :func:`write_particles` (Parquet or CSV).
+
+    Returns a dict with ``positions`` (N, 3), ``radii``, ``material`` (names), ``is_pc`` and
+    ``metadata`` (the stored JSON, if any).
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise CempackError(f"no particle file {str(p)!r}")
+    if p.suffix == ".csv":
+        table = read_table(p)
+        pos = np.column_stack([numeric_column(table, c, str(p)) for c in ("x", "y", "z")])
+        return {
+            "positions": pos,
+            "radii": numeric_column(table, "r", str(p)),
+            "material": np.asarray(table.get("material", [""] * len(pos))),
+            "is_pc": np.asarray([v.lower() in ("1", "true") for v in table["is_pc"]]),
+            "metadata": {},
+        }
+    import pyarrow.parquet as pq
+
+    try:
+        t = pq.read_table(p)
+    except Exception as exc:  # pyarrow raises several types for a bad file
+        raise CempackError(f"{p}: not a readable Parquet particle file ({exc})") from None
+    for c in ("x", "y", "z", "r", "is_pc"):
+        if c not in t.column_names:
+            raise CempackError(f"{p}: particle file lacks column {c!r}")
+    meta = t.schema.metadata or {}
+    return {
+        "positions": np.column_stack([t[c].to_numpy() for c in ("x", "y", "z")]),
+        "radii": t["r"].to_numpy(),
+        "material": np.asarray(t["material"].to_pylist())
+        if "material" in t.column_names
+        else np.full(t.num_rows, ""),
+        "is_pc": t["is_pc"].to_numpy(zero_copy_only=False),
+        "metadata": json.loads(meta[b"cempack"]) if b"cempack" in meta else {},
+    }
+
+
+def write_particles_csv(path: str | Path, positions, radii, material_names_per_particle, is_pc):
+    """Write particles as CSV (x, y, z, r, material, is_pc)."""
+    p = Path(path)
+    with p.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["x", "y", "z", "r", "material", "is_pc"])
+        for (x, y, z), r, m, pc in zip(
+            positions, radii, material_names_per_particle, is_pc, strict=True
+        ):
+            w.writerow([f"{x:.6f}", f"{y:.6f}", f"{z:.6f}", f"{r:.6f}", m, int(pc)])
+    return p
+
+
+def write_vtu(path: str | Path, positions, radii, material, is_pc) -> Path:
+    """Write particles as a VTK unstructured grid of vertices (meshio) for ParaView.
+
+    Point data: ``radius`` (um), ``diameter``, ``material`` (index) and ``is_pc`` (0/1). In
+    ParaView: Glyph filter, glyph type Sphere, scale by ``diameter`` with scale factor 1
+    (the sphere glyph has diameter 1), colour by ``is_pc``.
+    """
+    import meshio
+
+    p = Path(path)
+    n = len(radii)
+    mesh = meshio.Mesh(
+        points=np.asarray(positions, dtype=float),
+        cells=[("vertex", np.arange(n, dtype=np.int64).reshape(-1, 1))],
+        point_data={
+            "radius": np.asarray(radii, dtype=float),
+            "diameter": 2 * np.asarray(radii, dtype=float),
+            "material": np.asarray(material, dtype=np.int32),
+            "is_pc": np.asarray(is_pc, dtype=np.int8),
+        },
+    )
+    meshio.write(p, mesh, binary=True)
     return p

@@ -334,3 +334,62 @@ def _report(r: dict) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def paper_mix(p: PaperPaste, materials=None, K: float = 9.0, decimals: int = 3):
+    """The solid blend used for a paste: its PC fraction, and the filler blend of maximum CPM
+    packing density at that PC fraction (the paper does not give its filler split).
+
+    Fractions are rounded to ``decimals`` (the largest filler absorbs the rounding).
+    """
+    import numpy as np
+
+    from .materials import Mix
+    from .optimize import maximize_packing
+
+    mats = materials if materials is not None else load_paper_materials()
+    best = maximize_packing(mats, K, fixed={0: p.pc_fraction})
+    f = np.round(best.fractions, decimals)
+    f[0] = p.pc_fraction
+    k = 1 + int(np.argmax(f[1:]))
+    f[k] = round(1.0 - f.sum() + f[k], decimals)
+    keep = [0] + [i for i in range(1, len(mats)) if f[i] > 0]
+    return Mix([mats[i] for i in keep], [float(f[i]) for i in keep], name=p.mix)
+
+
+def paper_pack_toml(p: PaperPaste, mix, material_dir: str = "../materials") -> str:
+    """Text of ``examples/paper/<mix>.toml`` for one paste."""
+    stems = {name: stem for stem, name in load_paper_materials_by_stem().items()}
+    lines = [
+        f"# Paste {p.mix} of the paper (series {p.series}): solid PC fraction {p.pc_fraction:g}",
+        f"# (Tables 2-3), packing density {p.pd_exp:g} (Table 4, measured after Lowke et al.).",
+        "# Filler blend: the densest by the CPM (K = 9) at this PC fraction among the example",
+        "# materials (the paper does not give its split); made by cempack.paper.paper_mix.",
+        "# The container, d_min and placement are the paper's (section 7).",
+        "[pack]",
+        f"packing_density = {p.pd_exp:g}",
+        "d_min = 6.0                  # um, PSDs cut below",
+        'boundary = "walls"          # each centre at least its radius from every wall',
+        "resolution = 1.0             # um lattice for the centres",
+        'diameters = "representative"',
+        "classes_per_decade = 10",
+        "seed = 0",
+        'on_jam = "stop"              # report how far the random placement gets',
+        "",
+        "[mix]",
+        f'name = "{p.mix}"',
+    ]
+    for m, f in zip(mix.materials, mix.fractions, strict=True):
+        lines += [
+            "",
+            "[[mix.components]]",
+            f'material = "{material_dir}/{stems[m.name]}.toml"',
+            f"fraction = {f:g}",
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def load_paper_materials_by_stem() -> dict[str, str]:
+    """{file stem: material name} of the shipped example materials."""
+    mats = load_paper_materials()
+    return {stem: m.name for stem, m in zip(PAPER_MATERIAL_FILES, mats, strict=True)}

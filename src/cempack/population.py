@@ -10,7 +10,8 @@ fraction) and solid volume fractions :math:`f_m` of the materials, the volume of
 
 .. math:: V_{mk} = PD \; V \; f_m \; [Q_m(b_k) - Q_m(a_k)],
 
-so material *m* contributes :math:`PD\,V\,f_m\,(1 - Q_m(d_{min}))` in all. Counts are
+so material *m* contributes :math:`PD\,V\,f_m\,(Q_m(d_{max}) - Q_m(d_{min}))` in all (the
+shares cut below ``d_min`` and above ``d_max`` are reported). Counts are
 rounded coarse to fine, each class carrying its rounding residual down to the next finer one,
 so that each material's placed volume matches its target to within half a particle of its
 finest class. The particle diameters are the class diameters (geometric mean of the bounds;
@@ -114,6 +115,8 @@ class Population:
                     "is_pc": bool(self.is_pc[k]),
                     "fraction_of_solids": float(self.fractions[k]),
                     "n": int(self.counts[:, k].sum()),
+                    "psd_share_removed_below_d_min": self.meta["removed_below_d_min"][k],
+                    "psd_share_removed_above_d_max": self.meta["removed_above_d_max"][k],
                     "requested_volume_fraction": float(self.target_volume[k] / self.box_volume),
                     "realised_volume_fraction": float(self.realised_volume[k] / self.box_volume),
                 }
@@ -217,7 +220,8 @@ def build_population(
         raise CempackError(f"box_edge must be a positive number of um, got {box_edge!r}")
     if L < d_hi:
         raise CempackError(
-            f"box_edge {L:g} um is smaller than the largest particle size {d_hi:g} um"
+            f"box_edge {L:g} um is smaller than the largest particle size {d_hi:g} um "
+            "(enlarge the box or cut the PSDs with d_max)"
         )
     edges = geometric_edges(d_min, d_hi, classes_per_decade)[::-1].copy()  # coarse to fine
     n_cls, n_mat = edges.size - 1, len(mix.materials)
@@ -225,18 +229,14 @@ def build_population(
     counts = np.zeros((n_cls, n_mat), dtype=np.int64)
     target = np.zeros(n_mat)
     realised = np.zeros(n_mat)
+    removed = np.zeros((n_mat, 2))
     rng = np.random.default_rng(seed)
     radii_parts, cls_parts, mat_parts = [], [], []
     class_d = np.sqrt(edges[:-1] * edges[1:])
     for m, (mat, f) in enumerate(zip(mix.materials, mix.fractions, strict=True)):
         q = mat.psd.passing_at(edges)
         vol_k = packing_density * V * f * (q[:-1] - q[1:])
-        above = mat.psd.passing_at(d_hi)
-        if 1 - above > 1e-9:
-            raise CempackError(
-                f"material {mat.name!r} has {100 * (1 - above):.3g} % of its "
-                f"volume above d_max = {d_hi:g} um"
-            )
+        removed[m] = (float(q[-1]), float(1.0 - q[0]))  # below d_min, above d_max
         target[m] = vol_k.sum()
         carry = 0.0
         for k in range(n_cls):
@@ -283,7 +283,11 @@ def build_population(
         realised_volume=realised,
         diameters=diameters,
         seed=int(seed),
-        meta={"classes_per_decade": classes_per_decade},
+        meta={
+            "classes_per_decade": classes_per_decade,
+            "removed_below_d_min": removed[:, 0].tolist(),
+            "removed_above_d_max": removed[:, 1].tolist(),
+        },
     )
 
 
@@ -299,7 +303,8 @@ def assign_labels(class_index: ArrayLike, counts: ArrayLike, seed: int = 0) -> N
     class_index : array_like (N,)
         Size class of each (placed) particle.
     counts : array_like (n_classes, n_materials)
-        Particles of each material per class; must add up to the class sizes.
+        Particles of each material per class. A class may hold fewer particles than its
+        counts (placement stopped by jamming): it then gets a random subset of the labels.
     seed : int
 
     Returns
@@ -309,12 +314,13 @@ def assign_labels(class_index: ArrayLike, counts: ArrayLike, seed: int = 0) -> N
     cls = np.asarray(class_index, dtype=np.int64)
     cnt = np.asarray(counts, dtype=np.int64)
     sizes = np.bincount(cls, minlength=cnt.shape[0])
-    if sizes.size != cnt.shape[0] or np.any(sizes != cnt.sum(axis=1)):
-        raise CempackError("label counts do not add up to the particles of each class")
+    if sizes.size != cnt.shape[0] or np.any(sizes > cnt.sum(axis=1)):
+        raise CempackError("a size class holds more particles than its label counts")
     rng = np.random.default_rng(seed)
     out = np.empty(cls.size, dtype=np.int64)
     for k in np.flatnonzero(sizes):
         idx = np.flatnonzero(cls == k)
-        labels = np.repeat(np.arange(cnt.shape[1]), cnt[k])
-        out[idx] = rng.permutation(labels)
+        labels = rng.permutation(np.repeat(np.arange(cnt.shape[1]), cnt[k]))
+        # a class cut short by jamming keeps a random subset of its labels
+        out[idx] = labels[: idx.size]
     return out

@@ -188,6 +188,57 @@ def box_excluded(
     return False
 
 
+@nb.njit(cache=True)
+def gather(
+    cx,
+    cy,
+    cz,
+    reach0,
+    buf,
+    pos,
+    band_R,
+    band_cs,
+    band_n,
+    band_off,
+    band_count,
+    head,
+    nxt,
+    L,
+    periodic,
+):
+    """Indices of spheres j with |c - x_j| <= reach0 + R_b on every axis, into ``buf``.
+
+    Returns (buffer, count); the buffer grows when full.
+    """
+    cnt = 0
+    for b in range(band_R.size):
+        if band_count[b] == 0:
+            continue
+        reach = reach0 + band_R[b]
+        cs = band_cs[b]
+        n = band_n[b]
+        off = band_off[b]
+        x0, x1, wx = _cell_range(cx, reach, cs, n, periodic)
+        y0, y1, wy = _cell_range(cy, reach, cs, n, periodic)
+        z0, z1, wz = _cell_range(cz, reach, cs, n, periodic)
+        for kz in range(z0, z1 + 1):
+            iz = kz % n if wz else kz
+            for ky in range(y0, y1 + 1):
+                iy = ky % n if wy else ky
+                for kx in range(x0, x1 + 1):
+                    ix = kx % n if wx else kx
+                    j = head[off + (iz * n + iy) * n + ix]
+                    while j >= 0:
+                        if cnt == buf.size:
+                            nb_ = np.empty(2 * buf.size, dtype=buf.dtype)
+                            nb_[: buf.size] = buf
+                            buf = nb_
+                        buf[cnt] = j
+                        cnt += 1
+                        j = nxt[j]
+    return buf, cnt
+
+
 @nb.njit(cache=True, inline="always")
 def band_of(r, band_R):
     """Band b with R_b / 2 < r <= R_b (the last band takes anything smaller)."""
@@ -368,6 +419,7 @@ def place_group(
             weight[lv] = size[lv] ** 3
     placed = 0
     x = y = z = 0.0
+    buf = np.empty(256, dtype=np.int64)
     for i in range(start, stop):
         r = rad[i]
         attempts = 0
@@ -507,11 +559,33 @@ def place_group(
                 continue
             if fails[lv, k] < split_after:
                 continue
-            # split the entry in 8 and keep the children not excluded by a single sphere
+            # split the entry in 8 and keep the children not excluded by a single sphere:
+            # one gather around the parent finds every sphere that can exclude a child
             _remove(codes, fails, cnt, lv, k)
             stats[ST_SPLITS] += 1
             cs = 0.5 * s
             ce = cs - h if h > 0.0 else cs
+            hc = 0.5 * ce
+            pcx = ox + 0.5 * cs + hc
+            pcy = oy + 0.5 * cs + hc
+            pcz = oz + 0.5 * cs + hc
+            buf, nbuf = gather(
+                pcx,
+                pcy,
+                pcz,
+                r_lo,
+                buf,
+                pos,
+                band_R,
+                band_cs,
+                band_n,
+                band_off,
+                band_count,
+                head,
+                nxt,
+                L,
+                periodic,
+            )
             for c in range(8):
                 jx = 2 * ix + (c & 1)
                 jy = 2 * iy + ((c >> 1) & 1)
@@ -523,26 +597,19 @@ def place_group(
                     and _inside_allowed(pz, ce, r_lo, L, periodic)
                 ):
                     continue
-                if box_excluded(
-                    px + 0.5 * ce,
-                    py + 0.5 * ce,
-                    pz + 0.5 * ce,
-                    0.5 * ce,
-                    r_lo,
-                    pos,
-                    rad,
-                    band_R,
-                    band_cs,
-                    band_n,
-                    band_off,
-                    band_count,
-                    head,
-                    nxt,
-                    L,
-                    periodic,
-                ):
-                    continue
-                codes, fails = _push(codes, fails, cnt, lv + 1, _pack(jx, jy, jz))
+                qx, qy, qz = px + hc, py + hc, pz + hc
+                excluded = False
+                for q in range(nbuf):
+                    j = buf[q]
+                    dx = abs(_delta(qx, pos[j, 0], L, periodic)) + hc
+                    dy = abs(_delta(qy, pos[j, 1], L, periodic)) + hc
+                    dz = abs(_delta(qz, pos[j, 2], L, periodic)) + hc
+                    sr = r_lo + rad[j]
+                    if dx * dx + dy * dy + dz * dz <= sr * sr:
+                        excluded = True
+                        break
+                if not excluded:
+                    codes, fails = _push(codes, fails, cnt, lv + 1, _pack(jx, jy, jz))
         pos[i, 0] = x
         pos[i, 1] = y
         pos[i, 2] = z

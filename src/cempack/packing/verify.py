@@ -49,22 +49,33 @@ def verify_packing(
     periodic = boundary == "periodic"
     if periodic:
         outside = np.any((x < 0) | (x >= L), axis=1)
-        tree = cKDTree(np.mod(x, L), boxsize=L)
+        xs = np.mod(x, L)
     else:
         outside = np.any((x < r[:, None] - tol) | (x > L - r[:, None] + tol), axis=1)
-        tree = cKDTree(x)
+        xs = x
+    # pairs are searched band by band (radii within a factor 2), so that the search radius
+    # fits the sizes involved instead of twice the largest radius for every pair
+    band = np.floor(np.log2(r.max() / r)).astype(np.int64) if r.size else r
+    trees, members, r_band = [], [], []
+    for b in np.unique(band):
+        idx = np.flatnonzero(band == b)
+        members.append(idx)
+        r_band.append(r[idx].max())
+        trees.append(cKDTree(xs[idx], boxsize=L if periodic else None))
     n_pairs, worst = 0, 0.0
-    if r.size > 1:
-        pairs = tree.query_pairs(2 * r.max(), output_type="ndarray")
-        if pairs.size:
-            d = x[pairs[:, 0]] - x[pairs[:, 1]]
-            if periodic:
-                d -= L * np.round(d / L)
-            dist = np.sqrt(np.sum(d * d, axis=1))
-            over = r[pairs[:, 0]] + r[pairs[:, 1]] - dist
+    for a in range(len(trees)):
+        for b in range(a, len(trees)):
+            m = trees[a].sparse_distance_matrix(trees[b], r_band[a] + r_band[b],
+                                                output_type="ndarray")
+            if m.size == 0:
+                continue
+            i, j = members[a][m["i"]], members[b][m["j"]]
+            keep = i < j if a == b else np.ones(i.size, dtype=bool)
+            over = (r[i] + r[j] - m["v"])[keep & (i != j)]
             bad = over > tol
-            n_pairs = int(np.count_nonzero(bad))
-            worst = float(over[bad].max()) if n_pairs else 0.0
+            n_pairs += int(np.count_nonzero(bad))
+            if bad.any():
+                worst = max(worst, float(over[bad].max()))
     return PackingCheck(
         n=int(r.size),
         n_overlapping_pairs=n_pairs,
