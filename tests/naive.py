@@ -148,3 +148,20 @@ def naive_overlapping_pairs(positions, radii, box_edge=None):
             if math.sqrt(sum(v * v for v in d)) < radii[i] + radii[j] - 1e-9:
                 bad.append((i, j))
     return bad
+
+
+# ---------------------------------------------------------------------- spacing
+def naive_knn_distances(points, k, box_edge=None):
+    """For each point, the sorted distances to its k nearest other points (brute force)."""
+    out = []
+    for i, p in enumerate(points):
+        ds = []
+        for j, q in enumerate(points):
+            if i == j:
+                continue
+            d = [p[c] - q[c] for c in range(3)]
+            if box_edge is not None:
+                d = [v - box_edge * round(v / box_edge) for v in d]
+            ds.append(math.sqrt(sum(v * v for v in d)))
+        out.append(sorted(ds)[:k])
+    return out

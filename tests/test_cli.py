@@ -131,10 +131,28 @@ def test_every_subcommand_has_help():
 
 
 def test_paper_study_writes_report(run_cli, tmp_path):
-    code, out, _ = run_cli("paper", "--out", tmp_path, "--json")
-    assert code == 0
+    # a small container (200 um, PSDs cut at 100 um) keeps the test quick
+    code, out, err = run_cli("paper", "--out", tmp_path, "--box", "200", "--k", "30", "--json")
+    assert code == 0, err
     d = json.loads(out)
     assert len(d["pastes"]) == 7
-    for name in ("paper.json", "report.md", "grading_curves.png", "regressions.png"):
+    for name in (
+        "paper.json",
+        "report.md",
+        "grading_curves.png",
+        "regressions_table4.png",
+        "fig6_spacing.png",
+        "fig7_strength_vs_spacing.png",
+    ):
         assert (tmp_path / name).stat().st_size > 100
-    assert json.loads((tmp_path / "paper.json").read_text())["pastes"][0]["mix"] == "M_C28_0.60"
+    saved = json.loads((tmp_path / "paper.json").read_text())
+    assert saved["pastes"][0]["mix"] == "M_C28_0.60"
+    for row in saved["pastes"]:
+        run = row["simulation"]["runs"][0]
+        assert run["n_placed"] == run["n_requested"] and not run["jammed"]
+        assert run["box_edge_um"] == 200.0
+        sp = run["spacing"]
+        assert sp["k"] == 30 and 0.9 < sp["ratio_to_baseline"] < 1.3
+    assert "simulated_nn_um" in saved["regressions"]
+    report = (tmp_path / "report.md").read_text()
+    assert "Packing simulation" in report and "Discussion" in report

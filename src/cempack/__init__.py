@@ -9,6 +9,10 @@ The public API follows the pipeline (PSD -> mix -> CPM / paste -> statistics):
 * :mod:`cempack.paste` - paste design per m3.
 * :mod:`cempack.compaction` - experimental packing density (compaction test).
 * :mod:`cempack.stats` - strength regressions.
+* :mod:`cempack.population` - mix + PD + box -> particles per size class; PC labels.
+* :mod:`cempack.packing` - :func:`pack_spheres`, the paper's placement, compiled.
+* :mod:`cempack.spacing` - :func:`knn_spacing`, k-NN PC spacing and baselines.
+* :mod:`cempack.pipeline` - :func:`run` (config -> packing -> spacing -> summary).
 * :mod:`cempack.paper` - the paper's pastes and the reproduction of its study.
 """
 
@@ -18,7 +22,10 @@ from importlib.metadata import PackageNotFoundError, version
 
 from .errors import CempackError, ConfigError, JammingError, PSDError
 from .materials import Material, Mix
+from .packing import pack_spheres, verify_packing
+from .pipeline import Result, run
 from .psd import PSD, read_psd
+from .spacing import knn_spacing
 
 try:
     __version__ = version("cempack")
@@ -26,6 +33,11 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0.0.0+unknown"
 
 __all__ = [
+    "pack_spheres",
+    "verify_packing",
+    "knn_spacing",
+    "run",
+    "Result",
     "PSD",
     "read_psd",
     "Material",

@@ -348,39 +348,150 @@ def fit_cmd(
 def paper_cmd(
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/paper"),
     materials: Annotated[Path | None, typer.Option(help="Folder of material TOML files.")] = None,
+    seeds: Annotated[int, typer.Option(help="Seeds per paste (seed-to-seed spread).")] = 1,
+    box: Annotated[
+        float | None,
+        typer.Option(help="Container edge in um (default: the paper's 2 x d_max = 1000)."),
+    ] = None,
+    full: Annotated[
+        bool,
+        typer.Option(
+            "--full", help="The paper's full 1000 um container (the default; overrides --box)."
+        ),
+    ] = False,
+    no_simulation: Annotated[
+        bool, typer.Option("--no-simulation", help="Only the analytic part.")
+    ] = False,
+    k: Annotated[int, typer.Option(help="PC neighbours per PC particle.")] = 100,
     json_: JsonOpt = False,
 ) -> None:
-    """Reproduce the paper's study with the example materials; writes a report and figures."""
+    """Reproduce the paper's study: mix design, CPM, packings, PC spacing, regressions."""
     from .paper import run_study
 
-    with console.status("running the paper's study", spinner="dots") if not json_ else _null():
-        r = run_study(out, materials)
+    if seeds < 1:
+        raise CempackError(f"--seeds must be >= 1, got {seeds}")
+    status = console.status("the paper's study", spinner="dots") if not json_ else _null()
+    with status as st:
+
+        def note(text: str) -> None:
+            if st is not None:
+                st.update(f"packing {text}")
+
+        r = run_study(
+            out,
+            materials,
+            box_edge=None if full else box,
+            seeds=seeds,
+            k=k,
+            simulate=not no_simulation,
+            progress=note,
+        )
     if json_:
         _emit_json(r)
         return
     rows = []
     for p in r["pastes"]:
+        sim = p.get("simulation", {})
         rows.append(
             [
                 p["mix"],
                 p["pc_fraction"],
-                p["design"]["volume_pc_dm3"],
-                p["paper"]["volume_pc_dm3"],
-                p["design"]["wc"],
-                p["paper"]["wc"],
-                p["cpm"]["phi"],
                 p["paper"]["pd_exp"],
+                p["design"]["wc"],
+                p["cpm"]["phi"],
+                sim["runs"][0]["n_placed"] if sim else "-",
+                sim.get("mean_um", "-") if sim else "-",
+                sim.get("std_um", "-") if sim else "-",
+                sim.get("poisson_baseline_um", "-") if sim else "-",
+                p["paper"]["nn100_um"],
                 p["paper"]["cs_mpa"],
             ]
         )
     _table(
         "The paper's seven pastes",
-        ["mix", "PC frac", "V_pc dm3", "paper", "w/c", "paper", "CPM Phi", "PD exp", "CS MPa"],
+        [
+            "mix",
+            "PC",
+            "PD",
+            "w/c",
+            "CPM Phi",
+            "N placed",
+            "100NN mean",
+            "std",
+            "baseline",
+            "paper",
+            "CS MPa",
+        ],
         rows,
     )
-    for _k, f in r["regressions"].items():
+    for _key, f in r["regressions"].items():
         console.print(f"strength vs {f['x_name']}: R2 = {f['r2']:.3f} (paper {f['paper_r2']})")
     console.print(f"report: {out / 'report.md'}")
+
+
+@app.command("run")
+def run_cmd(
+    config: Annotated[Path, typer.Argument(help="Run TOML file ([pack], a mix, [spacing]).")],
+    out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/run"),
+    seed: Annotated[int | None, typer.Option(help="Seed (overrides the file's).")] = None,
+    k: Annotated[int | None, typer.Option(help="PC neighbours (overrides the file's).")] = None,
+    vtu: Annotated[bool, typer.Option("--vtu", help="Also write particles.vtu.")] = False,
+    json_: JsonOpt = False,
+) -> None:
+    """Population, packing, labels, PC spacing, summary and figures in one go."""
+    from .pipeline import run
+
+    with _progress_bar("placing", not json_) as cb:
+        res = run(config, out, seed=seed, k=k, progress=cb, vtu=vtu)
+    if json_:
+        _emit_json({**res.summary, "files": {n: str(p) for n, p in res.files.items()}})
+        return
+    sp = res.spacing
+    console.print(
+        f"{res.summary['n_placed']:,} particles, solid fraction "
+        f"{res.summary['realised_solid_fraction']:.4f}; {sp.n:,} PC particles"
+    )
+    console.print(
+        f"{sp.k}-NN PC distance: mean {sp.mean:.3f} um, std {sp.std:.3f} um "
+        f"(spread of per-particle means {sp.spread:.3f}); Poisson baseline "
+        f"{sp.baseline:.3f} um (ratio {sp.ratio_to_baseline:.3f})"
+    )
+    if sp.guarded is not None:
+        console.print(
+            f"guard zone: {sp.n_guarded:,} particles kept, mean "
+            f"{sp.guarded['mean']:.3f} um, std {sp.guarded['std']:.3f} um"
+        )
+    console.print(f"wrote {out}")
+
+
+@app.command("spacing")
+def spacing_cmd(
+    folder: Annotated[Path, typer.Argument(help="Folder written by cempack pack.")],
+    k: Annotated[int, typer.Option(help="PC neighbours per PC particle.")] = 100,
+    surface: Annotated[bool, typer.Option("--surface", help="Surface gaps d - r_i - r_j.")] = False,
+    json_: JsonOpt = False,
+) -> None:
+    """k-NN PC spacing of an existing packing; adds a spacing section to its summary.json."""
+    from .pipeline import spacing_of_files
+
+    sp = spacing_of_files(folder, k, surface)
+    if json_:
+        _emit_json(sp)
+        return
+    rows = [
+        ["mean (all distances pooled) [um]", sp["mean_um"]],
+        ["std [um]", sp["std_um"]],
+        ["spread of per-particle means [um]", sp["spread_um"]],
+        ["Poisson baseline [um]", sp["poisson_baseline_um"]],
+        ["ratio to baseline", sp["ratio_to_baseline"]],
+        ["PC particles", sp["n_particles"]],
+    ]
+    if sp["guarded"] is not None:
+        rows += [
+            ["guarded mean [um]", sp["guarded"]["mean"]],
+            ["guarded particles", sp["n_guarded"]],
+        ]
+    _table(f"{sp['k']}-NN PC spacing ({sp['kind']}, {sp['boundary']})", ["quantity", "value"], rows)
 
 
 @contextmanager

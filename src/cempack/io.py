@@ -320,9 +320,18 @@ class PackSpec(_Strict):
     algorithm: Literal["rsa"] = "rsa"
 
 
+class SpacingSpec(_Strict):
+    """The ``[spacing]`` table: k-NN PC spacing options."""
+
+    k: Annotated[int, Field(ge=1, le=10_000)] = 100
+    surface: bool = False
+    cross: bool = False
+
+
 class PackFile(_Strict):
     pack: PackSpec
     mix: MixSpec | None = None
+    spacing: SpacingSpec = SpacingSpec()
 
     @model_validator(mode="after")
     def _one_mix(self) -> PackFile:
@@ -350,6 +359,12 @@ def mix_from_spec(spec: MixSpec, base: Path, source: str) -> Mix:
 
 def load_pack_config(path: str | Path) -> tuple[PackSpec, Mix, dict[str, Any]]:
     """Load a packing config: the ``[pack]`` spec, the mix, and the raw TOML (for records)."""
+    spec, mix, raw = load_run_config(path)
+    return spec.pack, mix, raw
+
+
+def load_run_config(path: str | Path) -> tuple[PackFile, Mix, dict[str, Any]]:
+    """Load a run config: all its tables (pack, spacing), the mix, and the raw TOML."""
     p = Path(path)
     raw = load_toml(p)
     spec = _validate(PackFile, raw, str(p))
@@ -357,7 +372,7 @@ def load_pack_config(path: str | Path) -> tuple[PackSpec, Mix, dict[str, Any]]:
         mix = mix_from_spec(spec.mix, p.parent, str(p))
     else:
         mix, _ = load_mix(p.parent / spec.pack.mix)
-    return spec.pack, mix, raw
+    return spec, mix, raw
 
 
 def read_table(path: str | Path) -> dict[str, list[str]]:

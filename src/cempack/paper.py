@@ -123,68 +123,132 @@ def load_paper_materials(materials_dir: str | Path | None = None):
     return [load_material(d / f"{stem}.toml") for stem in PAPER_MATERIAL_FILES]
 
 
+def paper_pack_spec(
+    p: PaperPaste,
+    *,
+    seed: int = 0,
+    box_edge: float | None = None,
+    d_min: float = 6.0,
+    resolution: float | None = 1.0,
+):
+    """The paper's placement for one paste (section 7): PD from Table 4, d_min 6 um, a cube of
+    2 x d_max, walls, 1 um lattice, largest first; stops (and says so) if the random
+    placement jams. A smaller ``box_edge`` cuts the PSDs at ``box_edge / 2``, keeping the
+    paper's ratio of container to largest particle (the cut volume is reported)."""
+    from .io import PackSpec
+
+    return PackSpec(
+        packing_density=p.pd_exp,
+        d_min=d_min,
+        d_max=None if box_edge is None else box_edge / 2.0,
+        box_edge=box_edge,
+        boundary="walls",
+        resolution=resolution,
+        diameters="representative",
+        classes_per_decade=10,
+        seed=seed,
+        on_jam="stop",
+    )
+
+
 def run_study(
     out_dir: str | Path,
     materials_dir: str | Path | None = None,
+    *,
     K: float = 9.0,
     d_min: float = 6.0,
+    box_edge: float | None = None,
+    seeds: int = 1,
+    k: int = 100,
+    simulate: bool = True,
+    progress=None,
 ) -> dict:
-    """Reproduce the analytic part of the paper's study and write a report.
+    """Reproduce the paper's study with the example materials and write a report.
 
     For each of the seven pastes: the mix design recomputed (Tables 2-3) next to the printed
-    one; the densest blend of the four fillers at the paste's PC fraction by the CPM
-    (section 3) with its packing density and the paper-defined cement spacing factor; and the
-    regressions of strength on the 100NN distance and on w/c (Figures 5 and 7).
+    one; the densest filler blend at the paste's PC fraction by the CPM (section 3), its
+    packing density and the paper-defined cement spacing factor; and, with ``simulate``, the
+    packing at the measured PD (Table 4) as the paper does (section 7), the PC labels and the
+    mean and std of the distances from each PC particle to its ``k`` nearest PC neighbours,
+    next to the Poisson baseline and the paper's value, for ``seeds`` seeds. Then the
+    regressions of strength on simulated spacing and on w/c (Figures 5 and 7).
 
-    Writes ``paper.json``, ``report.md``, ``grading_curves.png`` and ``regressions.png`` into
-    ``out_dir`` and returns the content of ``paper.json``.
+    Writes ``paper.json``, ``report.md`` and figures into ``out_dir``; returns paper.json's
+    content. ``progress(text)`` is called as each paste starts.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import numpy as np
 
     from . import __version__
     from .io import write_json
     from .optimize import maximize_packing
     from .paste import cement_spacing_factor_paper
-    from .psd import plot_grading
+    from .pipeline import pc_spacing, run_pack, versions
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     pastes = paper_pastes()
     mats = load_paper_materials(materials_dir)
     rows = []
+    hist = {}
     for p in pastes:
         design = reproduce_paste(p)
         best = maximize_packing(mats, K, fixed={0: p.pc_fraction})
-        rows.append(
-            {
-                "mix": p.mix,
-                "series": p.series,
-                "pc_fraction": p.pc_fraction,
-                "paper": {
-                    "volume_pc_dm3": p.volume_pc_dm3,
-                    "mass_pc_kg": p.mass_pc_kg,
-                    "mass_water_kg": p.mass_water_kg,
-                    "wc": p.wc,
-                    "pd_exp": p.pd_exp,
-                    "cs_mpa": p.cs_mpa,
-                    "nn100_um": p.nn100_um,
-                    "air_percent": p.air_percent,
-                },
-                "design": design.to_dict(),
-                "cpm": {
-                    "K": K,
-                    "densest_filler_blend": best.to_dict()["fractions"],
-                    "phi": best.phi,
-                    "gamma": best.gamma,
-                    "csf_paper_definition": cement_spacing_factor_paper(
-                        design.volume_pc_dm3 / 1000.0, best.phi
-                    ),
-                },
-            }
-        )
+        row = {
+            "mix": p.mix,
+            "series": p.series,
+            "pc_fraction": p.pc_fraction,
+            "paper": {
+                "volume_pc_dm3": p.volume_pc_dm3,
+                "mass_pc_kg": p.mass_pc_kg,
+                "mass_water_kg": p.mass_water_kg,
+                "wc": p.wc,
+                "pd_exp": p.pd_exp,
+                "cs_mpa": p.cs_mpa,
+                "nn100_um": p.nn100_um,
+                "air_percent": p.air_percent,
+            },
+            "design": design.to_dict(),
+            "cpm": {
+                "K": K,
+                "densest_filler_blend": best.to_dict()["fractions"],
+                "phi": best.phi,
+                "gamma": best.gamma,
+                "csf_paper_definition": cement_spacing_factor_paper(
+                    design.volume_pc_dm3 / 1000.0, best.phi
+                ),
+            },
+        }
+        if simulate:
+            mix = paper_mix(p, mats, K)
+            runs = []
+            for s in range(seeds):
+                if progress is not None:
+                    progress(f"{p.mix}, seed {s}")
+                spec = paper_pack_spec(p, seed=s, box_edge=box_edge, d_min=d_min)
+                packed = run_pack(spec, mix)
+                pk = packed.packing
+                entry = {
+                    "seed": s,
+                    "n_requested": packed.population.n,
+                    "n_placed": pk.n,
+                    "n_pc": int(packed.is_pc.sum()),
+                    "requested_solid_fraction": packed.population.target_fraction,
+                    "realised_solid_fraction": pk.packing_fraction,
+                    "box_edge_um": pk.box_edge,
+                    "jammed": pk.jammed,
+                    "jam": pk.jam,
+                    "seconds": packed.timings["total"],
+                }
+                if not pk.jammed:  # never report spacing from an incomplete packing
+                    sp = pc_spacing(
+                        pk.positions, pk.radii, packed.is_pc, pk.box_edge, pk.boundary, k
+                    )
+                    entry["spacing"] = sp.to_dict()
+                    if s == 0:
+                        hist[p.mix] = sp
+                runs.append(entry)
+            row["simulation"] = {"mix": mix.to_dict(), "runs": runs, **_seed_summary(runs)}
+        rows.append(row)
     fits = strength_regressions(pastes)
     materials = []
     edges = _edges(mats)
@@ -206,134 +270,60 @@ def run_study(
         )
     result = {
         "cempack_version": __version__,
+        "versions": versions(),
         "K": K,
         "d_min_um": d_min,
+        "box_edge_um": box_edge if box_edge is not None else 2 * max(m.psd.d_max for m in mats),
+        "k": k,
+        "seeds": seeds if simulate else 0,
         "materials": materials,
         "pastes": rows,
-        "regressions": {k: dict(f.to_dict(), paper_r2=PAPER_R2[k]) for k, f in fits.items()},
+        "regressions": {key: dict(f.to_dict(), paper_r2=PAPER_R2[key]) for key, f in fits.items()},
         "notes": [
             "Material PSDs are illustrative RRSB curves, not the paper's measurements.",
             "Mix designs use rho_pc = 3.22 g/cm3 and 1.5 % air (paper Tables 1-3).",
         ],
     }
+    sim_ok = simulate and all(r["simulation"]["complete"] for r in rows)
+    if sim_ok:
+        from .stats import linear_fit
+
+        xs = np.array([r["simulation"]["mean_um"] for r in rows])
+        cs = np.array([p.cs_mpa for p in pastes])
+        f = linear_fit(xs, cs, "simulated 100NN PC distance [um]", "compressive strength [MPa]")
+        result["regressions"]["simulated_nn_um"] = dict(f.to_dict(), paper_r2=PAPER_R2["nn100_um"])
+        fits["simulated_nn_um"] = f
     write_json(out / "paper.json", result)
+    from .report import write_paper_figures, write_paper_report
 
-    ax = plot_grading([m.psd for m in mats], d_min=d_min)
-    mix28 = rows[0]["cpm"]["densest_filler_blend"]
-    from .psd import blend
-
-    bl = blend([m.psd for m in mats], [mix28[m.name] for m in mats], name="densest PC28 blend")
-    ax.semilogx(bl.sizes, 100 * bl.passing, "k--", lw=2, label=bl.name)
-    ax.legend(fontsize=8)
-    ax.set_title("Grading curves of the example materials (illustrative)")
-    ax.figure.tight_layout()
-    ax.figure.savefig(out / "grading_curves.png", dpi=120)
-    plt.close(ax.figure)
-
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for ax, key in zip(axes, ("nn100_um", "wc"), strict=True):
-        x = [getattr(p, key) for p in pastes]
-        fits[key].plot(x, [p.cs_mpa for p in pastes], ax=ax, labels=[p.mix for p in pastes])
-        ax.set_title(f"R² = {fits[key].r2:.3f} (paper: {PAPER_R2[key]:.3f})")
-    fig.tight_layout()
-    fig.savefig(out / "regressions.png", dpi=120)
-    plt.close(fig)
-
-    (out / "report.md").write_text(_report(result))
+    figs = write_paper_figures(result, mats, pastes, fits, hist, out, d_min)
+    (out / "report.md").write_text(write_paper_report(result, figs))
     return result
+
+
+def _seed_summary(runs: list[dict]) -> dict:
+    import numpy as np
+
+    done = [r for r in runs if "spacing" in r]
+    if len(done) < len(runs):
+        return {"complete": False}
+    means = np.array([r["spacing"]["mean_um"] for r in done])
+    stds = np.array([r["spacing"]["std_um"] for r in done])
+    return {
+        "complete": True,
+        "mean_um": float(means.mean()),
+        "std_um": float(stds.mean()),
+        "seed_to_seed_std_um": float(means.std(ddof=1)) if means.size > 1 else None,
+        "guarded_mean_um": float(np.mean([r["spacing"]["guarded"]["mean"] for r in done])),
+        "poisson_baseline_um": float(np.mean([r["spacing"]["poisson_baseline_um"] for r in done])),
+        "ratio_to_baseline": float(np.mean([r["spacing"]["ratio_to_baseline"] for r in done])),
+    }
 
 
 def _edges(mats):
     from .materials import Mix
 
     return Mix(mats, [1.0 / len(mats)] * len(mats)).edges()
-
-
-def _report(r: dict) -> str:
-    lines = [
-        "# cempack: reproduction of the paper's study",
-        "",
-        "Random dense packing of continuous distributions of spherical particles - use of",
-        "particle packing model and discrete-particle-method to predict particle spacing factors.",
-        "",
-        f"cempack {r['cempack_version']}. Material PSDs are illustrative (see the materials",
-        "table), so packing densities are those of the example materials, not of the paper's.",
-        "",
-        "## Mix design per m3 (paper Tables 2-3, recomputed)",
-        "",
-        "| mix | series | PC frac | V_pc dm3 (paper) | m_pc kg (paper) | m_w kg (paper) "
-        "| w/c (paper) |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for row in r["pastes"]:
-        d, p = row["design"], row["paper"]
-        lines.append(
-            f"| {row['mix']} | {row['series']} | {row['pc_fraction']:.2f} "
-            f"| {d['volume_pc_dm3']:.2f} ({p['volume_pc_dm3']:.2f}) "
-            f"| {d['mass_pc_kg']:.2f} ({p['mass_pc_kg']:.2f}) "
-            f"| {d['mass_water_kg']:.2f} ({p['mass_water_kg']:.2f}) "
-            f"| {d['wc']:.3f} ({p['wc']:.3f}) |"
-        )
-    lines += [
-        "",
-        f"## CPM packing density (K = {r['K']:g}) of the densest filler blend per PC fraction",
-        "",
-        "| mix | PC frac | densest filler blend | gamma | Phi | CSF (paper def.) "
-        "| PD measured (paper) |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for row in r["pastes"]:
-        c = row["cpm"]
-        blend_txt = ", ".join(
-            f"{k.split()[0]} {v:.2f}"
-            for k, v in c["densest_filler_blend"].items()
-            if v > 0.005 and k != "CEM I 52.5 R"
-        )
-        lines.append(
-            f"| {row['mix']} | {row['pc_fraction']:.2f} | {blend_txt} | {c['gamma']:.4f} "
-            f"| {c['phi']:.4f} | {c['csf_paper_definition']:.4f} | {row['paper']['pd_exp']:.3f} |"
-        )
-    lines += [
-        "",
-        "CSF (paper def.) is the PC volume fraction of the paste divided by the packing "
-        "density, the sentence the paper uses for Fennis's cement spacing factor; it is not "
-        "Fennis's CIPM-based CSF.",
-        "",
-        "## Strength regressions (paper Table 4, Figures 5 and 7)",
-        "",
-        "| x | slope | intercept | R2 | R2 in the paper |",
-        "|---|---|---|---|---|",
-    ]
-    for _k, f in r["regressions"].items():
-        lines.append(
-            f"| {f['x_name']} | {f['slope']:.3f} +- {f['slope_stderr']:.3f} "
-            f"| {f['intercept']:.2f} | {f['r2']:.3f} | {f['paper_r2']:.3f} |"
-        )
-    lines += [
-        "",
-        "The R2 values recomputed from the rounded Table 4 differ slightly from the printed ones.",
-        "",
-        "## Materials (illustrative PSDs)",
-        "",
-        "| material | role | density | d10 | d50 | d90 | d_max um | S (spheres) cm2/g | beta "
-        "| share >= d_min |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for m in r["materials"]:
-        lines.append(
-            f"| {m['name']} | {m['role']} | {m['density']:.2f} | {m['d10_um']:.2f} "
-            f"| {m['d50_um']:.2f} | {m['d90_um']:.2f} | {m['d_max_um']:.0f} "
-            f"| {m['specific_surface_cm2_g']:.0f} | {m['beta']:.4f} "
-            f"| {m['volume_share_above_d_min']:.3f} |"
-        )
-    lines += [
-        "",
-        "![grading curves](grading_curves.png)",
-        "",
-        "![regressions](regressions.png)",
-        "",
-    ]
-    return "\n".join(lines)
 
 
 def paper_mix(p: PaperPaste, materials=None, K: float = 9.0, decimals: int = 3):

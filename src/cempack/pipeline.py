@@ -17,13 +17,23 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import JammingError
+from .errors import CempackError, JammingError
 from .io import PackSpec, write_json, write_particles, write_vtu
 from .materials import Mix
 from .packing import Packing, pack_spheres
 from .population import Population, assign_labels, build_population
+from .spacing import SpacingResult, knn_cross_spacing, knn_spacing
 
-__all__ = ["PackRun", "run_pack", "write_pack_outputs", "versions"]
+__all__ = [
+    "PackRun",
+    "run_pack",
+    "write_pack_outputs",
+    "versions",
+    "Result",
+    "run",
+    "pc_spacing",
+    "spacing_of_files",
+]
 
 
 def versions() -> dict[str, str]:
@@ -190,3 +200,187 @@ def write_pack_outputs(
             out / "particles.vtu", run.packing.positions, run.packing.radii, run.material, run.is_pc
         )
     return paths
+
+
+def pc_spacing(
+    positions: NDArray,
+    radii: NDArray,
+    is_pc: NDArray,
+    box_edge: float,
+    boundary: str,
+    k: int = 100,
+    *,
+    surface: bool = False,
+    classes: NDArray | None = None,
+    class_labels: list[str] | None = None,
+) -> SpacingResult:
+    """k-NN spacing among the PC particles of a packing (paper, section 7)."""
+    sel = np.asarray(is_pc, dtype=bool)
+    return knn_spacing(
+        positions[sel],
+        k,
+        box_edge=box_edge,
+        periodic=boundary == "periodic",
+        radii=radii[sel],
+        surface=surface,
+        classes=None if classes is None else classes[sel],
+        class_labels=class_labels,
+    )
+
+
+def _class_labels(pop: Population) -> list[str]:
+    e = pop.edges
+    return [f"{e[k + 1]:.3g}-{e[k]:.3g} um" for k in range(e.size - 1)]
+
+
+@dataclass(frozen=True, eq=False)
+class Result:
+    """Everything ``cempack run`` computes for one config.
+
+    Attributes
+    ----------
+    pack : PackRun
+        Population, packing and labels.
+    spacing : SpacingResult
+        k-NN spacing of the PC particles.
+    cross : dict or None
+        PC-to-filler k-NN distances, when asked for.
+    summary : dict
+        The content of ``summary.json``.
+    files : dict
+        What was written (when an output folder was given).
+    """
+
+    pack: PackRun
+    spacing: SpacingResult
+    cross: dict | None
+    summary: dict[str, Any]
+    files: dict[str, Path] = field(default_factory=dict)
+
+
+def run(
+    config: str | Path,
+    out: str | Path | None = None,
+    *,
+    seed: int | None = None,
+    k: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    figures: bool = True,
+    vtu: bool = False,
+) -> Result:
+    """Population, packing, labels, PC spacing, summary and figures for one config.
+
+    Parameters
+    ----------
+    config : path
+        Run config (TOML with ``[pack]``, a mix, and optionally ``[spacing]``).
+    out : path, optional
+        Output folder for particles.parquet, summary.json and figures; nothing is written
+        without it.
+    seed, k : int, optional
+        Override the config's seed and number of neighbours.
+
+    Returns
+    -------
+    Result
+    """
+    from .io import load_run_config
+
+    spec, mix, raw = load_run_config(config)
+    sp = spec.spacing if k is None else spec.spacing.model_copy(update={"k": int(k)})
+    packed = run_pack(spec.pack, mix, seed=seed, progress=progress)
+    if packed.packing.jammed:
+        raise JammingError(
+            f"{mix.name}: the packing holds {packed.packing.n:,} of "
+            f"{packed.population.n:,} particles ({packed.packing.jam['message']}); spacing is "
+            "not reported from an incomplete packing"
+        )
+    t0 = time.perf_counter()
+    cls = packed.population.class_index[packed.packing.index]
+    spacing = pc_spacing(
+        packed.packing.positions,
+        packed.packing.radii,
+        packed.is_pc,
+        packed.packing.box_edge,
+        packed.packing.boundary,
+        sp.k,
+        surface=sp.surface,
+        classes=cls,
+        class_labels=_class_labels(packed.population),
+    )
+    cross = None
+    if sp.cross:
+        pk = packed.packing
+        cross = knn_cross_spacing(
+            pk.positions[packed.is_pc],
+            pk.positions[~packed.is_pc],
+            sp.k,
+            box_edge=pk.box_edge,
+            periodic=pk.boundary == "periodic",
+        )
+    packed.timings["spacing"] = time.perf_counter() - t0
+    resolved = dict(raw, pack=packed.spec.model_dump(), spacing=sp.model_dump())
+    summary = packed.summary(resolved)
+    summary["spacing"] = spacing.to_dict()
+    if cross is not None:
+        summary["spacing"]["cross_pc_to_filler"] = cross
+    files: dict[str, Path] = {}
+    if out is not None:
+        files = write_pack_outputs(packed, out, vtu=vtu, config=resolved)
+        files["summary"] = write_json(Path(out) / "summary.json", summary)
+        if figures:
+            files.update(_run_figures(packed, spacing, Path(out)))
+    return Result(pack=packed, spacing=spacing, cross=cross, summary=summary, files=files)
+
+
+def _run_figures(packed: PackRun, spacing: SpacingResult, out: Path) -> dict[str, Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .spacing import plot_cross_section
+
+    ax = spacing.plot(label=packed.mix.name)
+    ax.axvline(spacing.baseline, color="0.4", ls=":", label="Poisson baseline")
+    ax.legend(fontsize=7)
+    ax.figure.tight_layout()
+    ax.figure.savefig(out / "spacing_histogram.png", dpi=120)
+    plt.close(ax.figure)
+    pk = packed.packing
+    ax = plot_cross_section(
+        pk.positions, pk.radii, packed.material, pk.box_edge, names=packed.population.materials
+    )
+    ax.figure.tight_layout()
+    ax.figure.savefig(out / "cross_section.png", dpi=120)
+    plt.close(ax.figure)
+    return {
+        "spacing_histogram": out / "spacing_histogram.png",
+        "cross_section": out / "cross_section.png",
+    }
+
+
+def spacing_of_files(folder: str | Path, k: int = 100, surface: bool = False) -> dict[str, Any]:
+    """PC spacing of a packing written by ``cempack pack``; updates its ``summary.json``."""
+    import json
+
+    from .io import read_particles
+
+    d = Path(folder)
+    parts = read_particles(d / "particles.parquet")
+    summary_path = d / "summary.json"
+    if not summary_path.is_file():
+        raise CempackError(f"{d}: no summary.json next to the particle file")
+    summary = json.loads(summary_path.read_text())
+    sp = pc_spacing(
+        parts["positions"],
+        parts["radii"],
+        parts["is_pc"],
+        summary["box_edge_um"],
+        summary["boundary"],
+        k,
+        surface=surface,
+    )
+    summary["spacing"] = sp.to_dict()
+    write_json(summary_path, summary)
+    return summary["spacing"]

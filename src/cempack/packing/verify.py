@@ -65,8 +65,9 @@ def verify_packing(
     n_pairs, worst = 0, 0.0
     for a in range(len(trees)):
         for b in range(a, len(trees)):
-            m = trees[a].sparse_distance_matrix(trees[b], r_band[a] + r_band[b],
-                                                output_type="ndarray")
+            m = trees[a].sparse_distance_matrix(
+                trees[b], r_band[a] + r_band[b], output_type="ndarray"
+            )
             if m.size == 0:
                 continue
             i, j = members[a][m["i"]], members[b][m["j"]]

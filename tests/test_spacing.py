@@ -1,0 +1,106 @@
+"""k-NN PC spacing against brute force and the Poisson closed form."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cempack.errors import CempackError
+from cempack.spacing import knn_cross_spacing, knn_spacing, poisson_mean_knn_distance
+
+from .naive import naive_knn_distances
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+def test_against_brute_force(periodic):
+    rng = np.random.default_rng(1)
+    L = 50.0
+    x = rng.random((150, 3)) * L
+    k = 12
+    res = knn_spacing(x, k, box_edge=L, periodic=periodic, chunk=37)
+    ref = np.array(naive_knn_distances(x.tolist(), k, L if periodic else None))
+    np.testing.assert_allclose(res.per_particle_mean, ref.mean(axis=1), rtol=1e-12)
+    np.testing.assert_allclose(res.kth_distance, ref[:, -1], rtol=1e-12)
+    np.testing.assert_allclose(res.per_particle_std, ref.std(axis=1), rtol=1e-9, atol=1e-12)
+    assert res.mean == pytest.approx(ref.mean(), rel=1e-12)  # all values pooled
+    assert res.std == pytest.approx(ref.std(), rel=1e-9)
+    assert res.spread == pytest.approx(ref.mean(axis=1).std(), rel=1e-9)
+    assert res.histogram.sum() == ref.size
+    width = res.bin_edges[1] - res.bin_edges[0]
+    assert res.percentiles["p50"] == pytest.approx(np.median(ref), abs=2 * width)
+    if not periodic:
+        wall = np.minimum(x.min(axis=1), (L - x).min(axis=1))
+        keep = wall >= ref[:, -1]
+        assert res.n_guarded == keep.sum() > 0
+        assert res.guarded["mean"] == pytest.approx(ref[keep].mean(), rel=1e-12)
+
+
+def test_surface_gaps():
+    rng = np.random.default_rng(2)
+    x = rng.random((80, 3)) * 40
+    r = rng.uniform(0.1, 0.5, 80)
+    res = knn_spacing(x, 5, box_edge=40.0, radii=r, surface=True)
+    d = np.sqrt(((x[:, None] - x[None]) ** 2).sum(-1))
+    np.fill_diagonal(d, np.inf)
+    idx = np.argsort(d, axis=1)[:, :5]
+    gaps = np.take_along_axis(d, idx, 1) - r[:, None] - r[idx]
+    np.testing.assert_allclose(res.per_particle_mean, gaps.mean(axis=1), rtol=1e-10)
+
+
+def test_poisson_closed_form():
+    # design.md: for k = 100 the mean of the first 100 neighbour distances is 2.1643 n^(-1/3)
+    assert poisson_mean_knn_distance(1.0, 100) == pytest.approx(2.1643, abs=5e-5)
+    assert poisson_mean_knn_distance(8.0, 100) == pytest.approx(2.1643 / 2, abs=5e-5)
+    # k = 1: the nearest-neighbour distance of Poisson points, Gamma(4/3) (3/(4 pi n))^(1/3)
+    assert poisson_mean_knn_distance(1.0, 1) == pytest.approx(
+        math.gamma(4 / 3) * (3 / (4 * math.pi)) ** (1 / 3)
+    )
+
+
+def test_poisson_points_match_closed_form_within_statistical_error():
+    rng = np.random.default_rng(3)
+    L, n, k = 100.0, 20000, 100
+    means = []
+    for _ in range(4):
+        res = knn_spacing(rng.random((n, 3)) * L, k, box_edge=L, periodic=True)
+        means.append(res.mean)
+    base = poisson_mean_knn_distance(n / L**3, k)
+    se = np.std(means, ddof=1) / 2
+    assert abs(np.mean(means) - base) < 4 * se + 1e-3 * base
+    assert res.baseline == pytest.approx(base)
+
+
+def test_walls_bias_and_guard_zone():
+    # walls make the plain mean too large; the guard-zone estimator removes that bias
+    rng = np.random.default_rng(4)
+    L, n, k = 100.0, 20000, 100
+    res = knn_spacing(rng.random((n, 3)) * L, k, box_edge=L, periodic=False)
+    base = poisson_mean_knn_distance(n / L**3, k)
+    assert res.mean > 1.02 * base
+    assert res.guarded["mean"] == pytest.approx(base, rel=0.01)
+    assert 0 < res.n_guarded < n
+
+
+def test_per_class_and_cross():
+    rng = np.random.default_rng(5)
+    x = rng.random((600, 3)) * 30
+    cls = rng.integers(0, 3, 600)
+    res = knn_spacing(x, 10, box_edge=30.0, periodic=True, classes=cls)
+    assert sum(c["n_particles"] for c in res.per_class) == 600
+    w = np.array([c["n_particles"] for c in res.per_class])
+    assert np.average([c["mean"] for c in res.per_class], weights=w) == pytest.approx(res.mean)
+    y = rng.random((900, 3)) * 30
+    cross = knn_cross_spacing(x, y, 10, box_edge=30.0, periodic=True)
+    d = x[:, None] - y[None]
+    d -= 30.0 * np.round(d / 30.0)
+    ref = np.sort(np.sqrt((d**2).sum(-1)), axis=1)[:, :10]
+    assert cross["mean_um"] == pytest.approx(ref.mean(), rel=1e-10)
+
+
+def test_errors():
+    with pytest.raises(CempackError, match="at least 101"):
+        knn_spacing(np.zeros((50, 3)), 100)
+    with pytest.raises(CempackError, match="box_edge"):
+        knn_spacing(np.random.default_rng(0).random((20, 3)), 3, periodic=True)
