@@ -132,7 +132,9 @@ def test_every_subcommand_has_help():
 
 def test_paper_study_writes_report(run_cli, tmp_path):
     # a small container (200 um, PSDs cut at 100 um) keeps the test quick
-    code, out, err = run_cli("paper", "--out", tmp_path, "--box", "200", "--k", "30", "--json")
+    code, out, err = run_cli(
+        "paper", "--out", tmp_path, "--box", "200", "--k", "30", "--seeds", "2", "--json"
+    )
     assert code == 0, err
     d = json.loads(out)
     assert len(d["pastes"]) == 7
@@ -153,6 +155,8 @@ def test_paper_study_writes_report(run_cli, tmp_path):
         assert run["box_edge_um"] == 200.0
         sp = run["spacing"]
         assert sp["k"] == 30 and 0.9 < sp["ratio_to_baseline"] < 1.3
+        assert len(row["simulation"]["runs"]) == 2
+        assert row["simulation"]["seed_to_seed_std_um"] > 0  # two seeds, two packings
     assert "simulated_nn_um" in saved["regressions"]
     report = (tmp_path / "report.md").read_text()
     assert "Packing simulation" in report and "Discussion" in report

@@ -121,3 +121,81 @@ def test_paper_configs_match_the_paper(paper_materials):
         assert dict(zip([m.name for m in mix.materials], mix.fractions, strict=True)) == dict(
             zip([m.name for m in ref.materials], ref.fractions, strict=True)
         )
+
+
+def test_run_writes_everything_and_spacing_matches_the_file(run_cli, small_config, tmp_path):
+    from cempack.spacing import knn_spacing
+
+    out = tmp_path / "run"
+    code, stdout, err = run_cli("run", small_config(), "--out", out, "--k", "20", "--json")
+    assert code == 0, err
+    for name in ("particles.parquet", "summary.json", "spacing_histogram.png", "cross_section.png"):
+        assert (out / name).stat().st_size > 100
+    summary = json.loads((out / "summary.json").read_text())
+    parts = read_particles(out / "particles.parquet")
+    assert summary["n_placed"] == parts["radii"].size
+    # the spacing section is the k-NN spacing of the PC particles in the file
+    pc = parts["positions"][parts["is_pc"]]
+    ref = knn_spacing(pc, 20, box_edge=150.0)
+    sp = summary["spacing"]
+    assert sp["n_particles"] == pc.shape[0] and sp["k"] == 20
+    assert sp["mean_um"] == pytest.approx(ref.mean) and sp["std_um"] == pytest.approx(ref.std)
+    assert sp["guarded"]["mean"] == pytest.approx(ref.guarded["mean"])
+    assert sum(c["n_particles"] for c in sp["per_class"]) == pc.shape[0]
+    # cempack spacing on the folder recomputes the same numbers (k given again)
+    code, stdout, err = run_cli("spacing", out, "--k", "20", "--json")
+    assert code == 0, err
+    assert json.loads(stdout)["mean_um"] == pytest.approx(ref.mean)
+
+
+def test_python_run_api(small_config):
+    import cempack
+
+    res = cempack.run(small_config("periodic"), k=15)
+    assert res.spacing.k == 15 and res.spacing.boundary == "periodic"
+    assert res.spacing.guarded is None  # a periodic box needs no guard zone
+    assert res.summary["spacing"]["ratio_to_baseline"] == pytest.approx(
+        res.spacing.mean / res.spacing.baseline
+    )
+    assert res.files == {}
+
+
+NARROW = """
+[material]
+name = "{name}"
+density = 3.1
+role = "{role}"
+[material.packing]
+beta = 0.6
+[material.psd]
+sizes = [20.0, 25.0]
+passing = [0.0, 100.0]
+"""
+
+
+def test_run_refuses_spacing_of_a_jammed_packing(run_cli, tmp_path):
+    # nearly equal spheres at a solid fraction of 0.7 cannot be placed at random (RSA ~0.38)
+    for name, role in (("pc", "cement"), ("filler", "inert")):
+        (tmp_path / f"{name}.toml").write_text(NARROW.format(name=name, role=role))
+    cfg = tmp_path / "dense.toml"
+    cfg.write_text("""
+[pack]
+packing_density = 0.7
+d_min = 20.0
+box_edge = 150.0
+on_jam = "stop"
+[mix]
+[[mix.components]]
+material = "pc.toml"
+fraction = 0.5
+[[mix.components]]
+material = "filler.toml"
+fraction = 0.5
+""")
+    code, _, err = run_cli("run", cfg, "--out", tmp_path / "o", "--k", "5")
+    assert code == 2 and "not reported from an incomplete packing" in err
+    code, out, err = run_cli("pack", cfg, "--out", tmp_path / "p", "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["jammed"] and d["n_placed"] < d["n_requested"]
+    assert d["jam"]["criterion"] == "no_room" and 0.3 < d["realised_solid_fraction"] < 0.45

@@ -13,6 +13,7 @@ from typing import Annotated, Any
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from .errors import CempackError
@@ -25,6 +26,8 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 console = Console()
+if not console.is_terminal:  # logs and make run: wide enough for the paper's table
+    console.width = 160
 err_console = Console(stderr=True)
 
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print a JSON result on stdout.")]
@@ -425,7 +428,9 @@ def paper_cmd(
         rows,
     )
     for _key, f in r["regressions"].items():
-        console.print(f"strength vs {f['x_name']}: R2 = {f['r2']:.3f} (paper {f['paper_r2']})")
+        console.print(
+            f"strength vs {escape(f['x_name'])}: R2 = {f['r2']:.3f} (paper {f['paper_r2']})"
+        )
     console.print(f"report: {out / 'report.md'}")
 
 
