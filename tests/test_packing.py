@@ -149,3 +149,18 @@ def test_verify_detects_overlaps_and_escapes():
     # periodic: spheres across the boundary overlap through the minimum image
     chk = verify_packing(np.array([[0.2, 5, 5], [9.5, 5, 5]]), [0.5, 0.5], 10.0, "periodic")
     assert chk.n_overlapping_pairs == 1
+
+
+@pytest.mark.skipif(__import__("numba").config.NUMBA_NUM_THREADS < 2, reason="needs 2 threads")
+@pytest.mark.parametrize("resolution", [None, 0.5])
+def test_same_packing_for_any_number_of_threads(resolution):
+    rng = np.random.default_rng(8)
+    radii = np.concatenate([rng.uniform(2, 4, 30), rng.uniform(0.5, 1.5, 1500)])
+    a = pack_spheres(radii, 30.0, seed=2, threads=1, resolution=resolution, on_jam="stop")
+    b = pack_spheres(radii, 30.0, seed=2, threads=2, resolution=resolution, on_jam="stop")
+    np.testing.assert_array_equal(a.positions, b.positions)
+    np.testing.assert_array_equal(a.index, b.index)
+    assert a.stats["attempts"] == b.stats["attempts"]
+    assert a.stats["threads"] == 1 and b.stats["threads"] == 2
+    with pytest.raises(CempackError, match="threads"):
+        pack_spheres(radii, 30.0, threads=0)

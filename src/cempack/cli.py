@@ -31,6 +31,10 @@ if not console.is_terminal:  # logs and make run: wide enough for the paper's ta
 err_console = Console(stderr=True)
 
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print a JSON result on stdout.")]
+ThreadsOpt = Annotated[
+    int | None,
+    typer.Option(help="Threads for the placement (default: NUMBA_NUM_THREADS or all cores)."),
+]
 
 
 def _emit_json(data: Any) -> None:
@@ -441,13 +445,14 @@ def run_cmd(
     seed: Annotated[int | None, typer.Option(help="Seed (overrides the file's).")] = None,
     k: Annotated[int | None, typer.Option(help="PC neighbours (overrides the file's).")] = None,
     vtu: Annotated[bool, typer.Option("--vtu", help="Also write particles.vtu.")] = False,
+    threads: ThreadsOpt = None,
     json_: JsonOpt = False,
 ) -> None:
     """Population, packing, labels, PC spacing, summary and figures in one go."""
     from .pipeline import run
 
     with _progress_bar("placing", not json_) as cb:
-        res = run(config, out, seed=seed, k=k, progress=cb, vtu=vtu)
+        res = run(config, out, seed=seed, k=k, progress=cb, vtu=vtu, threads=threads)
     if json_:
         _emit_json({**res.summary, "files": {n: str(p) for n, p in res.files.items()}})
         return
@@ -536,6 +541,7 @@ def pack_cmd(
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/pack"),
     seed: Annotated[int | None, typer.Option(help="Seed (overrides the file's).")] = None,
     vtu: Annotated[bool, typer.Option("--vtu", help="Also write particles.vtu.")] = False,
+    threads: ThreadsOpt = None,
     json_: JsonOpt = False,
 ) -> None:
     """Pack a mix: population, largest-first placement, PC labels; writes particles + summary."""
@@ -544,7 +550,7 @@ def pack_cmd(
 
     spec, mix, raw = load_pack_config(config)
     with _progress_bar("placing", not json_) as cb:
-        run = run_pack(spec, mix, seed=seed, progress=cb)
+        run = run_pack(spec, mix, seed=seed, progress=cb, threads=threads)
     resolved = dict(raw, pack=run.spec.model_dump())
     paths = write_pack_outputs(run, out, vtu=vtu, config=resolved)
     summary = run.summary(resolved)

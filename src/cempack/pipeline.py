@@ -103,6 +103,7 @@ class PackRun:
             "d_max_um": pop.d_max,
             "diameters": pop.diameters,
             "seed": self.spec.seed,
+            "threads": pk.stats.get("threads"),
             "n_requested": pop.n,
             "n_placed": pk.n,
             "requested_solid_fraction": pop.target_fraction,
@@ -124,6 +125,7 @@ def run_pack(
     *,
     seed: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    threads: int | None = None,
 ) -> PackRun:
     """Population, placement and labels for one mix (what ``cempack pack`` runs).
 
@@ -156,6 +158,7 @@ def run_pack(
             max_attempts=spec.max_attempts,
             on_jam=spec.on_jam,
             progress=progress,
+            threads=threads,
         )
     except JammingError as exc:
         raise JammingError(
@@ -267,6 +270,7 @@ def run(
     progress: Callable[[int, int], None] | None = None,
     figures: bool = True,
     vtu: bool = False,
+    threads: int | None = None,
 ) -> Result:
     """Population, packing, labels, PC spacing, summary and figures for one config.
 
@@ -288,7 +292,7 @@ def run(
 
     spec, mix, raw = load_run_config(config)
     sp = spec.spacing if k is None else spec.spacing.model_copy(update={"k": int(k)})
-    packed = run_pack(spec.pack, mix, seed=seed, progress=progress)
+    packed = run_pack(spec.pack, mix, seed=seed, progress=progress, threads=threads)
     if packed.packing.jammed:
         raise JammingError(
             f"{mix.name}: the packing holds {packed.packing.n:,} of "

@@ -618,3 +618,287 @@ def place_group(
             update_voxels(x, y, z, r, r_lo, vox_t, nv, vs, ext[0], L, periodic)
         placed += 1
     return placed, OK
+
+
+# ---------------------------------------------------------------------- parallel blind phase
+SWITCH = 3  # status: a sphere used up its blind draws; continue with free-region sampling
+
+
+@nb.njit(cache=True, inline="always")
+def _counter_u01(key, t):
+    """Counter-based uniform in [0, 1): the t-th output of splitmix64 keyed by ``key``.
+
+    Candidate n uses outputs 3n, 3n + 1, 3n + 2, so any candidate can be drawn without the
+    ones before it: the stream is the same whatever the number of threads.
+    """
+    z = key + np.uint64(t + 1) * np.uint64(0x9E3779B97F4A7C15)
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    z = z ^ (z >> np.uint64(31))
+    return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@nb.njit(cache=True, inline="always")
+def _counter_candidate(key, n, r, L, periodic, h):
+    u0 = _counter_u01(key, 3 * n)
+    u1 = _counter_u01(key, 3 * n + 1)
+    u2 = _counter_u01(key, 3 * n + 2)
+    if h > 0.0:
+        if periodic:
+            k0, m = 0, int(np.floor(L / h + 1e-9))
+        else:
+            k0 = int(np.ceil(r / h - 1e-9))
+            m = int(np.floor((L - r) / h + 1e-9)) - k0 + 1
+        return (
+            (k0 + min(int(u0 * m), m - 1)) * h,
+            (k0 + min(int(u1 * m), m - 1)) * h,
+            (k0 + min(int(u2 * m), m - 1)) * h,
+        )
+    if periodic:
+        return u0 * L, u1 * L, u2 * L
+    w = L - 2.0 * r
+    return r + u0 * w, r + u1 * w, r + u2 * w
+
+
+@nb.njit(cache=True)
+def clearance(
+    x,
+    y,
+    z,
+    r_reach,
+    r_floor,
+    pos,
+    rad,
+    band_R,
+    band_cs,
+    band_n,
+    band_off,
+    band_count,
+    head,
+    nxt,
+    L,
+    periodic,
+):
+    """min_j (|x - x_j| - r_j) over placed spheres that could block a radius <= r_reach.
+
+    A sphere of radius r fits at x iff the clearance is >= r. The search stops early once
+    the clearance is below ``r_floor`` (nothing the candidate may serve fits). Returns +inf
+    when no sphere is within reach.
+    """
+    best = np.inf
+    for bb in range(band_R.size):
+        b = band_R.size - 1 - bb
+        if band_count[b] == 0:
+            continue
+        reach = r_reach + band_R[b]
+        cs = band_cs[b]
+        n = band_n[b]
+        off = band_off[b]
+        x0, x1, wx = _cell_range(x, reach, cs, n, periodic)
+        y0, y1, wy = _cell_range(y, reach, cs, n, periodic)
+        z0, z1, wz = _cell_range(z, reach, cs, n, periodic)
+        for cz in range(z0, z1 + 1):
+            iz = cz % n if wz else cz
+            for cy in range(y0, y1 + 1):
+                iy = cy % n if wy else cy
+                for cx in range(x0, x1 + 1):
+                    ix = cx % n if wx else cx
+                    j = head[off + (iz * n + iy) * n + ix]
+                    while j >= 0:
+                        dx = _delta(x, pos[j, 0], L, periodic)
+                        dy = _delta(y, pos[j, 1], L, periodic)
+                        dz = _delta(z, pos[j, 2], L, periodic)
+                        d2 = dx * dx + dy * dy + dz * dz
+                        s = r_reach + rad[j]
+                        if d2 < s * s:
+                            c = np.sqrt(d2) - rad[j]
+                            if c < best:
+                                best = c
+                                if best < r_floor:
+                                    return best
+                        j = nxt[j]
+    return best
+
+
+@nb.njit(cache=True, parallel=True)
+def _pretest(
+    key,
+    n0,
+    nb_,
+    r_reach,
+    r_floor,
+    pos,
+    rad,
+    band_R,
+    band_cs,
+    band_n,
+    band_off,
+    band_count,
+    head,
+    nxt,
+    vox_t,
+    nv,
+    vs,
+    L,
+    periodic,
+    h,
+    cand,
+    clear,
+):
+    for b in nb.prange(nb_):
+        x, y, z = _counter_candidate(key, n0 + b, r_floor, L, periodic, h)
+        cand[b, 0] = x
+        cand[b, 1] = y
+        cand[b, 2] = z
+        if nv > 0:
+            vx = min(int(x / vs), nv - 1)
+            vy = min(int(y / vs), nv - 1)
+            vz = min(int(z / vs), nv - 1)
+            if vox_t[(vz * nv + vy) * nv + vx] <= r_floor:
+                clear[b] = -np.inf  # inside an exclusion sphere for every radius it may serve
+                continue
+        clear[b] = clearance(
+            x,
+            y,
+            z,
+            r_reach,
+            r_floor,
+            pos,
+            rad,
+            band_R,
+            band_cs,
+            band_n,
+            band_off,
+            band_count,
+            head,
+            nxt,
+            L,
+            periodic,
+        )
+
+
+@nb.njit(cache=True)
+def place_group_blind(
+    pos,
+    rad,
+    start,
+    stop,
+    r_lo,
+    L,
+    periodic,
+    h,
+    band_R,
+    band_cs,
+    band_n,
+    band_off,
+    band_count,
+    head,
+    nxt,
+    vox_t,
+    nv,
+    vs,
+    key,
+    counter,
+    max_attempts,
+    switch_fails,
+    stats,
+    batch_max,
+):
+    """Blind (uniform) draws for spheres start..stop-1, candidates tested in parallel.
+
+    A batch of candidates from the counter stream is tested against the placed spheres in
+    parallel (read-only); then, in draw order, each candidate is given to the current sphere
+    if it clears the placed spheres by that sphere's radius and overlaps none accepted
+    earlier in the batch. This is exactly the sequential redraw loop, so the result does not
+    depend on the number of threads. Returns (placed, status, index of the next sphere);
+    status SWITCH means that sphere had ``switch_fails`` failed draws.
+    """
+    cand = np.empty((batch_max, 3))
+    clear = np.empty(batch_max)
+    acc_idx = np.empty(batch_max, dtype=np.int64)
+    i = start
+    attempts_i = 0
+    rate = 1.0
+    placed = 0
+    while i < stop:
+        want = 32.0 / max(rate, 1e-6)
+        nb_ = int(min(batch_max, max(16.0, want)))
+        nb_ = min(nb_, switch_fails - attempts_i, max_attempts - attempts_i)
+        if nb_ <= 0:
+            nb_ = 1
+        r_reach = rad[i]
+        r_floor = rad[min(i + nb_ - 1, stop - 1)]
+        n0 = counter[0]
+        # candidates are drawn for the smallest radius they may serve (the largest region);
+        # those outside a larger sphere's region are rejected below, which keeps the draw
+        # uniform over each sphere's own region
+        _pretest(
+            key,
+            n0,
+            nb_,
+            r_reach,
+            r_floor,
+            pos,
+            rad,
+            band_R,
+            band_cs,
+            band_n,
+            band_off,
+            band_count,
+            head,
+            nxt,
+            vox_t,
+            nv,
+            vs,
+            L,
+            periodic,
+            h,
+            cand,
+            clear,
+        )
+        n_acc = 0
+        used = 0
+        for b in range(nb_):
+            used += 1
+            attempts_i += 1
+            stats[ST_ATTEMPTS] += 1
+            r = rad[i]
+            x, y, z = cand[b, 0], cand[b, 1], cand[b, 2]
+            fits = clear[b] >= r
+            if fits and not periodic:
+                fits = x >= r and y >= r and z >= r and x <= L - r and y <= L - r and z <= L - r
+            if fits:
+                for q in range(n_acc):
+                    j = acc_idx[q]
+                    dx = _delta(x, pos[j, 0], L, periodic)
+                    dy = _delta(y, pos[j, 1], L, periodic)
+                    dz = _delta(z, pos[j, 2], L, periodic)
+                    s = r + rad[j]
+                    if dx * dx + dy * dy + dz * dz < s * s:
+                        fits = False
+                        break
+            if fits:
+                pos[i, 0] = x
+                pos[i, 1] = y
+                pos[i, 2] = z
+                insert(i, pos, rad, band_R, band_cs, band_n, band_off, band_count, head, nxt)
+                if nv > 0:
+                    update_voxels(
+                        x, y, z, r, r_lo, vox_t, nv, vs, vs - h if h > 0.0 else vs, L, periodic
+                    )
+                acc_idx[n_acc] = i
+                n_acc += 1
+                placed += 1
+                i += 1
+                attempts_i = 0
+                if i == stop:
+                    break
+            elif attempts_i >= max_attempts:
+                counter[0] = n0 + used
+                return placed, JAM_MAX_ATTEMPTS, i
+            elif attempts_i >= switch_fails:
+                counter[0] = n0 + used
+                return placed, SWITCH, i
+        counter[0] = n0 + used
+        rate = 0.5 * rate + 0.5 * (n_acc / used)
+    return placed, OK, i

@@ -17,6 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -31,6 +32,8 @@ Boundary = Literal["walls", "periodic"]
 SWITCH_FAILS = 2000
 #: Cap on cells per axis of one band grid and of the voxel grid (memory bound).
 MAX_GRID_AXIS = 256
+#: Largest batch of candidates tested in parallel.
+BATCH_MAX = 4096
 #: Failed draws in a free-region entry before it is split in 8.
 SPLIT_AFTER = 4
 
@@ -164,6 +167,7 @@ def pack_spheres(
     progress: Callable[[int, int], None] | None = None,
     group_ratio: float = 1.05,
     chunk: int = 200_000,
+    threads: int | None = None,
 ) -> Packing:
     """Place spheres largest first at uniformly random non-overlapping positions.
 
@@ -195,6 +199,9 @@ def pack_spheres(
     group_ratio, chunk : float, int
         Spheres within a radius ratio ``group_ratio`` (and at most ``chunk`` of them) share
         one free-region list.
+    threads : int, optional
+        Threads testing candidates in parallel (default: numba's, i.e. ``NUMBA_NUM_THREADS``
+        or all cores). The packing is the same for any number of threads.
 
     Returns
     -------
@@ -262,43 +269,83 @@ def pack_spheres(
         nv, vs, depth = 0, 1.0, 0
     vox_t = np.full(max(nv, 1) ** 3 if nv else 1, np.inf, dtype=np.float32)
     state = _seed_state(seed)
+    key = _seed_state(seed + 0x5EED)[0]
+    counter = np.zeros(1, dtype=np.int64)
     stats = np.zeros(K.N_STATS)
+    switch = SWITCH_FAILS if tracking else int(max_attempts) + 1
+    prev_threads = nb.get_num_threads()
+    n_threads = prev_threads if threads is None else int(threads)
+    if not 1 <= n_threads <= nb.config.NUMBA_NUM_THREADS:
+        raise CempackError(f"threads must be in 1..{nb.config.NUMBA_NUM_THREADS}, got {threads!r}")
+    nb.set_num_threads(n_threads)
     t0 = time.perf_counter()
     placed = 0
     status = K.OK
-    for start, stop in _groups(rad, group_ratio, chunk):
-        r_lo = float(rad[stop - 1])
-        k, status = K.place_group(
-            pos,
-            rad,
-            start,
-            stop,
-            r_lo,
-            L,
-            periodic,
-            h,
-            band_R,
-            band_cs,
-            band_n,
-            band_off,
-            band_count,
-            head,
-            nxt,
-            vox_t,
-            nv,
-            vs,
-            depth,
-            state,
-            int(max_attempts),
-            SWITCH_FAILS if tracking else int(max_attempts) + 1,
-            stats,
-            SPLIT_AFTER,
-        )
-        placed += k
-        if progress is not None:
-            progress(placed, n)
-        if status != K.OK:
-            break
+    try:
+        for start, stop in _groups(rad, group_ratio, chunk):
+            r_lo = float(rad[stop - 1])
+            k, status, nxt_i = K.place_group_blind(
+                pos,
+                rad,
+                start,
+                stop,
+                r_lo,
+                L,
+                periodic,
+                h,
+                band_R,
+                band_cs,
+                band_n,
+                band_off,
+                band_count,
+                head,
+                nxt,
+                vox_t,
+                nv,
+                vs,
+                key,
+                counter,
+                int(max_attempts),
+                switch,
+                stats,
+                BATCH_MAX,
+            )
+            placed += k
+            if status == K.SWITCH:
+                # free-region sampling (sequential) for the rest of the group
+                k, status = K.place_group(
+                    pos,
+                    rad,
+                    nxt_i,
+                    stop,
+                    r_lo,
+                    L,
+                    periodic,
+                    h,
+                    band_R,
+                    band_cs,
+                    band_n,
+                    band_off,
+                    band_count,
+                    head,
+                    nxt,
+                    vox_t,
+                    nv,
+                    vs,
+                    depth,
+                    state,
+                    int(max_attempts),
+                    0,
+                    stats,
+                    SPLIT_AFTER,
+                )
+                placed += k
+            if progress is not None:
+                progress(placed, n)
+            if status != K.OK:
+                break
+    finally:
+        nb.set_num_threads(prev_threads)
     wall = time.perf_counter() - t0
     st = {
         "attempts": int(stats[K.ST_ATTEMPTS]),
@@ -311,6 +358,7 @@ def pack_spheres(
         "voxel_size_um": vs if nv else None,
         "n_bands": int(band_R.size),
         "wall_time_s": wall,
+        "threads": n_threads,
     }
     packing = Packing(
         positions=pos[:placed].copy(),
