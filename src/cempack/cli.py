@@ -504,6 +504,45 @@ def spacing_cmd(
     _table(f"{sp['k']}-NN PC spacing ({sp['kind']}, {sp['boundary']})", ["quantity", "value"], rows)
 
 
+@app.command("sweep")
+def sweep_cmd(
+    sweep_file: Annotated[Path, typer.Argument(help="Sweep TOML file.")],
+    out: Annotated[Path, typer.Option(help="Output folder (re-running resumes).")] = Path(
+        "out/sweep"
+    ),
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            help="tcp://HOST:PORT of a Dask scheduler, or 'serial' (default: LocalCluster; "
+            "also DASK_SCHEDULER_ADDRESS)."
+        ),
+    ] = None,
+    workers: Annotated[int | None, typer.Option(help="LocalCluster worker processes.")] = None,
+    json_: JsonOpt = False,
+) -> None:
+    """Many packings on a Dask cluster: one task per packing, results.parquet, resumable."""
+    from .sweep import load_sweep, run_sweep
+
+    spec, base = load_sweep(sweep_file)
+    with _progress_bar("tasks", not json_) as cb:
+        res = run_sweep(spec, base, out, scheduler=scheduler, n_workers=workers, progress=cb)
+    if json_:
+        _emit_json(dict(res))
+    else:
+        console.print(
+            f"{res['n_tasks']} tasks: {res['n_skipped']} already done, "
+            f"{res['n_run']} run, {res['n_ok']} ok, {res['n_failed']} failed; "
+            f"results: {res['results']}"
+        )
+        if res["missing"]:
+            console.print(
+                f"[yellow]missing:[/yellow] {len(res['missing'])} tasks "
+                f"({', '.join(res['missing'][:5])}...); run again to resume"
+            )
+    if res["interrupted"]:
+        sys.exit(130)
+
+
 @contextmanager
 def _progress_bar(label: str, enabled: bool):
     """A rich progress bar with ETA; yields a callback(n_done, n_total) or None."""

@@ -1,0 +1,333 @@
+"""Sweeps over many mixes on a Dask cluster: one task per packing, results in one table.
+
+A sweep file lists run configs (``[pack]`` + a mix, as for ``cempack run``) and the values to
+vary; the tasks are their cartesian product (or an explicit list)::
+
+    [sweep]
+    configs = ["../paper/M_C28_0.60.toml", "../paper/M_C20_0.84.toml"]
+    seeds = [0, 1, 2, 3, 4]
+    box_edge = [300.0]          # optional lists: packing_density, d_min, box_edge
+    k = 100
+    write_particles = false
+
+Each task packs one mix (population, placement, labels) and computes its PC spacing. The
+client writes each finished task to ``DIR/tasks/<task id>.json`` as it arrives, so an
+interrupted sweep (Ctrl-C, a killed worker) loses no finished result, and running the same
+sweep again skips the tasks already done. ``DIR/results.parquet`` has one row per task:
+inputs, realised N and solid fraction, spacing statistics, timings and status; a failing
+task is recorded with its error and does not stop the others.
+
+Engine: Dask distributed. By default a ``LocalCluster`` with one single-threaded worker
+process per core; ``scheduler="tcp://host:port"`` (or ``DASK_SCHEDULER_ADDRESS``) uses an
+existing cluster; ``scheduler="serial"`` runs the tasks in this process. Each task pins
+numba to ``threads_per_task`` threads so that workers do not oversubscribe cores.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import os
+import socket
+import time
+import traceback
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated, Any
+
+from pydantic import Field
+
+from .errors import CempackError
+from .io import _Strict, _validate, load_toml, write_json
+
+__all__ = ["SweepSpec", "load_sweep", "sweep_tasks", "run_task", "run_sweep", "SweepResult"]
+
+
+class SweepTask(_Strict):
+    config: str
+    packing_density: Annotated[float, Field(gt=0, lt=1)] | None = None
+    d_min: Annotated[float, Field(gt=0)] | None = None
+    box_edge: Annotated[float, Field(gt=0)] | None = None
+    seed: Annotated[int, Field(ge=0)] = 0
+
+
+class SweepSpec(_Strict):
+    configs: list[str] = Field(default_factory=list)
+    packing_density: list[Annotated[float, Field(gt=0, lt=1)]] | None = None
+    d_min: list[Annotated[float, Field(gt=0)]] | None = None
+    box_edge: list[Annotated[float, Field(gt=0)]] | None = None
+    seeds: list[Annotated[int, Field(ge=0)]] = Field(default_factory=lambda: [0])
+    tasks: list[SweepTask] = Field(default_factory=list)
+    k: Annotated[int, Field(ge=1)] = 100
+    write_particles: bool = False
+    threads_per_task: Annotated[int, Field(ge=1)] = 1
+
+
+class SweepFile(_Strict):
+    sweep: SweepSpec
+
+
+def load_sweep(path: str | Path) -> tuple[SweepSpec, Path]:
+    """Load a sweep file; returns the spec and the folder its paths are relative to."""
+    p = Path(path)
+    spec = _validate(SweepFile, load_toml(p), str(p)).sweep
+    if not spec.configs and not spec.tasks:
+        raise CempackError(f"{p}: sweep needs configs or tasks")
+    for i, c in enumerate(spec.configs):
+        if not (p.parent / c).is_file():
+            raise CempackError(f"{p}: sweep.configs[{i}]: no config file {c!r}")
+    return spec, p.parent
+
+
+def sweep_tasks(spec: SweepSpec, base: Path) -> list[dict[str, Any]]:
+    """The tasks of a sweep (config paths made absolute), each with a stable id."""
+    tasks = []
+    for cfg, pd, dm, box, seed in itertools.product(
+        spec.configs,
+        spec.packing_density or [None],
+        spec.d_min or [None],
+        spec.box_edge or [None],
+        spec.seeds,
+    ):
+        tasks.append(SweepTask(config=cfg, packing_density=pd, d_min=dm, box_edge=box, seed=seed))
+    tasks += spec.tasks
+    out = []
+    for t in tasks:
+        d = t.model_dump()
+        d["config"] = str((base / t.config).resolve())
+        d["k"] = spec.k
+        d["write_particles"] = spec.write_particles
+        d["threads"] = spec.threads_per_task
+        ident = {
+            key: d[key] for key in ("config", "packing_density", "d_min", "box_edge", "seed", "k")
+        }
+        d["task_id"] = hashlib.sha1(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:16]
+        out.append(d)
+    ids = [t["task_id"] for t in out]
+    if len(set(ids)) != len(ids):
+        raise CempackError("the sweep lists the same task twice")
+    return out
+
+
+def run_task(task: dict[str, Any], particles_dir: str | None = None) -> dict[str, Any]:
+    """Run one sweep task (on a worker): pack, label, PC spacing. Never raises.
+
+    Returns a flat row for ``results.parquet`` with ``status`` ``'ok'`` or ``'error'``.
+    """
+    import numba
+
+    from .io import load_run_config, write_particles
+    from .pipeline import pc_spacing, run_pack
+
+    row: dict[str, Any] = {
+        "task_id": task["task_id"],
+        "config": task["config"],
+        "seed": task["seed"],
+        "k": task["k"],
+        "worker": f"{socket.gethostname()}:{os.getpid()}",
+        "status": "error",
+        "error": None,
+    }
+    t0 = time.perf_counter()
+    try:
+        numba.set_num_threads(min(int(task["threads"]), numba.config.NUMBA_NUM_THREADS))
+        spec, mix, _ = load_run_config(task["config"])
+        update = {
+            k: task[k] for k in ("packing_density", "d_min", "box_edge") if task[k] is not None
+        }
+        if task["box_edge"] is not None and spec.pack.d_max is None:
+            update["d_max"] = task["box_edge"] / 2.0  # keep the paper's box : d_max ratio
+        pack_spec = spec.pack.model_copy(update={**update, "seed": task["seed"], "on_jam": "stop"})
+        packed = run_pack(pack_spec, mix)
+        pk = packed.packing
+        row.update(
+            {
+                "mix": mix.name,
+                "pc_fraction": mix.pc_fraction,
+                "packing_density": pack_spec.packing_density,
+                "d_min_um": pack_spec.d_min,
+                "box_edge_um": pk.box_edge,
+                "n_requested": packed.population.n,
+                "n_placed": pk.n,
+                "n_pc": int(packed.is_pc.sum()),
+                "requested_solid_fraction": packed.population.target_fraction,
+                "realised_solid_fraction": pk.packing_fraction,
+                "jammed": pk.jammed,
+                "attempts_per_particle": pk.stats["attempts_per_sphere"],
+                "threads": pk.stats["threads"],
+                "seconds_packing": packed.timings["total"],
+            }
+        )
+        if pk.jammed:
+            row["error"] = f"jammed: {pk.jam['message']}"
+            return row
+        t1 = time.perf_counter()
+        sp = pc_spacing(pk.positions, pk.radii, packed.is_pc, pk.box_edge, pk.boundary, task["k"])
+        row.update(
+            {
+                "spacing_mean_um": sp.mean,
+                "spacing_std_um": sp.std,
+                "spacing_spread_um": sp.spread,
+                "spacing_guarded_mean_um": None if sp.guarded is None else sp.guarded["mean"],
+                "n_guarded": sp.n_guarded,
+                "poisson_baseline_um": sp.baseline,
+                "ratio_to_baseline": sp.ratio_to_baseline,
+                "seconds_spacing": time.perf_counter() - t1,
+            }
+        )
+        if task["write_particles"] and particles_dir is not None:
+            path = Path(particles_dir) / f"{task['task_id']}.parquet"
+            write_particles(
+                path,
+                pk.positions,
+                pk.radii,
+                packed.material,
+                packed.population.materials,
+                packed.is_pc,
+            )
+            row["particles_file"] = str(path)
+        row["status"] = "ok"
+    except Exception as exc:  # a failing task is recorded, the sweep goes on
+        row["error"] = f"{type(exc).__name__}: {exc}"
+        row["traceback"] = traceback.format_exc(limit=5)
+    finally:
+        row["seconds_total"] = time.perf_counter() - t0
+    return row
+
+
+class SweepResult(dict):
+    """Summary of a sweep: counts, the rows, and where they were written."""
+
+
+def _collect(out: Path, tasks: list[dict]) -> list[dict]:
+    rows = []
+    for t in tasks:
+        f = out / "tasks" / f"{t['task_id']}.json"
+        if f.is_file():
+            rows.append(json.loads(f.read_text()))
+    return rows
+
+
+def _write_results(out: Path, rows: list[dict]) -> Path:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    cols = sorted({k for r in rows for k in r if k != "traceback"})
+    table = pa.table({c: [r.get(c) for r in rows] for c in cols}) if rows else pa.table({})
+    path = out / "results.parquet"
+    pq.write_table(table, path)
+    return path
+
+
+def _client(scheduler: str | None, n_workers: int | None):
+    from distributed import Client, LocalCluster
+
+    address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS")
+    if address:
+        return Client(address, timeout="20s"), None
+    n = n_workers or os.cpu_count() or 1
+    cluster = LocalCluster(
+        n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, host="127.0.0.1"
+    )
+    return Client(cluster), cluster
+
+
+def run_sweep(
+    spec: SweepSpec,
+    base: Path,
+    out: str | Path,
+    *,
+    scheduler: str | None = None,
+    n_workers: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    on_result: Callable[[dict], None] | None = None,
+) -> SweepResult:
+    """Run (or resume) a sweep; returns counts and the path of ``results.parquet``.
+
+    Parameters
+    ----------
+    scheduler : str, optional
+        ``tcp://host:port`` of a running Dask scheduler, ``"serial"`` to run in this
+        process, or None for a LocalCluster (also read from ``DASK_SCHEDULER_ADDRESS``).
+    n_workers : int, optional
+        Worker processes of the LocalCluster (default: all cores).
+    progress : callable, optional
+        ``progress(done, total)`` as tasks finish.
+    on_result : callable, optional
+        Called with each row as it is saved (tests use it to kill a worker mid-sweep).
+    """
+    out = Path(out)
+    (out / "tasks").mkdir(parents=True, exist_ok=True)
+    particles_dir = str((out / "particles").resolve())
+    if spec.write_particles:
+        Path(particles_dir).mkdir(exist_ok=True)
+    tasks = sweep_tasks(spec, base)
+    write_json(out / "sweep.json", {"spec": spec.model_dump(), "tasks": tasks})
+    done_ok = {r["task_id"] for r in _collect(out, tasks) if r.get("status") == "ok"}
+    todo = [t for t in tasks if t["task_id"] not in done_ok]
+    skipped = len(tasks) - len(todo)
+    finished = 0
+
+    def save(row: dict) -> None:
+        nonlocal finished
+        write_json(out / "tasks" / f"{row['task_id']}.json", row)
+        finished += 1
+        if progress is not None:
+            progress(skipped + finished, len(tasks))
+        if on_result is not None:
+            on_result(row)
+
+    if progress is not None:
+        progress(skipped, len(tasks))
+    interrupted = False
+    try:
+        if not todo:
+            pass
+        elif scheduler == "serial":
+            for t in todo:
+                save(run_task(t, particles_dir))
+        else:
+            from distributed import as_completed
+
+            client, cluster = _client(scheduler, n_workers)
+            try:
+                futures = [
+                    client.submit(
+                        run_task, t, particles_dir, key=f"cempack-{t['task_id']}", pure=False
+                    )
+                    for t in todo
+                ]
+                for fut in as_completed(futures):
+                    try:
+                        row = fut.result()
+                    except Exception as exc:  # the task was lost (e.g. its worker kept dying)
+                        tid = fut.key.removeprefix("cempack-")
+                        row = {
+                            "task_id": tid,
+                            "status": "error",
+                            "error": f"{type(exc).__name__}: {exc}",
+                        }
+                    save(row)
+            finally:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
+    except KeyboardInterrupt:
+        interrupted = True
+    rows = _collect(out, tasks)
+    path = _write_results(out, rows)
+    have = {r["task_id"] for r in rows}
+    missing = [t["task_id"] for t in tasks if t["task_id"] not in have]
+    failed = [r["task_id"] for r in rows if r.get("status") != "ok"]
+    return SweepResult(
+        n_tasks=len(tasks),
+        n_skipped=skipped,
+        n_run=finished,
+        n_ok=sum(r.get("status") == "ok" for r in rows),
+        n_failed=len(failed),
+        failed=failed,
+        missing=missing,
+        interrupted=interrupted,
+        results=str(path),
+    )
