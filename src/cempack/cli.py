@@ -543,6 +543,75 @@ def sweep_cmd(
         sys.exit(130)
 
 
+@app.command("optimize-pc")
+def optimize_pc_cmd(
+    config: Annotated[Path, typer.Argument(help="TOML file with an [optimize_pc] table.")],
+    out: Annotated[Path, typer.Option(help="Folder for the verification runs.")] = Path(
+        "out/optimize_pc"
+    ),
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            help="Verification engine: 'serial' (default), tcp://HOST:PORT, or 'local' for a "
+            "LocalCluster."
+        ),
+    ] = "serial",
+    no_verify: Annotated[
+        bool, typer.Option("--no-verify", help="Only the analytic screen.")
+    ] = False,
+    json_: JsonOpt = False,
+) -> None:
+    """The blend with the least PC that meets a strength or spacing target, verified by
+    simulation."""
+    from .efficiency import load_optimize_pc, optimize_pc, optimize_pc_verified
+
+    spec, mats, files = load_optimize_pc(config)
+    history: list[dict] = []
+    if no_verify or spec.verify == 0:
+        opt = optimize_pc(spec, mats)
+    else:
+        engine = None if scheduler == "local" else scheduler
+        with console.status("verifying by simulation") if not json_ else _null():
+            opt, history = optimize_pc_verified(spec, mats, files, out, engine)
+    verification = opt.verification
+    res = {**opt.to_dict(), "rounds": history}
+    if json_:
+        _emit_json(res)
+        return
+    blend_txt = ", ".join(f"{k} {v:.2f}" for k, v in res["blend"].items() if v > 0)
+    console.print(f"least PC: [bold]{opt.pc_fraction:.2f}[/bold] ({blend_txt})")
+    console.print(
+        f"packing density {opt.packing_density:.4f}; predicted {spec.k}-NN PC "
+        f"spacing {opt.predicted_spacing_um:.2f} um"
+        + (
+            f"; predicted strength {opt.predicted_strength_mpa:.1f} MPa"
+            if opt.predicted_strength_mpa is not None
+            else ""
+        )
+    )
+    for v in verification:
+        c = opt.candidates[v["candidate"]]
+        if "simulated_spacing_um" not in v:
+            console.print(f"candidate {v['candidate']}: simulation failed")
+            continue
+        txt = (
+            f"candidate {v['candidate']} (PC {c['pc_fraction']:.2f}): simulated spacing "
+            f"{v['simulated_spacing_um']:.2f} um over {v['seeds_ok']} seeds (predicted "
+            f"{c['predicted_spacing_um']:.2f})"
+        )
+        if "strength_from_simulated_spacing_mpa" in v:
+            txt += f", strength {v['strength_from_simulated_spacing_mpa']:.1f} MPa"
+        console.print(txt + (" - meets the target" if v["meets_target"] else " - misses it"))
+    if len(history) > 1:
+        console.print(
+            "recalibrated the spacing prediction from the simulations: "
+            + "; ".join(
+                f"round {h['round']}: ratio {h['ratio_to_baseline']:.4f}, PC {h['pc_fraction']:.2f}"
+                for h in history
+            )
+        )
+
+
 @contextmanager
 def _progress_bar(label: str, enabled: bool):
     """A rich progress bar with ETA; yields a callback(n_done, n_total) or None."""
