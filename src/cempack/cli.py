@@ -6,6 +6,7 @@ ends with one sentence on stderr and exit code 2, never a traceback.
 
 from __future__ import annotations
 
+import signal
 import sys
 from contextlib import contextmanager
 from pathlib import Path
@@ -524,8 +525,16 @@ def sweep_cmd(
     from .sweep import load_sweep, run_sweep
 
     spec, base = load_sweep(sweep_file)
-    with _progress_bar("tasks", not json_) as cb:
-        res = run_sweep(spec, base, out, scheduler=scheduler, n_workers=workers, progress=cb)
+
+    def stop(signum, frame):  # a terminated sweep saves what it has, like Ctrl-C
+        raise KeyboardInterrupt
+
+    old_term = signal.signal(signal.SIGTERM, stop)
+    try:
+        with _progress_bar("tasks", not json_) as cb:
+            res = run_sweep(spec, base, out, scheduler=scheduler, n_workers=workers, progress=cb)
+    finally:
+        signal.signal(signal.SIGTERM, old_term)
     if json_:
         _emit_json(dict(res))
     else:

@@ -216,8 +216,12 @@ def pc_spacing(
     surface: bool = False,
     classes: NDArray | None = None,
     class_labels: list[str] | None = None,
+    workers: int | None = None,
 ) -> SpacingResult:
-    """k-NN spacing among the PC particles of a packing (paper, section 7)."""
+    """k-NN spacing among the PC particles of a packing (paper, section 7).
+
+    ``workers``: threads for the neighbour queries (default: all cores).
+    """
     sel = np.asarray(is_pc, dtype=bool)
     return knn_spacing(
         positions[sel],
@@ -228,6 +232,7 @@ def pc_spacing(
         surface=surface,
         classes=None if classes is None else classes[sel],
         class_labels=class_labels,
+        workers=workers,
     )
 
 

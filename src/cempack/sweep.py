@@ -20,7 +20,8 @@ task is recorded with its error and does not stop the others.
 Engine: Dask distributed. By default a ``LocalCluster`` with one single-threaded worker
 process per core; ``scheduler="tcp://host:port"`` (or ``DASK_SCHEDULER_ADDRESS``) uses an
 existing cluster; ``scheduler="serial"`` runs the tasks in this process. Each task pins
-numba to ``threads_per_task`` threads so that workers do not oversubscribe cores.
+numba and the neighbour queries to ``threads_per_task`` threads so that workers do not
+oversubscribe cores.
 """
 
 from __future__ import annotations
@@ -163,7 +164,15 @@ def run_task(task: dict[str, Any], particles_dir: str | None = None) -> dict[str
             row["error"] = f"jammed: {pk.jam['message']}"
             return row
         t1 = time.perf_counter()
-        sp = pc_spacing(pk.positions, pk.radii, packed.is_pc, pk.box_edge, pk.boundary, task["k"])
+        sp = pc_spacing(
+            pk.positions,
+            pk.radii,
+            packed.is_pc,
+            pk.box_edge,
+            pk.boundary,
+            task["k"],
+            workers=int(task["threads"]),
+        )
         row.update(
             {
                 "spacing_mean_um": sp.mean,

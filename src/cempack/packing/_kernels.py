@@ -100,92 +100,28 @@ def _cell_range(x, reach, cs, n, periodic):
 def overlaps(
     x, y, z, r, pos, rad, band_R, band_cs, band_n, band_off, band_count, head, nxt, L, periodic
 ):
-    """True if a sphere (x, y, z, r) overlaps a placed one: distance < r + r_j.
-
-    Bands are searched finest first: candidates that fail mostly fail on a near neighbour of
-    their own size, so the early exit comes sooner.
-    """
-    for bb in range(band_R.size):
-        b = band_R.size - 1 - bb
-        if band_count[b] == 0:
-            continue
-        reach = r + band_R[b]
-        cs = band_cs[b]
-        n = band_n[b]
-        off = band_off[b]
-        x0, x1, wx = _cell_range(x, reach, cs, n, periodic)
-        y0, y1, wy = _cell_range(y, reach, cs, n, periodic)
-        z0, z1, wz = _cell_range(z, reach, cs, n, periodic)
-        for cz in range(z0, z1 + 1):
-            iz = cz % n if wz else cz
-            for cy in range(y0, y1 + 1):
-                iy = cy % n if wy else cy
-                for cx in range(x0, x1 + 1):
-                    ix = cx % n if wx else cx
-                    j = head[off + (iz * n + iy) * n + ix]
-                    while j >= 0:
-                        dx = _delta(x, pos[j, 0], L, periodic)
-                        dy = _delta(y, pos[j, 1], L, periodic)
-                        dz = _delta(z, pos[j, 2], L, periodic)
-                        s = r + rad[j]
-                        if dx * dx + dy * dy + dz * dz < s * s:
-                            return True
-                        j = nxt[j]
-    return False
-
-
-@nb.njit(cache=True)
-def box_excluded(
-    cx,
-    cy,
-    cz,
-    half,
-    r,
-    pos,
-    rad,
-    band_R,
-    band_cs,
-    band_n,
-    band_off,
-    band_count,
-    head,
-    nxt,
-    L,
-    periodic,
-):
-    """True if the cube (centre c, half-width ``half``) lies inside one exclusion sphere.
-
-    Exclusion sphere of j for radius r: centre x_j, radius r + r_j. A cube is inside a ball
-    iff its farthest corner is, at distance sqrt(sum (|c_k - x_jk| + half)^2).
-    """
-    for b in range(band_R.size):
-        if band_count[b] == 0:
-            continue
-        reach = r + band_R[b] - half
-        if reach <= 0:
-            continue
-        cs = band_cs[b]
-        n = band_n[b]
-        off = band_off[b]
-        x0, x1, wx = _cell_range(cx, reach, cs, n, periodic)
-        y0, y1, wy = _cell_range(cy, reach, cs, n, periodic)
-        z0, z1, wz = _cell_range(cz, reach, cs, n, periodic)
-        for kz in range(z0, z1 + 1):
-            iz = kz % n if wz else kz
-            for ky in range(y0, y1 + 1):
-                iy = ky % n if wy else ky
-                for kx in range(x0, x1 + 1):
-                    ix = kx % n if wx else kx
-                    j = head[off + (iz * n + iy) * n + ix]
-                    while j >= 0:
-                        dx = abs(_delta(cx, pos[j, 0], L, periodic)) + half
-                        dy = abs(_delta(cy, pos[j, 1], L, periodic)) + half
-                        dz = abs(_delta(cz, pos[j, 2], L, periodic)) + half
-                        s = r + rad[j]
-                        if dx * dx + dy * dy + dz * dz <= s * s:
-                            return True
-                        j = nxt[j]
-    return False
+    """True if a sphere (x, y, z, r) overlaps a placed one: distance < r + r_j."""
+    return (
+        clearance(
+            x,
+            y,
+            z,
+            r,
+            r,
+            pos,
+            rad,
+            band_R,
+            band_cs,
+            band_n,
+            band_off,
+            band_count,
+            head,
+            nxt,
+            L,
+            periodic,
+        )
+        < r
+    )
 
 
 @nb.njit(cache=True)
@@ -681,9 +617,11 @@ def clearance(
 ):
     """min_j (|x - x_j| - r_j) over placed spheres that could block a radius <= r_reach.
 
-    A sphere of radius r fits at x iff the clearance is >= r. The search stops early once
-    the clearance is below ``r_floor`` (nothing the candidate may serve fits). Returns +inf
-    when no sphere is within reach.
+    A sphere of radius r fits at x iff the clearance is >= r. The search stops with -inf as
+    soon as a sphere overlaps a sphere of radius ``r_floor`` there (then nothing the candidate
+    may serve fits; for ``r_floor = r_reach = r`` this is the exact overlap test
+    distance < r + r_j). Returns +inf when no sphere is within reach. Bands are searched
+    finest first: candidates that fail mostly fail on a near neighbour of their own size.
     """
     best = np.inf
     for bb in range(band_R.size):
@@ -709,13 +647,14 @@ def clearance(
                         dy = _delta(y, pos[j, 1], L, periodic)
                         dz = _delta(z, pos[j, 2], L, periodic)
                         d2 = dx * dx + dy * dy + dz * dz
+                        s = r_floor + rad[j]
+                        if d2 < s * s:
+                            return -np.inf  # overlaps even the smallest radius it may serve
                         s = r_reach + rad[j]
                         if d2 < s * s:
                             c = np.sqrt(d2) - rad[j]
                             if c < best:
                                 best = c
-                                if best < r_floor:
-                                    return best
                         j = nxt[j]
     return best
 
