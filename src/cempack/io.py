@@ -317,7 +317,7 @@ class PackSpec(_Strict):
     seed: Annotated[int, Field(ge=0)] = 0
     on_jam: Literal["raise", "stop"] = "raise"
     max_attempts: Annotated[int, Field(ge=1)] = 1_000_000
-    algorithm: Literal["rsa"] = "rsa"
+    algorithm: Literal["rsa", "dense", "auto"] = "rsa"
 
 
 class SpacingSpec(_Strict):

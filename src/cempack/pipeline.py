@@ -159,6 +159,7 @@ def run_pack(
             on_jam=spec.on_jam,
             progress=progress,
             threads=threads,
+            algorithm=spec.algorithm,
         )
     except JammingError as exc:
         raise JammingError(

@@ -168,6 +168,8 @@ def pack_spheres(
     group_ratio: float = 1.05,
     chunk: int = 200_000,
     threads: int | None = None,
+    algorithm: Literal["rsa", "dense", "auto"] = "rsa",
+    max_sweeps: int = 20_000,
 ) -> Packing:
     """Place spheres largest first at uniformly random non-overlapping positions.
 
@@ -202,6 +204,13 @@ def pack_spheres(
     threads : int, optional
         Threads testing candidates in parallel (default: numba's, i.e. ``NUMBA_NUM_THREADS``
         or all cores). The packing is the same for any number of threads.
+    algorithm : {'rsa', 'dense', 'auto'}
+        ``rsa``: the paper's random sequential placement. ``dense``: growth with overlap
+        removal (:mod:`cempack.packing.dense`) for solid fractions random placement cannot
+        reach. ``auto``: the paper's placement while it can proceed, the dense algorithm for
+        the rest when it jams (recorded in ``stats``).
+    max_sweeps : int
+        Budget of relaxation sweeps for ``dense``/``auto``.
 
     Returns
     -------
@@ -256,6 +265,43 @@ def pack_spheres(
     if int(max_attempts) < 1:
         raise CempackError(f"max_attempts must be >= 1, got {max_attempts!r}")
 
+    if algorithm not in ("rsa", "dense", "auto"):
+        raise CempackError(f"algorithm must be 'rsa', 'dense' or 'auto', got {algorithm!r}")
+    if algorithm != "rsa":
+        from .dense import pack_dense
+
+        start = None
+        if algorithm == "auto":
+            start = pack_spheres(
+                r,
+                L,
+                boundary=boundary,
+                seed=seed,
+                resolution=resolution,
+                max_attempts=max_attempts,
+                on_jam="stop",
+                tracking=tracking,
+                progress=progress,
+                threads=threads,
+            )
+            if not start.jammed:
+                return Packing(
+                    **{**start.__dict__, "stats": {**start.stats, "algorithm": "auto (rsa only)"}}
+                )
+        try:
+            return pack_dense(
+                r,
+                L,
+                boundary=boundary,
+                seed=seed,
+                resolution=resolution,
+                start=start,
+                max_sweeps=max_sweeps,
+                keep_best=on_jam == "stop",
+                threads=threads,
+            )
+        except JammingError:
+            raise
     order = np.argsort(-r, kind="stable")
     rad = np.ascontiguousarray(r[order])
     n = rad.size
