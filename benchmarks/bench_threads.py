@@ -44,7 +44,7 @@ def main(names: list[str]) -> None:
         print(f"{name}: {p.n:,} particles; " + ", ".join(
             f"{t} thread(s) {times[t]:.1f} s" for t in threads)
             + f"; speed-up x{row['speedup']:.2f}; identical: {same}; share of attempts in "
-            f"free-region sampling (sequential) {row['tracked_attempt_share']:.2f}", flush=True)
+            f"free-region sampling {row['tracked_attempt_share']:.2f}", flush=True)
     print(write("threads", {"threads": threads, "rows": rows}))
 
 

@@ -841,3 +841,331 @@ def place_group_blind(
         counter[0] = n0 + used
         rate = 0.5 * rate + 0.5 * (n_acc / used)
     return placed, OK, i
+
+
+@nb.njit(cache=True, parallel=True)
+def _pretest_points(
+    cand,
+    nb_,
+    r_reach,
+    r_floor,
+    pos,
+    rad,
+    band_R,
+    band_cs,
+    band_n,
+    band_off,
+    band_count,
+    head,
+    nxt,
+    L,
+    periodic,
+    clear,
+):
+    for b in nb.prange(nb_):
+        clear[b] = clearance(
+            cand[b, 0],
+            cand[b, 1],
+            cand[b, 2],
+            r_reach,
+            r_floor,
+            pos,
+            rad,
+            band_R,
+            band_cs,
+            band_n,
+            band_off,
+            band_count,
+            head,
+            nxt,
+            L,
+            periodic,
+        )
+
+
+@nb.njit(cache=True)
+def place_group_tracked(
+    pos,
+    rad,
+    start,
+    stop,
+    r_lo,
+    L,
+    periodic,
+    h,
+    band_R,
+    band_cs,
+    band_n,
+    band_off,
+    band_count,
+    head,
+    nxt,
+    vox_t,
+    nv,
+    vs,
+    depth,
+    state,
+    max_attempts,
+    stats,
+    split_after,
+    batch_max,
+):
+    """Free-region sampling for spheres start..stop-1, candidates tested in parallel.
+
+    The voxels not excluded for ``r_lo`` are listed; each batch draws candidates from the
+    lists as they stand (level by volume, entry uniformly, point uniformly), tests them in
+    parallel against the placed spheres, hands them out in draw order (each also checked
+    against those accepted earlier in the batch), and only then updates the lists (entries
+    found excluded are dropped, entries that keep failing are split). Every candidate is
+    uniform over a superset of the free region at the time it is used, so the placement stays
+    exact; the draws are sequential, so the result does not depend on the number of threads.
+    """
+    n_levels = depth + 1
+    codes = np.empty((n_levels, 16), dtype=np.int64)
+    fails = np.zeros((n_levels, 16), dtype=np.int32)
+    cnt = np.zeros(n_levels, dtype=np.int64)
+    size = np.empty(n_levels)
+    ext = np.empty(n_levels)
+    weight = np.empty(n_levels)
+    for lv in range(n_levels):
+        size[lv] = vs / (2.0**lv)
+        ext[lv] = size[lv] - h if h > 0.0 else size[lv]
+        if h > 0.0:
+            m = round(size[lv] / h)
+            weight[lv] = float(m * m * m)
+        else:
+            weight[lv] = size[lv] ** 3
+    stats[ST_TRACKED_STARTS] += 1
+    for iz in range(nv):
+        if not _inside_allowed(iz * vs, ext[0], r_lo, L, periodic):
+            continue
+        for iy in range(nv):
+            if not _inside_allowed(iy * vs, ext[0], r_lo, L, periodic):
+                continue
+            base = (iz * nv + iy) * nv
+            for ix in range(nv):
+                if vox_t[base + ix] > r_lo and _inside_allowed(ix * vs, ext[0], r_lo, L, periodic):
+                    codes, fails = _push(codes, fails, cnt, 0, _pack(ix, iy, iz))
+    stats[ST_TRACKED_ENTRIES] += cnt[0]
+    cand = np.empty((batch_max, 3))
+    clear = np.empty(batch_max)
+    c_lv = np.empty(batch_max, dtype=np.int64)
+    c_k = np.empty(batch_max, dtype=np.int64)
+    acc_idx = np.empty(batch_max, dtype=np.int64)
+    act_lv = np.empty(2 * batch_max, dtype=np.int64)
+    act_k = np.empty(2 * batch_max, dtype=np.int64)
+    act_code = np.empty(2 * batch_max, dtype=np.int64)
+    act_split = np.empty(2 * batch_max, dtype=np.bool_)
+    buf = np.empty(256, dtype=np.int64)
+    i = start
+    attempts_i = 0
+    rate = 0.05
+    placed = 0
+    while i < stop:
+        total = 0.0
+        for lv in range(n_levels):
+            total += cnt[lv] * weight[lv]
+        if total <= 0.0:
+            return placed, JAM_NO_ROOM
+        nb_ = int(min(batch_max, max(16.0, 32.0 / max(rate, 1e-6))))
+        nb_ = min(nb_, max_attempts - attempts_i)
+        if nb_ <= 0:
+            nb_ = 1
+        n_act = 0
+        # 1. draw (sequential, from the lists as they stand)
+        nd = 0
+        tries = 0
+        while nd < nb_ and tries < 8 * nb_:
+            tries += 1
+            u = rand01(state) * total
+            lv = 0
+            while lv < n_levels - 1 and u >= cnt[lv] * weight[lv]:
+                u -= cnt[lv] * weight[lv]
+                lv += 1
+            if cnt[lv] == 0:
+                continue
+            k = randint(state, cnt[lv])
+            if fails[lv, k] < 0:
+                continue  # already marked for removal in this batch
+            ix, iy, iz = _unpack(codes[lv, k])
+            if lv == 0 and vox_t[(iz * nv + iy) * nv + ix] <= r_lo:
+                fails[0, k] = -1  # excluded since it was listed
+                act_lv[n_act], act_k[n_act], act_code[n_act] = 0, k, codes[0, k]
+                act_split[n_act] = False
+                n_act += 1
+                if n_act >= act_lv.size - 1:
+                    break
+                continue
+            s = size[lv]
+            if h > 0.0:
+                m = int(round(s / h))
+                cand[nd, 0] = ix * s + randint(state, m) * h
+                cand[nd, 1] = iy * s + randint(state, m) * h
+                cand[nd, 2] = iz * s + randint(state, m) * h
+            else:
+                cand[nd, 0] = ix * s + rand01(state) * s
+                cand[nd, 1] = iy * s + rand01(state) * s
+                cand[nd, 2] = iz * s + rand01(state) * s
+            c_lv[nd] = lv
+            c_k[nd] = k
+            nd += 1
+        # 2. test against the placed spheres in parallel
+        r_floor = rad[min(i + nd - 1, stop - 1)] if nd > 0 else rad[i]
+        _pretest_points(
+            cand,
+            nd,
+            rad[i],
+            r_floor,
+            pos,
+            rad,
+            band_R,
+            band_cs,
+            band_n,
+            band_off,
+            band_count,
+            head,
+            nxt,
+            L,
+            periodic,
+            clear,
+        )
+        # 3. hand out in draw order
+        n_acc = 0
+        used = 0
+        status = OK
+        for b in range(nd):
+            if i >= stop:
+                break
+            used += 1
+            attempts_i += 1
+            stats[ST_ATTEMPTS] += 1
+            stats[ST_TRACKED_ATTEMPTS] += 1
+            r = rad[i]
+            x, y, z = cand[b, 0], cand[b, 1], cand[b, 2]
+            if periodic:
+                inside = x < L and y < L and z < L
+            else:
+                inside = x >= r and y >= r and z >= r and x <= L - r and y <= L - r and z <= L - r
+            fits = inside and clear[b] >= r
+            if fits:
+                for q in range(n_acc):
+                    j = acc_idx[q]
+                    dx = _delta(x, pos[j, 0], L, periodic)
+                    dy = _delta(y, pos[j, 1], L, periodic)
+                    dz = _delta(z, pos[j, 2], L, periodic)
+                    sr = r + rad[j]
+                    if dx * dx + dy * dy + dz * dz < sr * sr:
+                        fits = False
+                        break
+            if fits:
+                pos[i, 0] = x
+                pos[i, 1] = y
+                pos[i, 2] = z
+                insert(i, pos, rad, band_R, band_cs, band_n, band_off, band_count, head, nxt)
+                update_voxels(x, y, z, r, r_lo, vox_t, nv, vs, ext[0], L, periodic)
+                acc_idx[n_acc] = i
+                n_acc += 1
+                placed += 1
+                i += 1
+                attempts_i = 0
+                continue
+            lv, k = c_lv[b], c_k[b]
+            if fails[lv, k] < 0:
+                continue
+            fails[lv, k] += 1
+            leaf = lv == n_levels - 1
+            drop = False
+            split = False
+            if leaf and h > 0.0:
+                # one lattice point: drop it once it is excluded for r_lo (exact)
+                drop = overlaps(
+                    x,
+                    y,
+                    z,
+                    r_lo,
+                    pos,
+                    rad,
+                    band_R,
+                    band_cs,
+                    band_n,
+                    band_off,
+                    band_count,
+                    head,
+                    nxt,
+                    L,
+                    periodic,
+                )
+            elif leaf:
+                if fails[lv, k] >= split_after:
+                    drop = True
+                    stats[ST_UNRESOLVED_VOLUME] += size[lv] ** 3
+            elif fails[lv, k] >= split_after:
+                split = True
+            if (drop or split) and n_act < act_lv.size:
+                fails[lv, k] = -1
+                act_lv[n_act], act_k[n_act], act_code[n_act] = lv, k, codes[lv, k]
+                act_split[n_act] = split
+                n_act += 1
+            if attempts_i >= max_attempts:
+                status = JAM_MAX_ATTEMPTS
+                break
+        rate = 0.5 * rate + 0.5 * (n_acc / max(used, 1))
+        # 4. update the lists: removals in descending index order, then the children
+        order = np.argsort(-act_k[:n_act], kind="mergesort")
+        for q in order:
+            lv, k = act_lv[q], act_k[q]
+            _remove(codes, fails, cnt, lv, k)
+        for q in range(n_act):
+            if not act_split[q]:
+                continue
+            lv = act_lv[q]
+            ix, iy, iz = _unpack(act_code[q])
+            stats[ST_SPLITS] += 1
+            s = size[lv]
+            cs = 0.5 * s
+            ce = cs - h if h > 0.0 else cs
+            hc = 0.5 * ce
+            buf, nbuf = gather(
+                ix * s + 0.5 * cs + hc,
+                iy * s + 0.5 * cs + hc,
+                iz * s + 0.5 * cs + hc,
+                r_lo,
+                buf,
+                pos,
+                band_R,
+                band_cs,
+                band_n,
+                band_off,
+                band_count,
+                head,
+                nxt,
+                L,
+                periodic,
+            )
+            for c in range(8):
+                jx = 2 * ix + (c & 1)
+                jy = 2 * iy + ((c >> 1) & 1)
+                jz = 2 * iz + ((c >> 2) & 1)
+                px, py, pz = jx * cs, jy * cs, jz * cs
+                if not (
+                    _inside_allowed(px, ce, r_lo, L, periodic)
+                    and _inside_allowed(py, ce, r_lo, L, periodic)
+                    and _inside_allowed(pz, ce, r_lo, L, periodic)
+                ):
+                    continue
+                qx, qy, qz = px + hc, py + hc, pz + hc
+                excluded = False
+                for t in range(nbuf):
+                    j = buf[t]
+                    dx = abs(_delta(qx, pos[j, 0], L, periodic)) + hc
+                    dy = abs(_delta(qy, pos[j, 1], L, periodic)) + hc
+                    dz = abs(_delta(qz, pos[j, 2], L, periodic)) + hc
+                    sr = r_lo + rad[j]
+                    if dx * dx + dy * dy + dz * dz <= sr * sr:
+                        excluded = True
+                        break
+                if not excluded:
+                    codes, fails = _push(codes, fails, cnt, lv + 1, _pack(jx, jy, jz))
+        if status != OK:
+            return placed, status
+    return placed, OK

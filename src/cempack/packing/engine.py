@@ -358,33 +358,61 @@ def pack_spheres(
             )
             placed += k
             if status == K.SWITCH:
-                # free-region sampling (sequential) for the rest of the group
-                k, status = K.place_group(
-                    pos,
-                    rad,
-                    nxt_i,
-                    stop,
-                    r_lo,
-                    L,
-                    periodic,
-                    h,
-                    band_R,
-                    band_cs,
-                    band_n,
-                    band_off,
-                    band_count,
-                    head,
-                    nxt,
-                    vox_t,
-                    nv,
-                    vs,
-                    depth,
-                    state,
-                    int(max_attempts),
-                    0,
-                    stats,
-                    SPLIT_AFTER,
-                )
+                # free-region sampling for the rest of the group
+                if nv > 0:
+                    k, status = K.place_group_tracked(
+                        pos,
+                        rad,
+                        nxt_i,
+                        stop,
+                        r_lo,
+                        L,
+                        periodic,
+                        h,
+                        band_R,
+                        band_cs,
+                        band_n,
+                        band_off,
+                        band_count,
+                        head,
+                        nxt,
+                        vox_t,
+                        nv,
+                        vs,
+                        depth,
+                        state,
+                        int(max_attempts),
+                        stats,
+                        SPLIT_AFTER,
+                        BATCH_MAX,
+                    )
+                else:  # no voxel grid fits: sequential blind draws until max_attempts
+                    k, status = K.place_group(
+                        pos,
+                        rad,
+                        nxt_i,
+                        stop,
+                        r_lo,
+                        L,
+                        periodic,
+                        h,
+                        band_R,
+                        band_cs,
+                        band_n,
+                        band_off,
+                        band_count,
+                        head,
+                        nxt,
+                        vox_t,
+                        nv,
+                        vs,
+                        depth,
+                        state,
+                        int(max_attempts),
+                        0,
+                        stats,
+                        SPLIT_AFTER,
+                    )
                 placed += k
             if progress is not None:
                 progress(placed, n)
