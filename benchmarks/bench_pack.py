@@ -1,7 +1,7 @@
 """Speed of the packing engine at paper scale and against the paper's algorithm.
 
-Run: ``python benchmarks/bench_pack.py [--mixes M_C28_0.60 ...] [--small-only]``
-(writes benchmarks/results/pack.json).
+Run: ``python benchmarks/bench_pack.py [--mixes M_C28_0.60 ...] [--small-only | --no-small]
+[--d-min 3]`` (writes benchmarks/results/pack.json, or pack_dmin<d>.json with --d-min).
 
 1. Paper scale: each of the paper's pastes (``examples/paper/*.toml``: PD from Table 4,
    d_min 6 um, 1000 um cube, walls, 1 um lattice): population + placement + labels.
@@ -38,10 +38,12 @@ PASTES = [
 ]
 
 
-def paper_scale(names: list[str]) -> list[dict]:
+def paper_scale(names: list[str], d_min: float | None = None) -> list[dict]:
     rows = []
     for name in names:
         spec, mix, _ = load_pack_config(ROOT / "examples" / "paper" / f"{name}.toml")
+        if d_min is not None:  # finer cut: more particles, placed fraction closer to PD
+            spec = spec.model_copy(update={"d_min": d_min})
         run = run_pack(spec, mix)
         pk = run.packing
         chk = verify_packing(pk.positions, pk.radii, pk.box_edge, pk.boundary)
@@ -53,6 +55,7 @@ def paper_scale(names: list[str]) -> list[dict]:
         rows.append(
             {
                 "mix": name,
+                "d_min_um": spec.d_min,
                 "n_requested": run.population.n,
                 "n_placed": pk.n,
                 "requested_solid_fraction": run.population.target_fraction,
@@ -115,12 +118,15 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--mixes", nargs="*", default=PASTES)
     ap.add_argument("--small-only", action="store_true")
+    ap.add_argument("--no-small", action="store_true", help="skip the naive-vs-kernel part")
+    ap.add_argument("--d-min", type=float, default=None, help="override d_min (um)")
     args = ap.parse_args()
-    data = {"small_n": small_n()}
+    data = {} if args.no_small else {"small_n": small_n()}
     if not args.small_only:
-        data["paper_scale"] = paper_scale(args.mixes)
+        data["paper_scale"] = paper_scale(args.mixes, args.d_min)
     data["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"peak memory {data['peak_rss_mb']:.0f} MB -> {write('pack', data)}")
+    name = "pack" if args.d_min is None else f"pack_dmin{args.d_min:g}"
+    print(f"peak memory {data['peak_rss_mb']:.0f} MB -> {write(name, data)}")
 
 
 if __name__ == "__main__":

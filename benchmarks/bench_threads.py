@@ -31,20 +31,33 @@ def main(names: list[str]) -> None:
         times, packs = {}, {}
         for th in threads:
             t0 = time.perf_counter()
-            packs[th] = pack_spheres(pop.radii, pop.box_edge, seed=0,
-                                     resolution=spec.resolution, on_jam="stop", threads=th)
+            packs[th] = pack_spheres(
+                pop.radii,
+                pop.box_edge,
+                seed=0,
+                resolution=spec.resolution,
+                on_jam="stop",
+                threads=th,
+            )
             times[th] = time.perf_counter() - t0
-        same = all(np.array_equal(packs[threads[0]].positions, packs[t].positions)
-                   for t in threads)
+        same = all(np.array_equal(packs[threads[0]].positions, packs[t].positions) for t in threads)
         p = packs[threads[-1]]
-        row = {"mix": name, "n": p.n, "seconds": {str(t): times[t] for t in threads},
-               "speedup": times[threads[0]] / times[threads[-1]], "identical": same,
-               "tracked_attempt_share": p.stats["tracked_attempts"] / p.stats["attempts"]}
+        row = {
+            "mix": name,
+            "n": p.n,
+            "seconds": {str(t): times[t] for t in threads},
+            "speedup": times[threads[0]] / times[threads[-1]],
+            "identical": same,
+            "tracked_attempt_share": p.stats["tracked_attempts"] / p.stats["attempts"],
+        }
         rows.append(row)
-        print(f"{name}: {p.n:,} particles; " + ", ".join(
-            f"{t} thread(s) {times[t]:.1f} s" for t in threads)
+        print(
+            f"{name}: {p.n:,} particles; "
+            + ", ".join(f"{t} thread(s) {times[t]:.1f} s" for t in threads)
             + f"; speed-up x{row['speedup']:.2f}; identical: {same}; share of attempts in "
-            f"free-region sampling {row['tracked_attempt_share']:.2f}", flush=True)
+            f"free-region sampling {row['tracked_attempt_share']:.2f}",
+            flush=True,
+        )
     print(write("threads", {"threads": threads, "rows": rows}))
 
 
