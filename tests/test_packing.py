@@ -164,3 +164,24 @@ def test_same_packing_for_any_number_of_threads(resolution):
     assert a.stats["threads"] == 1 and b.stats["threads"] == 2
     with pytest.raises(CempackError, match="threads"):
         pack_spheres(radii, 30.0, threads=0)
+
+
+def test_no_voxel_grid_falls_back_to_plain_redraws():
+    # a periodic lattice whose box is an odd number of spacings admits no voxel grid that
+    # tiles it coarsely enough: the placement goes on with plain redraws and gives up by
+    # max_attempts, saying so
+    from cempack.packing.engine import _voxels
+
+    assert _voxels(10.01, 1.0, 0.01, True)[0] == 0
+    p = pack_spheres(
+        np.full(300, 1.0),
+        10.01,
+        boundary="periodic",
+        resolution=0.01,
+        seed=0,
+        on_jam="stop",
+        max_attempts=3000,
+    )
+    assert p.jammed and p.jam["criterion"] == "max_attempts" and 40 < p.n < 300
+    assert verify_packing(p.positions, p.radii, 10.01, "periodic").ok
+    np.testing.assert_allclose(p.positions / 0.01, np.round(p.positions / 0.01), atol=1e-6)

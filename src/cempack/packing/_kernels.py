@@ -310,7 +310,6 @@ def place_group(
     rad,
     start,
     stop,
-    r_lo,
     L,
     periodic,
     h,
@@ -321,134 +320,23 @@ def place_group(
     band_count,
     head,
     nxt,
-    vox_t,
-    nv,
-    vs,
-    depth,
     state,
     max_attempts,
-    switch_fails,
     stats,
-    split_after,
 ):
-    """Place spheres start..stop-1 (radii sorted descending, all >= r_lo) one by one.
+    """Place spheres start..stop-1 one by one by plain redraws (the paper's loop).
 
-    Returns (number placed, status). Spheres are placed at uniformly random centres (on the
-    lattice of spacing h if h > 0) in the free region, exactly as the paper's redraw loop
-    would, with free-region sampling once blind draws keep failing.
+    Used when no voxel grid fits the box (free-region sampling impossible): each sphere gets
+    uniform candidates until one fits or ``max_attempts`` are spent. Returns (placed, status).
     """
-    tracked = False
-    n_levels = depth + 1
-    codes = np.empty((n_levels, 16), dtype=np.int64)
-    fails = np.zeros((n_levels, 16), dtype=np.int32)
-    cnt = np.zeros(n_levels, dtype=np.int64)
-    size = np.empty(n_levels)
-    ext = np.empty(n_levels)
-    weight = np.empty(n_levels)
-    for lv in range(n_levels):
-        size[lv] = vs / (2.0**lv)
-        ext[lv] = size[lv] - h if h > 0.0 else size[lv]
-        if h > 0.0:
-            m = round(size[lv] / h)
-            weight[lv] = float(m * m * m)
-        else:
-            weight[lv] = size[lv] ** 3
     placed = 0
-    x = y = z = 0.0
-    buf = np.empty(256, dtype=np.int64)
     for i in range(start, stop):
         r = rad[i]
-        attempts = 0
         found = False
-        while not found:
-            if attempts >= max_attempts:
-                return placed, JAM_MAX_ATTEMPTS
-            if not tracked and attempts >= switch_fails and nv > 0:
-                # list the voxels not excluded for r_lo
-                tracked = True
-                stats[ST_TRACKED_STARTS] += 1
-                for lv in range(n_levels):
-                    cnt[lv] = 0
-                for iz in range(nv):
-                    if not _inside_allowed(iz * vs, ext[0], r_lo, L, periodic):
-                        continue
-                    for iy in range(nv):
-                        if not _inside_allowed(iy * vs, ext[0], r_lo, L, periodic):
-                            continue
-                        base = (iz * nv + iy) * nv
-                        for ix in range(nv):
-                            if vox_t[base + ix] > r_lo and _inside_allowed(
-                                ix * vs, ext[0], r_lo, L, periodic
-                            ):
-                                codes, fails = _push(codes, fails, cnt, 0, _pack(ix, iy, iz))
-                stats[ST_TRACKED_ENTRIES] += cnt[0]
-            attempts += 1
+        for _ in range(max_attempts):
             stats[ST_ATTEMPTS] += 1
-            if not tracked:
-                x, y, z = _draw_blind(state, r, L, periodic, h)
-                if nv > 0:
-                    # cheap rejection: the candidate's voxel lies inside an exclusion sphere
-                    vx = min(int(x / vs), nv - 1)
-                    vy = min(int(y / vs), nv - 1)
-                    vz = min(int(z / vs), nv - 1)
-                    if vox_t[(vz * nv + vy) * nv + vx] <= r_lo:
-                        continue
-                if not overlaps(
-                    x,
-                    y,
-                    z,
-                    r,
-                    pos,
-                    rad,
-                    band_R,
-                    band_cs,
-                    band_n,
-                    band_off,
-                    band_count,
-                    head,
-                    nxt,
-                    L,
-                    periodic,
-                ):
-                    found = True
-                continue
-            stats[ST_TRACKED_ATTEMPTS] += 1
-            total = 0.0
-            for lv in range(n_levels):
-                total += cnt[lv] * weight[lv]
-            if total <= 0.0:
-                return placed, JAM_NO_ROOM
-            u = rand01(state) * total
-            lv = 0
-            while lv < n_levels - 1 and u >= cnt[lv] * weight[lv]:
-                u -= cnt[lv] * weight[lv]
-                lv += 1
-            if cnt[lv] == 0:
-                continue
-            k = randint(state, cnt[lv])
-            ix, iy, iz = _unpack(codes[lv, k])
-            if lv == 0 and vox_t[(iz * nv + iy) * nv + ix] <= r_lo:
-                _remove(codes, fails, cnt, 0, k)  # excluded since it was listed
-                continue
-            s = size[lv]
-            ox, oy, oz = ix * s, iy * s, iz * s
-            if h > 0.0:
-                m = int(round(s / h))
-                x = ox + randint(state, m) * h
-                y = oy + randint(state, m) * h
-                z = oz + randint(state, m) * h
-            else:
-                x = ox + rand01(state) * s
-                y = oy + rand01(state) * s
-                z = oz + rand01(state) * s
-            inside = True
-            if periodic:
-                inside = x < L and y < L and z < L
-            else:
-                for c in (x, y, z):
-                    if c < r or c > L - r:
-                        inside = False
-            if inside and not overlaps(
+            x, y, z = _draw_blind(state, r, L, periodic, h)
+            if not overlaps(
                 x,
                 y,
                 z,
@@ -466,92 +354,13 @@ def place_group(
                 periodic,
             ):
                 found = True
-                continue
-            fails[lv, k] += 1
-            if lv == n_levels - 1:
-                if h > 0.0:
-                    # one lattice point: drop it once it is excluded for r_lo (exact)
-                    if (not inside and r == r_lo) or overlaps(
-                        x,
-                        y,
-                        z,
-                        r_lo,
-                        pos,
-                        rad,
-                        band_R,
-                        band_cs,
-                        band_n,
-                        band_off,
-                        band_count,
-                        head,
-                        nxt,
-                        L,
-                        periodic,
-                    ):
-                        _remove(codes, fails, cnt, lv, k)
-                elif fails[lv, k] >= split_after:
-                    stats[ST_UNRESOLVED_VOLUME] += s * s * s
-                    _remove(codes, fails, cnt, lv, k)
-                continue
-            if fails[lv, k] < split_after:
-                continue
-            # split the entry in 8 and keep the children not excluded by a single sphere:
-            # one gather around the parent finds every sphere that can exclude a child
-            _remove(codes, fails, cnt, lv, k)
-            stats[ST_SPLITS] += 1
-            cs = 0.5 * s
-            ce = cs - h if h > 0.0 else cs
-            hc = 0.5 * ce
-            pcx = ox + 0.5 * cs + hc
-            pcy = oy + 0.5 * cs + hc
-            pcz = oz + 0.5 * cs + hc
-            buf, nbuf = gather(
-                pcx,
-                pcy,
-                pcz,
-                r_lo,
-                buf,
-                pos,
-                band_R,
-                band_cs,
-                band_n,
-                band_off,
-                band_count,
-                head,
-                nxt,
-                L,
-                periodic,
-            )
-            for c in range(8):
-                jx = 2 * ix + (c & 1)
-                jy = 2 * iy + ((c >> 1) & 1)
-                jz = 2 * iz + ((c >> 2) & 1)
-                px, py, pz = jx * cs, jy * cs, jz * cs
-                if not (
-                    _inside_allowed(px, ce, r_lo, L, periodic)
-                    and _inside_allowed(py, ce, r_lo, L, periodic)
-                    and _inside_allowed(pz, ce, r_lo, L, periodic)
-                ):
-                    continue
-                qx, qy, qz = px + hc, py + hc, pz + hc
-                excluded = False
-                for q in range(nbuf):
-                    j = buf[q]
-                    dx = abs(_delta(qx, pos[j, 0], L, periodic)) + hc
-                    dy = abs(_delta(qy, pos[j, 1], L, periodic)) + hc
-                    dz = abs(_delta(qz, pos[j, 2], L, periodic)) + hc
-                    sr = r_lo + rad[j]
-                    if dx * dx + dy * dy + dz * dz <= sr * sr:
-                        excluded = True
-                        break
-                if not excluded:
-                    codes, fails = _push(codes, fails, cnt, lv + 1, _pack(jx, jy, jz))
+                break
+        if not found:
+            return placed, JAM_MAX_ATTEMPTS
         pos[i, 0] = x
         pos[i, 1] = y
         pos[i, 2] = z
         insert(i, pos, rad, band_R, band_cs, band_n, band_off, band_count, head, nxt)
-        if nv > 0:
-            update_voxels(x, y, z, r, r_lo, vox_t, nv, vs, ext[0], L, periodic)
         placed += 1
     return placed, OK
 

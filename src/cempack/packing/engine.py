@@ -392,7 +392,6 @@ def pack_spheres(
                         rad,
                         nxt_i,
                         stop,
-                        r_lo,
                         L,
                         periodic,
                         h,
@@ -403,15 +402,9 @@ def pack_spheres(
                         band_count,
                         head,
                         nxt,
-                        vox_t,
-                        nv,
-                        vs,
-                        depth,
                         state,
                         int(max_attempts),
-                        0,
                         stats,
-                        SPLIT_AFTER,
                     )
                 placed += k
             if progress is not None:
