@@ -370,6 +370,20 @@ SWITCH = 3  # status: a sphere used up its blind draws; continue with free-regio
 
 
 @nb.njit(cache=True, inline="always")
+def _clear_of_batch(x, y, z, r, acc_idx, n_acc, pos, rad, L, periodic):
+    """True if (x, y, z, r) overlaps none of the spheres accepted earlier in the batch."""
+    for q in range(n_acc):
+        j = acc_idx[q]
+        dx = _delta(x, pos[j, 0], L, periodic)
+        dy = _delta(y, pos[j, 1], L, periodic)
+        dz = _delta(z, pos[j, 2], L, periodic)
+        s = r + rad[j]
+        if dx * dx + dy * dy + dz * dz < s * s:
+            return False
+    return True
+
+
+@nb.njit(cache=True, inline="always")
 def _counter_u01(key, t):
     """Counter-based uniform in [0, 1): the t-th output of splitmix64 keyed by ``key``.
 
@@ -616,15 +630,7 @@ def place_group_blind(
             if fits and not periodic:
                 fits = x >= r and y >= r and z >= r and x <= L - r and y <= L - r and z <= L - r
             if fits:
-                for q in range(n_acc):
-                    j = acc_idx[q]
-                    dx = _delta(x, pos[j, 0], L, periodic)
-                    dy = _delta(y, pos[j, 1], L, periodic)
-                    dz = _delta(z, pos[j, 2], L, periodic)
-                    s = r + rad[j]
-                    if dx * dx + dy * dy + dz * dz < s * s:
-                        fits = False
-                        break
+                fits = _clear_of_batch(x, y, z, r, acc_idx, n_acc, pos, rad, L, periodic)
             if fits:
                 pos[i, 0] = x
                 pos[i, 1] = y
@@ -857,15 +863,7 @@ def place_group_tracked(
                 inside = x >= r and y >= r and z >= r and x <= L - r and y <= L - r and z <= L - r
             fits = inside and clear[b] >= r
             if fits:
-                for q in range(n_acc):
-                    j = acc_idx[q]
-                    dx = _delta(x, pos[j, 0], L, periodic)
-                    dy = _delta(y, pos[j, 1], L, periodic)
-                    dz = _delta(z, pos[j, 2], L, periodic)
-                    sr = r + rad[j]
-                    if dx * dx + dy * dy + dz * dz < sr * sr:
-                        fits = False
-                        break
+                fits = _clear_of_batch(x, y, z, r, acc_idx, n_acc, pos, rad, L, periodic)
             if fits:
                 pos[i, 0] = x
                 pos[i, 1] = y
