@@ -45,7 +45,9 @@ def small_config(tmp_path):
 @pytest.mark.parametrize("boundary", ["walls", "periodic"])
 def test_pack_writes_consistent_outputs(run_cli, small_config, tmp_path, boundary):
     out = tmp_path / "out"
-    code, stdout, err = run_cli("pack", small_config(boundary), "--out", out, "--vtu", "--json")
+    code, stdout, err = run_cli(
+        "pack", small_config(boundary), "--out", out, "--vtu", "--csv", "--json"
+    )
     assert code == 0, err
     summary = json.loads((out / "summary.json").read_text())
     parts = read_particles(out / "particles.parquet")
@@ -74,6 +76,12 @@ def test_pack_writes_consistent_outputs(run_cli, small_config, tmp_path, boundar
     assert summary["boundary"] == boundary and summary["config"]["pack"]["seed"] == 4
     assert verify_packing(parts["positions"], parts["radii"], 150.0, boundary).ok
     assert (out / "particles.vtu").stat().st_size > 1000
+    # the CSV holds the same particles (to the 1e-6 um it is written with)
+    csv_parts = read_particles(out / "particles.csv")
+    np.testing.assert_allclose(csv_parts["positions"], parts["positions"], atol=1e-6)
+    np.testing.assert_allclose(csv_parts["radii"], parts["radii"], atol=1e-6)
+    np.testing.assert_array_equal(csv_parts["material"], parts["material"])
+    np.testing.assert_array_equal(csv_parts["is_pc"], parts["is_pc"])
 
 
 def test_seed_option_overrides_and_reproduces(run_cli, small_config, tmp_path):
@@ -109,7 +117,7 @@ def test_pack_config_errors(run_cli, tmp_path):
 
 
 def test_paper_configs_match_the_paper(paper_materials):
-    from cempack.paper import paper_mix, paper_pastes
+    from cempack.paper import paper_mix, paper_pack_toml, paper_pastes
 
     for p in paper_pastes():
         spec, mix, _ = load_pack_config(EXAMPLES / "paper" / f"{p.mix}.toml")
@@ -121,6 +129,8 @@ def test_paper_configs_match_the_paper(paper_materials):
         assert dict(zip([m.name for m in mix.materials], mix.fractions, strict=True)) == dict(
             zip([m.name for m in ref.materials], ref.fractions, strict=True)
         )
+        # and the shipped file is what paper_pack_toml writes for it
+        assert (EXAMPLES / "paper" / f"{p.mix}.toml").read_text() == paper_pack_toml(p, ref)
 
 
 def test_run_writes_everything_and_spacing_matches_the_file(run_cli, small_config, tmp_path):

@@ -658,6 +658,7 @@ def pack_cmd(
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/pack"),
     seed: Annotated[int | None, typer.Option(help="Seed (overrides the file's).")] = None,
     vtu: Annotated[bool, typer.Option("--vtu", help="Also write particles.vtu.")] = False,
+    csv: Annotated[bool, typer.Option("--csv", help="Also write particles.csv.")] = False,
     threads: ThreadsOpt = None,
     json_: JsonOpt = False,
 ) -> None:
@@ -669,7 +670,7 @@ def pack_cmd(
     with _progress_bar("placing", not json_) as cb:
         run = run_pack(spec, mix, seed=seed, progress=cb, threads=threads)
     resolved = dict(raw, pack=run.spec.model_dump())
-    paths = write_pack_outputs(run, out, vtu=vtu, config=resolved)
+    paths = write_pack_outputs(run, out, vtu=vtu, csv=csv, config=resolved)
     summary = run.summary(resolved)
     if json_:
         _emit_json({**summary, "files": {k: str(v) for k, v in paths.items()}})

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import CempackError, JammingError
-from .io import PackSpec, write_json, write_particles, write_vtu
+from .io import PackSpec, write_json, write_particles, write_particles_csv, write_vtu
 from .materials import Mix
 from .packing import Packing, pack_spheres
 from .population import Population, assign_labels, build_population
@@ -181,9 +181,15 @@ def run_pack(
 
 
 def write_pack_outputs(
-    run: PackRun, out_dir: str | Path, *, vtu: bool = False, config: dict | None = None
+    run: PackRun,
+    out_dir: str | Path,
+    *,
+    vtu: bool = False,
+    csv: bool = False,
+    config: dict | None = None,
 ) -> dict[str, Path]:
-    """Write ``particles.parquet``, ``summary.json`` and optionally ``particles.vtu``."""
+    """Write ``particles.parquet``, ``summary.json``, optionally ``particles.vtu`` and
+    ``particles.csv``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     summary = run.summary(config)
@@ -199,6 +205,11 @@ def write_pack_outputs(
         ),
         "summary": write_json(out / "summary.json", summary),
     }
+    if csv:
+        names = np.asarray(run.population.materials)[run.material]
+        paths["csv"] = write_particles_csv(
+            out / "particles.csv", run.packing.positions, run.packing.radii, names, run.is_pc
+        )
     if vtu:
         paths["vtu"] = write_vtu(
             out / "particles.vtu", run.packing.positions, run.packing.radii, run.material, run.is_pc
