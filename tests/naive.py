@@ -165,3 +165,55 @@ def naive_knn_distances(points, k, box_edge=None):
             ds.append(math.sqrt(sum(v * v for v in d)))
         out.append(sorted(ds)[:k])
     return out
+
+
+def naive_pairs_within(positions, radii, skin, box_edge=None):
+    """All pairs (i, j), i < j, with centre distance < r_i + r_j + skin (minimum image if
+    ``box_edge``): the twin of the dense packing's Verlet list."""
+    out = set()
+    n = len(radii)
+    for i in range(n):
+        for j in range(i + 1, n):
+            d_vec = [positions[i][c] - positions[j][c] for c in range(3)]
+            if box_edge is not None:
+                d_vec = [x - box_edge * round(x / box_edge) for x in d_vec]
+            if math.sqrt(sum(x * x for x in d_vec)) < radii[i] + radii[j] + skin:
+                out.add((i, j))
+    return out
+
+
+def naive_overlap_forces(positions, radii, box_edge, periodic):
+    """Forces of the dense packing's energy, pair by pair: for an overlap h = r_i + r_j - d,
+    k = min(r_i, r_j)^2 pushes i away from j with k h; a wall at overlap h pushes with
+    r_i^2 h. Also the largest relative overlap and the smallest d / (r_i + r_j) (x / r_i at
+    walls) per sphere, over overlapping contacts only (inf without)."""
+    n = len(radii)
+    F = [[0.0, 0.0, 0.0] for _ in range(n)]
+    rel = [0.0] * n
+    smin = [math.inf] * n
+    for i in range(n):
+        for j in range(n):
+            if i == j:
+                continue
+            d_vec = [positions[i][c] - positions[j][c] for c in range(3)]
+            if periodic:
+                d_vec = [x - box_edge * round(x / box_edge) for x in d_vec]
+            d = math.sqrt(sum(x * x for x in d_vec))
+            s = radii[i] + radii[j]
+            if d < s:
+                h = s - d
+                k = min(radii[i], radii[j]) ** 2
+                for c in range(3):
+                    F[i][c] += k * h * d_vec[c] / d
+                rel[i] = max(rel[i], h / s)
+                smin[i] = min(smin[i], d / s)
+        if not periodic:
+            r = radii[i]
+            for c in range(3):
+                x = positions[i][c]
+                for gap, sign in ((x, 1.0), (box_edge - x, -1.0)):
+                    if gap < r:
+                        F[i][c] += sign * r * r * (r - gap)
+                        rel[i] = max(rel[i], (r - gap) / r)
+                        smin[i] = min(smin[i], gap / r)
+    return F, rel, smin

@@ -1,7 +1,7 @@
-"""Dense packing (growth with overlap removal): what it reaches, checked independently.
+"""Dense packing (FIRE minimisation of the overlap energy), checked independently.
 
-Issue 6 is not finished: binary mixtures with a size ratio of 10 still stall near 0.62. These
-tests hold the algorithm to what it does reach.
+Kernels against their brute-force twins in tests/naive.py; packings by verify_packing
+(cKDTree) and the brute-force overlap search, never by the algorithm's own bookkeeping.
 """
 
 from __future__ import annotations
@@ -10,13 +10,81 @@ import numpy as np
 import pytest
 
 from cempack.errors import JammingError
+from cempack.packing import _fire_kernels as FK
 from cempack.packing import pack_spheres, verify_packing
+from cempack.packing.engine import _bands
 
-from .naive import naive_overlapping_pairs
+from .naive import naive_overlap_forces, naive_overlapping_pairs, naive_pairs_within
 
 
 def _box(radii, phi):
     return float((np.sum(4 / 3 * np.pi * np.asarray(radii) ** 3) / phi) ** (1 / 3))
+
+
+def _random_spheres(seed, n=300, ratio=12.0):
+    rng = np.random.default_rng(seed)
+    rad = np.exp(rng.uniform(0, np.log(ratio), n))
+    L = _box(rad, rng.uniform(0.2, 0.6))
+    L = max(L, 4.5 * rad.max())  # periodic: every diameter <= L / 2
+    pos = rng.uniform(0, L, (n, 3))
+    return pos, rad, L
+
+
+def _sorted(pos, rad, L):
+    band_R, band_cs, band_n, band_off, head = _bands(rad.max(), rad.min(), L)
+    perm, start, bnd = FK.cell_sort(pos, rad, band_R, band_cs, band_n, band_off, head.size)
+    return perm, start, bnd, (band_R, band_cs, band_n, band_off)
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("periodic", [False, True])
+def test_verlet_list_is_the_brute_force_pair_list(seed, periodic):
+    pos, rad, L = _random_spheres(seed)
+    perm, start, bnd, (band_R, band_cs, band_n, band_off) = _sorted(pos, rad, L)
+    p, r = pos[perm], rad[perm]
+    # cell_sort: a permutation, grouped by band then cell
+    assert sorted(perm.tolist()) == list(range(rad.size))
+    assert np.all(np.diff(bnd) >= 0)
+    skin = 0.3
+    off, nbr = FK.verlet_pairs(
+        p, r, bnd, band_R, band_cs, band_n, band_off, start, L, periodic, skin
+    )
+    got = set()
+    for i in range(r.size):
+        row = nbr[off[i] : off[i + 1]].tolist()
+        assert len(row) == len(set(row)) and i not in row  # no duplicates, no self
+        got |= {(min(perm[i], perm[j]), max(perm[i], perm[j])) for j in row}
+        for j in row:  # both directions
+            assert i in nbr[off[j] : off[j + 1]]
+    want = naive_pairs_within(pos.tolist(), rad.tolist(), skin, L if periodic else None)
+    assert got == want
+
+
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("periodic", [False, True])
+def test_forces_match_the_pairwise_twin(seed, periodic):
+    pos, rad, L = _random_spheres(seed + 10, n=150)
+    perm, start, bnd, (band_R, band_cs, band_n, band_off) = _sorted(pos, rad, L)
+    p, r = pos[perm], rad[perm]
+    off, nbr = FK.verlet_pairs(
+        p, r, bnd, band_R, band_cs, band_n, band_off, start, L, periodic, 0.2
+    )
+    F, rel, smin = np.zeros_like(p), np.zeros(r.size), np.zeros(r.size)
+    FK.forces(p, r, off, nbr, L, periodic, F, rel, smin)
+    nF, nrel, nsmin = naive_overlap_forces(p.tolist(), r.tolist(), L, periodic)
+    assert rel.max() > 0.1  # the configuration does overlap
+    np.testing.assert_allclose(F, nF, rtol=1e-9, atol=1e-9 * np.abs(nF).max())
+    np.testing.assert_allclose(rel, nrel, rtol=1e-12)
+    np.testing.assert_allclose(smin, nsmin, rtol=1e-12)
+
+
+def _check(p, radii, L, boundary):
+    assert not p.jammed and p.n == len(radii)
+    np.testing.assert_array_equal(np.sort(p.radii), np.sort(radii))  # exact radii
+    np.testing.assert_array_equal(p.radii, np.asarray(radii)[p.index])
+    assert sorted(p.index.tolist()) == list(range(len(radii)))  # the exact list
+    rep = verify_packing(p.positions, p.radii, L, boundary)
+    assert rep.ok, rep
 
 
 def test_equal_spheres_beyond_random_placement_without_overlap():
@@ -24,41 +92,79 @@ def test_equal_spheres_beyond_random_placement_without_overlap():
     radii = np.full(1000, 0.5)
     L = _box(radii, 0.60)
     p = pack_spheres(radii, L, boundary="periodic", seed=1, algorithm="dense")
-    assert not p.jammed and p.n == 1000
-    np.testing.assert_array_equal(np.sort(p.radii), np.sort(radii))  # exact radii
+    _check(p, radii, L, "periodic")
     assert p.packing_fraction == pytest.approx(0.60)
-    assert verify_packing(p.positions, p.radii, L, "periodic").ok
     assert naive_overlapping_pairs(p.positions.tolist(), p.radii.tolist(), L) == []
+
+
+def test_binary_mixture_size_ratio_10_packs_denser_than_equal_spheres_can():
+    # 70/30 by volume, radii 5 and 0.5: 0.72, above random close packing of equal spheres
+    # (~0.64, and the dense algorithm stops below 0.63 for them, test below)
+    radii = np.concatenate([np.full(20, 5.0), np.full(8571, 0.5)])
+    L = _box(radii, 0.72)
+    p = pack_spheres(radii, L, boundary="periodic", seed=0, algorithm="dense")
+    _check(p, radii, L, "periodic")
+    assert p.packing_fraction == pytest.approx(0.72, abs=1e-3)
 
 
 def test_walls_and_auto_mode():
     rng = np.random.default_rng(3)
     radii = rng.uniform(0.4, 0.6, 600)
-    L = _box(radii, 0.45)
+    L = _box(radii, 0.50)
     p = pack_spheres(radii, L, boundary="walls", seed=2, algorithm="auto")
     assert p.stats["algorithm"] == "auto" and p.stats["placed_by_dense"] > 0
     assert p.stats["placed_by_random_placement"] + p.stats["placed_by_dense"] == 600
-    assert verify_packing(p.positions, p.radii, L, "walls").ok
-    np.testing.assert_allclose(np.sort(p.radii), np.sort(radii))
+    _check(p, radii, L, "walls")
+    # inside the walls, checked here by hand too
+    assert np.all(p.positions - p.radii[:, None] >= 0)
+    assert np.all(p.positions + p.radii[:, None] <= L)
     # where random placement suffices, auto is the random placement
     q = pack_spheres(radii, _box(radii, 0.2), seed=2, algorithm="auto")
     assert q.stats["algorithm"] == "auto (rsa only)"
 
 
+def test_same_seed_same_packing_for_any_thread_count():
+    rng = np.random.default_rng(5)
+    radii = rng.uniform(0.3, 1.0, 800)
+    L = _box(radii, 0.55)
+    a = pack_spheres(radii, L, boundary="walls", seed=4, algorithm="dense", threads=1)
+    b = pack_spheres(radii, L, boundary="walls", seed=4, algorithm="dense", threads=2)
+    np.testing.assert_array_equal(a.positions, b.positions)
+    c = pack_spheres(radii, L, boundary="walls", seed=5, algorithm="dense", threads=2)
+    assert not np.array_equal(a.positions, c.positions)
+
+
 def test_unreachable_target_is_a_clear_error_or_the_best_on_request():
     radii = np.full(300, 0.5)
-    L = _box(radii, 0.72)  # above random close packing of equal spheres
+    L = _box(radii, 0.70)  # above random close packing of equal spheres
     with pytest.raises(
         JammingError,
-        match=r"dense packing stopped at solid fraction 0\.\d+ of "
-        r"0\.7200 requested .*no radii were changed",
+        match=r"dense packing stopped at solid fraction 0\.6\d+ of 0\.7000 requested "
+        r"\(.*\); no radii were changed",
     ):
-        pack_spheres(radii, L, boundary="periodic", algorithm="dense", max_sweeps=1500)
+        pack_spheres(radii, L, boundary="periodic", algorithm="dense", max_steps=8000)
     p = pack_spheres(
-        radii, L, boundary="periodic", algorithm="dense", max_sweeps=1500, on_jam="stop"
+        radii, L, boundary="periodic", algorithm="dense", max_steps=8000, on_jam="stop"
     )
     assert p.jammed and p.jam["criterion"] == "dense_stalled"
-    assert p.packing_fraction < 0.72 and verify_packing(p.positions, p.radii, L, "periodic").ok
+    assert 0.55 < p.packing_fraction < 0.70
+    assert p.packing_fraction == pytest.approx(p.jam["packing_fraction_reached"], rel=1e-6)
+    assert verify_packing(p.positions, p.radii, L, "periodic").ok
+
+
+def test_progress_reports_fraction_and_overlap():
+    radii = np.full(400, 0.5)
+    L = _box(radii, 0.55)
+    seen = []
+    pack_spheres(
+        radii,
+        L,
+        boundary="periodic",
+        algorithm="dense",
+        dense_progress=lambda f, h: seen.append((f, h)),
+    )
+    assert seen and seen[-1][1] < 5e-5  # last report: converged
+    assert seen[-1][0] == pytest.approx(0.55, rel=1e-3)
 
 
 def test_structure_at_moderate_density_matches_random_placement():
@@ -72,7 +178,7 @@ def test_structure_at_moderate_density_matches_random_placement():
         vals = []
         for s in range(3):
             p = pack_spheres(radii, L, boundary="periodic", seed=s, algorithm=alg)
-            d, _ = cKDTree(p.positions, boxsize=L).query(p.positions, k=2)
-            vals.append(d[:, 1].mean())
-        nn[alg] = np.mean(vals)
-    assert nn["dense"] == pytest.approx(nn["rsa"], rel=0.04)
+            d, _ = cKDTree(p.positions, boxsize=L).query(p.positions, k=11)
+            vals.append([d[:, 1].mean(), d[:, 1:].mean()])
+        nn[alg] = np.mean(vals, axis=0)
+    np.testing.assert_allclose(nn["dense"], nn["rsa"], rtol=0.03)

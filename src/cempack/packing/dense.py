@@ -1,27 +1,37 @@
-"""Dense packing: gradual growth with overlap removal (collective rearrangement).
+"""Dense packing: soft-sphere energy minimisation (FIRE) of the exact particle list.
 
 Random sequential placement (the paper's method) cannot go beyond its saturation: 0.384 for
-equal spheres, more for wide PSDs but well below real pastes for fine ``d_min``. This
-algorithm packs a given list of spheres, with their exact radii, at solid fractions random
-placement cannot reach:
+equal spheres, more for wide PSDs but below real pastes for a fine ``d_min``. This algorithm
+packs a given list of spheres, with their exact radii, at solid fractions random placement
+cannot reach:
 
 1. start from a random sequential placement of the spheres shrunk by a factor ``s0`` (so that
-   it succeeds easily), or, in ``auto`` mode, from the paper's placement of every sphere it
-   could place plus the rest shrunk and dropped at random;
-2. grow the shrunk spheres step by step, each step followed by Gauss-Seidel sweeps that move
-   every overlapping pair apart along its line of centres, each sphere by its volume share
-   (:mod:`cempack.packing._dense_kernels`), until no overlap is left at that size; a step that
-   does not relax is undone and retried smaller;
-3. finish at radii inflated by ``1 + eps`` and relax until every overlap is below ``eps/2``
-   of the contact distance, which leaves the exact radii strictly apart; an independent
-   check (:func:`cempack.packing.verify_packing`) confirms it.
+   it succeeds easily: solid fraction 0.25), or, in ``auto`` mode, from the paper's placement
+   of every sphere it could place plus the rest dropped at uniformly random centres;
+2. give every sphere its radius inflated by :math:`1 + \\epsilon` (:data:`EPS`) and minimise
+   the overlap energy
 
-Why this one: it needs only the size-banded grid of the placement, has no time step or
-stiffness to tune, handles size ratios of 80 (small spheres move most), and its stopping
-rule is the quantity that must vanish (the overlap). Force-biased algorithms
-(Jodrey-Tory, Moscinski-Bargiel) reach similar densities with more parameters. If the target
-cannot be reached, it stops with the fraction reached and the criterion (no radii are ever
-changed silently); ``keep_best`` returns the last overlap-free packing instead.
+   .. math:: E = \\sum_{i<j} \\tfrac12 \\min(r_i, r_j)^2\\, \\max(0, r_i + r_j - d_{ij})^2
+             \\; (+\\ \\text{walls})
+
+   with FIRE (Bitzek et al., Phys. Rev. Lett. 97, 170201, 2006; the 2.0 variant of
+   Guénolé et al., Comput. Mater. Sci. 175, 109584, 2020), masses :math:`r_i^2`
+   (:mod:`cempack.packing._fire_kernels`), until every overlap is below :math:`\\epsilon/2` of
+   its contact distance. That leaves the exact radii strictly apart
+   (:math:`d > (r_i + r_j)(1 + \\epsilon)(1 - \\epsilon/2) > r_i + r_j`); an independent check
+   (:func:`cempack.packing.verify_packing`) confirms it at the end.
+
+Below jamming the minimum of :math:`E` is zero, and FIRE reaches it in a few hundred to a few
+thousand steps; at and above jamming it cannot, and the run stops (no radii are ever changed
+silently). Every configuration met gives an overlap-free packing once all radii are scaled by
+:math:`s^* = \\min(d_{ij} / (r_i + r_j), x_i / r_i)`; the best such packing is the "fraction
+reached" of the error, and what ``keep_best`` returns (radii scaled, flagged ``jammed``).
+
+Why this algorithm (measured, 2-core machine; docs/dense.md): the earlier candidate, growth
+with Gauss-Seidel overlap removal weighted by volume, stalled at 0.62 for a 70/30 binary
+mixture of size ratio 10 because the coarse spheres hardly moved; FIRE with inertia and
+stiffness-per-mass independent of size packs the same mixture at 0.78, and equal spheres at
+0.62 (random close packing of equal spheres: ~0.64).
 """
 
 from __future__ import annotations
@@ -30,142 +40,194 @@ import math
 import time
 from collections.abc import Callable
 
+import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import JammingError
-from . import _dense_kernels as DK
+from ..errors import CempackError, JammingError
+from . import _fire_kernels as FK
 from .engine import Packing, _bands
 
+#: Relative inflation of the radii during minimisation (the safety margin of exactness).
 EPS = 1e-4
+#: Verlet skin, in units of the smallest radius.
+SKIN = 0.5
+#: FIRE 2.0 parameters (Guénolé et al. 2020, table 1); time in units where the stiffness per
+#: mass of a sphere is of order 10.
+DT0, DT_MAX, DT_MIN = 0.1, 1.0, 0.002
+N_DELAY, F_INC, F_DEC, ALPHA0, F_ALPHA = 20, 1.1, 0.5, 0.25, 0.99
+#: Steps without a 1 % lower largest overlap before a run counts as stalled (60 % of the step
+#: budget at most go to the run at full size, the rest to bisecting the radius scale).
+PATIENCE = 2000
 
 
-def _relax(pos, cur, L, periodic, grid, max_sweeps, tol, stats, direction):
-    band_R, band_cs, band_n, band_off, head = grid
-    band_count = np.zeros(band_R.size, dtype=np.int64)
-    nxt = np.full(cur.size, -1, dtype=np.int32)
-    worst = math.inf
-    for _ in range(max_sweeps):
-        DK.rebuild(pos, cur, band_R, band_cs, band_n, band_off, band_count, head, nxt, L, periodic)
-        worst = DK.relax_sweep(
-            pos,
-            cur,
+class _Fire:
+    """FIRE minimisation of the overlap energy; arrays kept in cell-sorted order."""
+
+    def __init__(self, pos: NDArray, rad: NDArray, L: float, periodic: bool):
+        self.L, self.periodic = L, periodic
+        self.grid = _bands(rad.max(), rad.min(), L)
+        self.n_cells = self.grid[4].size
+        self.skin = SKIN * float(rad.min())
+        self.idx = np.arange(rad.size)
+        self.pos, self.rad, self.base, self.base0 = pos.copy(), rad.copy(), rad.copy(), rad
+        self.scale = 1.0
+        self.v = np.zeros_like(self.pos)
+        self.F = np.zeros_like(self.pos)
+        self.rel = np.zeros(rad.size)
+        self.smin = np.zeros(rad.size)
+        self.disp = np.zeros(rad.size)
+        self.steps = 0
+        self.rebuilds = 0
+        self._rebuild()
+
+    def _rebuild(self) -> None:
+        band_R, band_cs, band_n, band_off, _ = self.grid
+        perm, start, bnd = FK.cell_sort(
+            self.pos, self.rad, band_R, band_cs, band_n, band_off, self.n_cells
+        )
+        for name in ("pos", "rad", "base", "v", "idx"):
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[perm]))
+        self.mass = self.rad**2
+        self.off, self.nbr = FK.verlet_pairs(
+            self.pos,
+            self.rad,
+            bnd,
             band_R,
             band_cs,
             band_n,
             band_off,
-            band_count,
-            head,
-            nxt,
-            L,
-            periodic,
-            direction,
+            start,
+            self.L,
+            self.periodic,
+            self.skin,
         )
-        stats["sweeps"] += 1
-        if worst < tol:
-            return worst
-    return worst
+        self.ref = self.pos.copy()
+        self.disp[:] = 0.0
+        self.rebuilds += 1
 
+    def restart(self, scale: float, state: tuple[NDArray, NDArray]) -> None:
+        """Back to a saved state (positions, sphere index), at rest, radii x ``scale``."""
+        self.pos, self.idx = state[0].copy(), state[1].copy()
+        self.base = self.base0[self.idx]
+        self.scale = scale
+        self.rad = self.base * scale
+        self.v[:] = 0.0
+        self._rebuild()
 
-def grow_and_relax(
-    pos: NDArray,
-    radii: NDArray,
-    grow: NDArray,
-    s0: float,
-    box_edge: float,
-    periodic: bool,
-    *,
-    max_sweeps: int = 20_000,
-    step_tol: float = 2e-3,
-    progress: Callable | None = None,
-    keep_best: bool = False,
-) -> tuple[NDArray, dict]:
-    """Grow the spheres flagged ``grow`` from ``s0`` x radius to full size, relaxing overlaps.
-
-    ``pos`` is modified in place and returned. Raises :class:`JammingError` (or, with
-    ``keep_best``, returns the last overlap-free state at reduced size with
-    ``stats['complete'] = False``).
-    """
-    L = float(box_edge)
-    R = np.asarray(radii, dtype=float)
-    final = R * (1 + EPS)
-    grid = _bands(final.max(), final.min(), L)
-    direction = np.array([0.6, 0.48, 0.64])
-    stats = {"sweeps": 0, "growth_steps": 0, "retries": 0}
-    s = s0
-    delta = 0.02
-    best = (pos.copy(), s)
-    t0 = time.perf_counter()
-
-    def fraction(scale: float) -> float:
-        r = np.where(grow, R * scale, R)
-        return float(np.sum(4 / 3 * np.pi * r**3) / L**3)
-
-    while True:
-        done = s >= 1 + EPS - 1e-15
-        cur = np.where(grow, R * min(s, 1 + EPS), final)
-        left = max_sweeps - stats["sweeps"]
-        if left <= 0:
-            break
-        tol = EPS / 2 if done else step_tol
-        saved = pos.copy()
-        worst = _relax(
-            pos, cur, L, periodic, grid, min(left, 400 if not done else left), tol, stats, direction
+    def evaluate(self) -> tuple[float, float]:
+        """Forces; returns (largest relative overlap, overlap-free scale s*)."""
+        if self.disp.max() > (0.5 * self.skin) ** 2:
+            self._rebuild()
+        FK.forces(
+            self.pos,
+            self.rad,
+            self.off,
+            self.nbr,
+            self.L,
+            self.periodic,
+            self.F,
+            self.rel,
+            self.smin,
         )
-        if progress is not None:
-            progress(fraction(min(s, 1.0)), worst)
-        if worst < tol:
-            best = (pos.copy(), min(s, 1.0))
-            if done:
-                stats.update(
-                    complete=True, seconds=time.perf_counter() - t0, final_max_overlap=worst
-                )
-                return pos, stats
-            stats["growth_steps"] += 1
-            s = min(1 + EPS, s * (1 + delta))
-            delta = min(0.05, delta * 1.5)
-        else:
-            pos[:] = saved
-            stats["retries"] += 1
-            if done:
-                s = best[1]
-            else:
-                s = s / (1 + delta) * (1 + delta / 4)
-            delta /= 4
-            if delta < 1e-6:
+        return float(self.rel.max()), float(min(1.0, self.smin.min()))
+
+    def run(
+        self,
+        tol: float,
+        max_steps: int,  # in all, over the runs of this object
+        progress: Callable[[float, float], None] | None,
+        fraction: Callable[[float], float],
+    ) -> dict:
+        dt, alpha, n_pos = DT0, ALPHA0, 0
+        best_scale, best_pos = -1.0, None
+        best_worst, since = math.inf, 0
+        worst = math.inf
+        criterion = "converged"
+        t_report = time.perf_counter()
+        while True:
+            worst, free = self.evaluate()
+            if free * self.scale > best_scale * (1 + 1e-4):
+                best_scale, best_pos = free * self.scale, (self.pos.copy(), self.idx.copy())
+            if worst < tol:
                 break
-    reached = fraction(best[1])
-    stats.update(
-        complete=False,
-        seconds=time.perf_counter() - t0,
-        scale_reached=best[1],
-        fraction_reached=reached,
-    )
-    if keep_best:
-        # intermediate states are relaxed only to step_tol: back off a little and relax to
-        # the final tolerance so that what is returned is free of overlaps
-        pos[:] = best[0]
-        s_keep = best[1] * (1 - 2 * step_tol)
-        cur = np.where(grow, R * s_keep * (1 + EPS), final)
-        worst = _relax(pos, cur, L, periodic, grid, 5000, EPS / 2, stats, direction)
-        if worst >= EPS / 2:
-            raise JammingError(
-                f"dense packing stalled at solid fraction {reached:.4f} and could not be "
-                "relaxed to an overlap-free state for keep_best"
+            if worst < 0.99 * best_worst:
+                best_worst, since = worst, 0
+            else:
+                since += 1
+            if since > PATIENCE:
+                criterion = f"the largest overlap stopped falling ({PATIENCE} steps)"
+                break
+            if self.steps >= max_steps:
+                criterion = f"the step budget ran out ({max_steps} steps)"
+                break
+            P, vnorm, anorm = FK.power(self.F, self.v, self.mass)
+            if P > 0:
+                n_pos += 1
+                if n_pos > N_DELAY:
+                    dt, alpha = min(dt * F_INC, DT_MAX), alpha * F_ALPHA
+            else:
+                n_pos = 0
+                if self.steps > N_DELAY:
+                    dt, alpha = max(dt * F_DEC, DT_MIN), ALPHA0
+                self.pos -= 0.5 * dt * self.v
+                if self.periodic:
+                    self.pos %= self.L
+                self.v[:] = 0.0
+            FK.md_step(
+                self.pos,
+                self.v,
+                self.F,
+                self.mass,
+                dt,
+                alpha,
+                vnorm,
+                anorm,
+                self.ref,
+                self.L,
+                self.periodic,
+                self.disp,
             )
-        stats.update(scale_reached=s_keep, fraction_reached=fraction(s_keep))
-        return pos, stats
-    target = float(np.sum(4 / 3 * np.pi * R**3) / L**3)
-    why = (
-        "the sweep budget ran out"
-        if stats["sweeps"] >= max_sweeps
-        else "growth steps below 1e-6 no longer relax"
-    )
-    raise JammingError(
-        f"dense packing stopped at solid fraction {reached:.4f} of {target:.4f} requested "
-        f"(growing spheres at {best[1]:.4f} of their size; {why}; {stats['sweeps']} sweeps); "
-        f"no radii were changed"
-    )
+            self.steps += 1
+            if progress is not None and time.perf_counter() - t_report > 0.5:
+                progress(fraction(best_scale), worst)
+                t_report = time.perf_counter()
+        if progress is not None:
+            progress(fraction(best_scale), worst)
+        return {
+            "complete": worst < tol,
+            "criterion": criterion,
+            "final_max_overlap": worst,
+            "best_scale": best_scale,  # radii x this: overlap-free
+            "best": best_pos,
+        }
+
+    def densest(
+        self,
+        tol: float,
+        max_steps: int,
+        progress: Callable[[float, float], None] | None,
+        fraction: Callable[[float], float],
+    ) -> dict:
+        """Minimise at full size; if that fails, bisect the radius scale between the best
+        overlap-free state and the failed one (the jamming protocol of O'Hern et al.,
+        Phys. Rev. E 68, 011306, 2003) for the densest state reached in the step budget."""
+        res = self.run(tol, int(0.6 * max_steps), progress, fraction)  # the rest: bisection
+        if res["complete"]:
+            return res
+        lo, hi, state = res["best_scale"], 1.0, res["best"]
+        while self.steps < max_steps and hi / lo > 1.001:
+            mid = math.sqrt(lo * hi)
+            self.restart(mid, state)
+            r = self.run(tol, max_steps, progress, fraction)
+            if r["complete"]:  # below the tolerance, not free of overlaps at this size
+                lo, state = mid * self.evaluate()[1], (self.pos.copy(), self.idx.copy())
+            else:
+                hi = mid
+                if r["best_scale"] > lo:
+                    lo, state = r["best_scale"], r["best"]
+        res.update(best_scale=lo, best=state, bisected_between=(lo, hi))
+        return res
 
 
 def pack_dense(
@@ -176,15 +238,43 @@ def pack_dense(
     seed: int = 0,
     resolution: float | None = None,
     start: Packing | None = None,
-    max_sweeps: int = 20_000,
+    max_steps: int = 20_000,
     keep_best: bool = False,
-    progress: Callable | None = None,
+    progress: Callable[[float, float], None] | None = None,
     threads: int | None = None,
 ) -> Packing:
     """Dense packing of exactly these spheres (see the module docstring).
 
-    ``start``: a packing of some of them by the paper's placement (``auto`` mode); its
-    spheres keep their size from the start and the others grow into the gaps.
+    Parameters
+    ----------
+    radii : ndarray
+        Sphere radii (um).
+    box_edge : float
+        Edge of the cube (um).
+    boundary : {'walls', 'periodic'}
+    seed : int
+        Seed of the start configuration; same seed, same packing.
+    resolution : float, optional
+        Accepted for the API's sake: dense positions are continuous (said in ``stats``).
+    start : Packing, optional
+        A packing of the largest spheres by the paper's placement (``auto`` mode): they start
+        where it put them, the others at uniformly random centres.
+    max_steps : int
+        Budget of FIRE steps.
+    keep_best : bool
+        If the target is not reached, return the best overlap-free packing (all radii
+        scaled by the reported factor, ``jammed=True``) instead of raising.
+    progress : callable, optional
+        ``progress(fraction, max_overlap)``: solid fraction of the best overlap-free state so
+        far and the current largest relative overlap, about twice a second.
+    threads : int, optional
+        numba threads (the packing does not depend on it).
+
+    Raises
+    ------
+    JammingError
+        The target was not reached: the message gives the fraction reached and why it gave
+        up.
     """
     from .engine import pack_spheres
 
@@ -195,78 +285,101 @@ def pack_dense(
     order = np.argsort(-r, kind="stable")
     rad = r[order]
     target = float(np.sum(4 / 3 * np.pi * rad**3) / L**3)
-    rng = np.random.default_rng(seed)
+    prev_threads = nb.get_num_threads()
+    n_threads = prev_threads if threads is None else int(threads)
+    if not 1 <= n_threads <= nb.config.NUMBA_NUM_THREADS:
+        raise CempackError(f"threads must be in 1..{nb.config.NUMBA_NUM_THREADS}, got {threads!r}")
     t0 = time.perf_counter()
+    pos = np.empty((n, 3))
     if start is None:
         # a random placement of the shrunk spheres at a solid fraction it reaches easily
         s0 = min(1.0, (0.25 / target) ** (1 / 3))
-        first = pack_spheres(
-            rad * s0, L, boundary=boundary, seed=seed, on_jam="stop", threads=threads
-        )
-        while first.jammed:
-            s0 *= 0.85
+        while True:
             first = pack_spheres(
                 rad * s0, L, boundary=boundary, seed=seed, on_jam="stop", threads=threads
             )
-        pos = np.empty((n, 3))
+            if not first.jammed:
+                break
+            s0 *= 0.85
         pos[first.index] = first.positions
-        grow = np.ones(n, dtype=bool)
         rsa_n = 0
     else:
-        # the start packing holds the largest spheres (largest first): keep them, drop the
-        # rest shrunk at random positions; relaxation pushes them out of the big ones
+        s0 = 1.0
         rsa_n = start.n
-        pos = np.empty((n, 3))
         pos[:rsa_n] = start.positions
-        lo = rad[rsa_n:, None] * 0.05 if not periodic else 0.0
-        hi = L - lo if not periodic else L
+        rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
+        lo = 0.0 if periodic else rad[rsa_n:, None]
+        hi = L if periodic else L - rad[rsa_n:, None]
         pos[rsa_n:] = lo + rng.random((n - rsa_n, 3)) * (hi - lo)
-        grow = np.zeros(n, dtype=bool)
-        grow[rsa_n:] = True
-        s0 = 0.05
-    pos, st = grow_and_relax(
-        pos,
-        rad,
-        grow,
-        s0,
-        L,
-        periodic,
-        max_sweeps=max_sweeps,
-        progress=progress,
-        keep_best=keep_best,
-    )
-    if resolution is not None:
-        st["note"] = (
-            "dense packing positions are continuous (the lattice applies to the "
-            "random placement only)"
-        )
-    if periodic:
-        pos = np.mod(pos, L)
+    t_start = time.perf_counter() - t0
+
+    def fraction(scale: float) -> float:
+        return target * min(1.0, (1 + EPS) * max(scale, 0.0)) ** 3
+
+    nb.set_num_threads(n_threads)
+    try:
+        fire = _Fire(pos, rad * (1 + EPS), L, periodic)
+        res = fire.densest(EPS / 2, max_steps, progress, fraction)
+    finally:
+        nb.set_num_threads(prev_threads)
+    complete = res["complete"]
     stats = {
         "algorithm": "dense" if start is None else "auto",
+        "method": "FIRE minimisation of the overlap energy",
         "placed_by_random_placement": int(rsa_n),
         "placed_by_dense": int(n - rsa_n),
         "initial_scale": s0,
+        "steps": fire.steps,
+        "neighbour_list_builds": fire.rebuilds,
+        "final_max_overlap": res["final_max_overlap"],
+        "start_seconds": t_start,
         "wall_time_s": time.perf_counter() - t0,
-        **{k: v for k, v in st.items() if k != "seconds"},
+        "threads": n_threads,
     }
+    if resolution is not None:
+        stats["note"] = (
+            "dense packing positions are continuous (the lattice applies to the random "
+            "placement only)"
+        )
     if start is not None:
         stats["random_placement"] = start.stats
-    complete = st.get("complete", False)
+    if complete:
+        p = np.empty((n, 3))
+        p[fire.idx] = fire.pos
+        out_r = rad
+    else:
+        reached = fraction(res["best_scale"])
+        why = res["criterion"]
+        if not keep_best:
+            raise JammingError(
+                f"dense packing stopped at solid fraction {reached:.4f} of {target:.4f} "
+                f"requested (at full size {why}, with a largest overlap of "
+                f"{res['final_max_overlap']:.2e} of the contact distance; the fraction is the "
+                f"densest overlap-free state found in {fire.steps} steps, bisecting the radius "
+                f"scale); no radii were changed"
+            )
+        best_pos, best_idx = res["best"]
+        p = np.empty((n, 3))
+        p[best_idx] = best_pos
+        scale = (1 + EPS) * res["best_scale"] * (1 - 1e-9)
+        out_r = rad * scale
+        stats.update(scale_reached=scale, fraction_reached=reached)
+    if periodic:
+        p = np.mod(p, L)
     jam = None
     if not complete:
         jam = {
             "criterion": "dense_stalled",
-            "packing_fraction_reached": st["fraction_reached"],
+            "reason": res["criterion"],
+            "packing_fraction_reached": stats["fraction_reached"],
             "requested_packing_fraction": target,
             "n_placed": n,
             "n_requested": n,
-            "message": "dense packing stopped below the target; growing spheres kept at "
-            f"{st['scale_reached']:.4f} of their size (keep_best)",
+            "message": "dense packing stopped below the target; every radius scaled by "
+            f"{stats['scale_reached']:.6f} to keep the best overlap-free packing (keep_best)",
         }
-    out_r = rad if complete else np.where(grow, rad * st["scale_reached"], rad)
     return Packing(
-        positions=pos,
+        positions=p,
         radii=out_r,
         index=order.astype(np.int64),
         box_edge=L,

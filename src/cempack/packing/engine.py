@@ -169,7 +169,8 @@ def pack_spheres(
     chunk: int = 200_000,
     threads: int | None = None,
     algorithm: Literal["rsa", "dense", "auto"] = "rsa",
-    max_sweeps: int = 20_000,
+    max_steps: int = 20_000,
+    dense_progress: Callable[[float, float], None] | None = None,
 ) -> Packing:
     """Place spheres largest first at uniformly random non-overlapping positions.
 
@@ -205,12 +206,15 @@ def pack_spheres(
         Threads testing candidates in parallel (default: numba's, i.e. ``NUMBA_NUM_THREADS``
         or all cores). The packing is the same for any number of threads.
     algorithm : {'rsa', 'dense', 'auto'}
-        ``rsa``: the paper's random sequential placement. ``dense``: growth with overlap
-        removal (:mod:`cempack.packing.dense`) for solid fractions random placement cannot
-        reach. ``auto``: the paper's placement while it can proceed, the dense algorithm for
-        the rest when it jams (recorded in ``stats``).
-    max_sweeps : int
-        Budget of relaxation sweeps for ``dense``/``auto``.
+        ``rsa``: the paper's random sequential placement. ``dense``: FIRE minimisation of
+        the overlap energy (:mod:`cempack.packing.dense`) for solid fractions random
+        placement cannot reach. ``auto``: the paper's placement while it can proceed, the
+        dense algorithm for the rest when it jams (recorded in ``stats``).
+    max_steps : int
+        Budget of FIRE steps for ``dense``/``auto``.
+    dense_progress : callable, optional
+        ``dense_progress(fraction, max_overlap)`` during the dense algorithm: the solid
+        fraction of the best overlap-free state so far and the largest relative overlap.
 
     Returns
     -------
@@ -288,20 +292,18 @@ def pack_spheres(
                 return Packing(
                     **{**start.__dict__, "stats": {**start.stats, "algorithm": "auto (rsa only)"}}
                 )
-        try:
-            return pack_dense(
-                r,
-                L,
-                boundary=boundary,
-                seed=seed,
-                resolution=resolution,
-                start=start,
-                max_sweeps=max_sweeps,
-                keep_best=on_jam == "stop",
-                threads=threads,
-            )
-        except JammingError:
-            raise
+        return pack_dense(
+            r,
+            L,
+            boundary=boundary,
+            seed=seed,
+            resolution=resolution,
+            start=start,
+            max_steps=max_steps,
+            keep_best=on_jam == "stop",
+            progress=dense_progress,
+            threads=threads,
+        )
     order = np.argsort(-r, kind="stable")
     rad = np.ascontiguousarray(r[order])
     n = rad.size
