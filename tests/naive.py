@@ -184,9 +184,9 @@ def naive_pairs_within(positions, radii, skin, box_edge=None):
 
 def naive_overlap_forces(positions, radii, box_edge, periodic):
     """Forces of the dense packing's energy, pair by pair: for an overlap h = r_i + r_j - d,
-    k = min(r_i, r_j)^2 pushes i away from j with k h; a wall at overlap h pushes with
-    r_i^2 h. Also the largest relative overlap and the smallest d / (r_i + r_j) (x / r_i at
-    walls) per sphere, over overlapping contacts only (inf without)."""
+    k = min(r_i, r_j)^2 pushes i away from j with k h (walls are hard constraints, no force).
+    Also the largest relative overlap and the smallest d / (r_i + r_j) per sphere, over
+    overlapping contacts only (inf without)."""
     n = len(radii)
     F = [[0.0, 0.0, 0.0] for _ in range(n)]
     rel = [0.0] * n
@@ -207,13 +207,4 @@ def naive_overlap_forces(positions, radii, box_edge, periodic):
                     F[i][c] += k * h * d_vec[c] / d
                 rel[i] = max(rel[i], h / s)
                 smin[i] = min(smin[i], d / s)
-        if not periodic:
-            r = radii[i]
-            for c in range(3):
-                x = positions[i][c]
-                for gap, sign in ((x, 1.0), (box_edge - x, -1.0)):
-                    if gap < r:
-                        F[i][c] += sign * r * r * (r - gap)
-                        rel[i] = max(rel[i], (r - gap) / r)
-                        smin[i] = min(smin[i], gap / r)
     return F, rel, smin

@@ -46,8 +46,10 @@ def test_verlet_list_is_the_brute_force_pair_list(seed, periodic):
     assert sorted(perm.tolist()) == list(range(rad.size))
     assert np.all(np.diff(bnd) >= 0)
     skin = 0.3
-    off, nbr = FK.verlet_pairs(
-        p, r, bnd, band_R, band_cs, band_n, band_off, start, L, periodic, skin
+    # a guess too small for most spheres: the overflow path must give the same list
+    guess = np.random.default_rng(seed).integers(0, 6, r.size)
+    off, nbr, _ = FK.verlet_pairs(
+        p, r, bnd, band_R, band_cs, band_n, band_off, start, L, periodic, skin, guess
     )
     got = set()
     for i in range(r.size):
@@ -66,8 +68,8 @@ def test_forces_match_the_pairwise_twin(seed, periodic):
     pos, rad, L = _random_spheres(seed + 10, n=150)
     perm, start, bnd, (band_R, band_cs, band_n, band_off) = _sorted(pos, rad, L)
     p, r = pos[perm], rad[perm]
-    off, nbr = FK.verlet_pairs(
-        p, r, bnd, band_R, band_cs, band_n, band_off, start, L, periodic, 0.2
+    off, nbr, _ = FK.verlet_pairs(
+        p, r, bnd, band_R, band_cs, band_n, band_off, start, L, periodic, 0.2, np.full(r.size, 50)
     )
     F, rel, smin = np.zeros_like(p), np.zeros(r.size), np.zeros(r.size)
     FK.forces(p, r, off, nbr, L, periodic, F, rel, smin)

@@ -623,7 +623,11 @@ def optimize_pc_cmd(
 
 @contextmanager
 def _progress_bar(label: str, enabled: bool):
-    """A rich progress bar with ETA; yields a callback(n_done, n_total) or None."""
+    """A rich progress bar with ETA; yields a callback(n_done, n_total) or None.
+
+    The callback also has ``.dense(fraction, max_overlap)``, which the dense packing calls
+    with the solid fraction of its best overlap-free state and the largest overlap.
+    """
     if not enabled:
         yield None
         return
@@ -646,10 +650,18 @@ def _progress_bar(label: str, enabled: bool):
     ) as bar:
         task = bar.add_task(label, total=1)
 
-        def cb(done: int, total: int) -> None:
-            bar.update(task, completed=done, total=total)
+        class _Callback:
+            def __call__(self, done: int, total: int) -> None:
+                bar.update(task, completed=done, total=total)
 
-        yield cb
+            def dense(self, fraction: float, max_overlap: float) -> None:
+                bar.update(
+                    task,
+                    description=f"dense packing: solid fraction {fraction:.4f}, "
+                    f"largest overlap {max_overlap:.1e} of contact",
+                )
+
+        yield _Callback()
 
 
 @app.command("pack")
@@ -691,16 +703,25 @@ def pack_cmd(
         ["material", "N requested", "N placed", "fraction requested", "fraction placed"],
         rows,
     )
-    att = summary["attempts"]
     console.print(
         f"solid fraction {summary['realised_solid_fraction']:.4f} of "
-        f"{summary['requested_solid_fraction']:.4f} requested; "
-        f"{att['attempts_per_sphere']:.1f} attempts per particle; "
+        f"{summary['requested_solid_fraction']:.4f} requested; {_how(summary['attempts'])}; "
         f"{summary['timings_s']['total']:.1f} s"
     )
     if summary["jammed"]:
         console.print(f"[yellow]jammed:[/yellow] {summary['jam']['message']}")
     console.print(f"wrote {', '.join(str(p) for p in paths.values())}")
+
+
+def _how(stats: dict) -> str:
+    """One phrase on how the placement went (random placement or dense algorithm)."""
+    alg = stats.get("algorithm", "rsa")
+    if "attempts_per_sphere" in stats:
+        return f"{alg}, {stats['attempts_per_sphere']:.1f} attempts per particle"
+    return (
+        f"{alg}: {stats['placed_by_random_placement']:,} by random placement, "
+        f"{stats['placed_by_dense']:,} by the dense algorithm ({stats['steps']:,} FIRE steps)"
+    )
 
 
 class _null:

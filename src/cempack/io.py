@@ -318,6 +318,7 @@ class PackSpec(_Strict):
     on_jam: Literal["raise", "stop"] = "raise"
     max_attempts: Annotated[int, Field(ge=1)] = 1_000_000
     algorithm: Literal["rsa", "dense", "auto"] = "rsa"
+    max_steps: Annotated[int, Field(ge=1)] = 20_000
 
 
 class SpacingSpec(_Strict):

@@ -112,6 +112,7 @@ class PackRun:
             "jammed": pk.jammed,
             "jam": pk.jam,
             "materials": per,
+            "algorithm": pk.stats.get("algorithm", "rsa"),
             "attempts": pk.stats,
             "timings_s": self.timings,
             "versions": versions(),
@@ -131,7 +132,9 @@ def run_pack(
 
     ``seed`` overrides ``spec.seed``. The placement uses the seed's first stream, the
     continuous diameters and the labels streams of their own, so changing one option does not
-    shift the others' random numbers.
+    shift the others' random numbers. ``progress(n_done, n_total)`` follows the placement;
+    if it also has a ``dense(fraction, max_overlap)`` method, that follows the dense
+    algorithm (``algorithm = "dense"``/``"auto"``).
     """
     if seed is not None:
         spec = spec.model_copy(update={"seed": int(seed)})
@@ -160,6 +163,8 @@ def run_pack(
             progress=progress,
             threads=threads,
             algorithm=spec.algorithm,
+            max_steps=spec.max_steps,
+            dense_progress=getattr(progress, "dense", None),
         )
     except JammingError as exc:
         raise JammingError(

@@ -155,7 +155,7 @@ def run_task(task: dict[str, Any], particles_dir: str | None = None) -> dict[str
                 "requested_solid_fraction": packed.population.target_fraction,
                 "realised_solid_fraction": pk.packing_fraction,
                 "jammed": pk.jammed,
-                "attempts_per_particle": pk.stats["attempts_per_sphere"],
+                "attempts_per_particle": pk.stats.get("attempts_per_sphere"),
                 "threads": pk.stats["threads"],
                 "seconds_packing": packed.timings["total"],
             }

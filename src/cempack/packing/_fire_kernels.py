@@ -4,12 +4,13 @@ Energy of a configuration with (inflated) radii r:
 
 .. math::
 
-    E = \\sum_{i<j} \\tfrac12 k_{ij} h_{ij}^2 + \\sum_i \\tfrac12 r_i^2 \\sum_{walls} h_{i,w}^2,
+    E = \\sum_{i<j} \\tfrac12 k_{ij} h_{ij}^2,
     \\qquad h_{ij} = \\max(0, r_i + r_j - d_{ij}),\\quad k_{ij} = \\min(r_i, r_j)^2,
 
 with per-sphere masses :math:`m_i = r_i^2`. With these choices a sphere's stiffness per mass,
 :math:`\\sum_j k_{ij} / m_i`, is of order 10 whatever its size (a coarse grain touches many
-fine ones, each with a small stiffness), so one time step suits size ratios of 100.
+fine ones, each with a small stiffness), so one time step suits size ratios of 100. Walls
+are hard constraints (a centre stays at least r_i from each face).
 
 Neighbours come from a Verlet list (pairs closer than r_i + r_j + skin) built on the
 size-banded cell grids of the placement: each sphere searches only the bands of its own size
@@ -23,7 +24,59 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ._kernels import _cell_range, _delta, band_of
+from ._kernels import _cell_range, _delta, band_of, clearance, insert, rand01
+
+
+@nb.njit(cache=True)
+def insert_best_of(pos, rad, placed, rest, n_cand, state, L, periodic, grid):
+    """Start positions for the spheres random placement left out (``auto``).
+
+    Spheres ``rest`` (largest first) each go to the best of ``n_cand`` uniform candidates:
+    the one with the largest clearance min_j(d_j - r_j) from the spheres already there
+    (``placed``, then the earlier ones of ``rest``). They still overlap; the minimisation
+    removes that, and starting from shallow overlaps it needs fewer steps than from
+    uniformly random centres.
+    """
+    band_R, band_cs, band_n, band_off, head = grid
+    band_count = np.zeros(band_R.size, dtype=np.int64)
+    nxt = np.full(rad.size, -1, dtype=np.int32)
+    for j in placed:
+        insert(j, pos, rad, band_R, band_cs, band_n, band_off, band_count, head, nxt)
+    for i in rest:
+        r = rad[i]
+        lo = 0.0 if periodic else r
+        span = L if periodic else L - 2 * r
+        best, bx, by, bz = -np.inf, lo, lo, lo
+        for k in range(n_cand):
+            x = lo + rand01(state) * span
+            y = lo + rand01(state) * span
+            z = lo + rand01(state) * span
+            c = clearance(
+                x,
+                y,
+                z,
+                r,
+                0.0,
+                pos,
+                rad,
+                band_R,
+                band_cs,
+                band_n,
+                band_off,
+                band_count,
+                head,
+                nxt,
+                L,
+                periodic,
+            )
+            if k == 0 or c > best:
+                best, bx, by, bz = c, x, y, z
+            if c >= r:  # fits: no overlap at all
+                break
+        pos[i, 0] = bx
+        pos[i, 1] = by
+        pos[i, 2] = bz
+        insert(i, pos, rad, band_R, band_cs, band_n, band_off, band_count, head, nxt)
 
 
 @nb.njit(cache=True)
@@ -63,10 +116,12 @@ def cell_sort(pos, rad, band_R, band_cs, band_n, band_off, n_cells):
 
 
 @nb.njit(cache=True)
-def _scan(i, pos, rad, bnd, band_R, band_cs, band_n, band_off, start, L, periodic, skin, out, at):
+def _scan(
+    i, pos, rad, bnd, band_R, band_cs, band_n, band_off, start, L, periodic, skin, out, at, end
+):
     """Pairs (i, j), j in i's band or a coarser one (j > i within the band), closer than
-    r_i + r_j + skin. Writes j into ``out[at:]`` when ``out`` is long enough; returns the
-    count. Spheres must be in :func:`cell_sort` order."""
+    r_i + r_j + skin. Writes the j into ``out[at:end]`` as far as they fit; returns their
+    number. Spheres must be in :func:`cell_sort` order."""
     c = 0
     ri = rad[i]
     bi = bnd[i]
@@ -92,28 +147,28 @@ def _scan(i, pos, rad, bnd, band_R, band_cs, band_n, band_off, start, L, periodi
                             dz = _delta(pos[i, 2], pos[j, 2], L, periodic)
                             lim = ri + rad[j] + skin
                             if dx * dx + dy * dy + dz * dz < lim * lim:
-                                if at + c < out.size:
+                                if at + c < end:
                                     out[at + c] = j
                                 c += 1
     return c
 
 
 @nb.njit(cache=True, parallel=True)
-def verlet_pairs(pos, rad, bnd, band_R, band_cs, band_n, band_off, start, L, periodic, skin):
-    """Verlet list in CSR form, both directions: neighbours of i are nbr[off[i]:off[i+1]]."""
+def verlet_pairs(pos, rad, bnd, band_R, band_cs, band_n, band_off, start, L, periodic, skin, guess):
+    """Verlet list in CSR form, both directions: neighbours of i are nbr[off[i]:off[i+1]].
+
+    ``guess[i]``: expected number of half-list partners of i (e.g. from the previous list);
+    one search fills slots of that size plus a margin, and only the spheres that overflow
+    them are searched again. Returns (off, nbr, half-list counts).
+    """
     n = rad.size
+    cap = np.zeros(n + 1, dtype=np.int64)
+    for i in range(n):
+        cap[i + 1] = cap[i] + guess[i] + guess[i] // 4 + 4
+    buf = np.empty(cap[n], dtype=np.int32)
     cnt = np.zeros(n, dtype=np.int64)
-    empty = np.empty(0, dtype=np.int32)
     for i in nb.prange(n):
         cnt[i] = _scan(
-            i, pos, rad, bnd, band_R, band_cs, band_n, band_off, start, L, periodic, skin, empty, 0
-        )
-    half_off = np.zeros(n + 1, dtype=np.int64)
-    for i in range(n):
-        half_off[i + 1] = half_off[i] + cnt[i]
-    half = np.empty(half_off[n], dtype=np.int32)
-    for i in nb.prange(n):
-        _scan(
             i,
             pos,
             rad,
@@ -126,34 +181,75 @@ def verlet_pairs(pos, rad, bnd, band_R, band_cs, band_n, band_off, start, L, per
             L,
             periodic,
             skin,
-            half,
-            half_off[i],
+            buf,
+            cap[i],
+            cap[i + 1],
         )
+    src = cap[:-1].copy()
+    n_over = 0
+    for i in range(n):
+        if cnt[i] > cap[i + 1] - cap[i]:
+            n_over += 1
+    if n_over:
+        over = np.empty(n_over, dtype=np.int64)
+        extra = np.zeros(n_over + 1, dtype=np.int64)
+        k = 0
+        for i in range(n):
+            if cnt[i] > cap[i + 1] - cap[i]:
+                over[k] = i
+                extra[k + 1] = extra[k] + cnt[i]
+                k += 1
+        buf2 = np.empty(extra[n_over], dtype=np.int32)
+        for k in nb.prange(n_over):
+            i = over[k]
+            _scan(
+                i,
+                pos,
+                rad,
+                bnd,
+                band_R,
+                band_cs,
+                band_n,
+                band_off,
+                start,
+                L,
+                periodic,
+                skin,
+                buf2,
+                extra[k],
+                extra[k + 1],
+            )
+        grown = np.empty(buf.size + buf2.size, dtype=np.int32)
+        grown[: buf.size] = buf
+        grown[buf.size :] = buf2
+        buf = grown
+        for k in range(n_over):
+            src[over[k]] = cap[n] + extra[k]
     # both directions: counting sort of the half list (sequential, deterministic order)
     deg = np.zeros(n + 1, dtype=np.int64)
     for i in range(n):
-        deg[i + 1] += half_off[i + 1] - half_off[i]
-        for q in range(half_off[i], half_off[i + 1]):
-            deg[half[q] + 1] += 1
+        deg[i + 1] += cnt[i]
+        for q in range(src[i], src[i] + cnt[i]):
+            deg[buf[q] + 1] += 1
     for i in range(n):
         deg[i + 1] += deg[i]
     fill = deg[:-1].copy()
     nbr = np.empty(deg[n], dtype=np.int32)
     for i in range(n):
-        for q in range(half_off[i], half_off[i + 1]):
-            j = half[q]
+        for q in range(src[i], src[i] + cnt[i]):
+            j = buf[q]
             nbr[fill[i]] = j
             fill[i] += 1
             nbr[fill[j]] = i
             fill[j] += 1
-    return deg, nbr
+    return deg, nbr, cnt
 
 
 @nb.njit(cache=True, parallel=True)
 def forces(pos, rad, off, nbr, L, periodic, F, rel, smin):
-    """Contact and wall forces; per sphere the largest relative overlap ``rel[i]`` (h / (r_i
-    + r_j) for pairs, h / r_i for walls) and the smallest ``d / (r_i + r_j)`` (``x / r_i`` at
-    walls) over its overlapping neighbours, ``smin[i]`` (infinite without overlaps)."""
+    """Contact forces; per sphere the largest relative overlap ``rel[i]`` (h / (r_i + r_j))
+    and the smallest ``d / (r_i + r_j)`` over its overlapping neighbours, ``smin[i]``
+    (infinite without overlaps). Walls are hard (:func:`md_step`), so they add nothing."""
     n = rad.size
     for i in nb.prange(n):
         ri = rad[i]
@@ -187,33 +283,6 @@ def forces(pos, rad, off, nbr, L, periodic, F, rel, smin):
                     fx += f * dx
                     fy += f * dy
                     fz += f * dz
-        if not periodic:
-            kw = ri * ri
-            for c in range(3):
-                x = pos[i, c]
-                h = 0.0
-                if x < ri:
-                    h = ri - x
-                    if c == 0:
-                        fx += kw * h
-                    elif c == 1:
-                        fy += kw * h
-                    else:
-                        fz += kw * h
-                    if x / ri < lo:
-                        lo = x / ri
-                elif x > L - ri:
-                    h = x - (L - ri)
-                    if c == 0:
-                        fx -= kw * h
-                    elif c == 1:
-                        fy -= kw * h
-                    else:
-                        fz -= kw * h
-                    if (L - x) / ri < lo:
-                        lo = (L - x) / ri
-                if h / ri > worst:
-                    worst = h / ri
         F[i, 0] = fx
         F[i, 1] = fy
         F[i, 2] = fz
@@ -241,9 +310,11 @@ def power(F, v, mass):
 
 
 @nb.njit(cache=True, parallel=True)
-def md_step(pos, v, F, mass, dt, alpha, vnorm, anorm, ref, L, periodic, disp):
+def md_step(pos, v, F, mass, rad, dt, alpha, vnorm, anorm, ref, L, periodic, disp):
     """Semi-implicit Euler step with FIRE's velocity mixing; ``disp[i]`` receives the squared
-    displacement since the Verlet list was built (positions ``ref``)."""
+    displacement since the Verlet list was built (positions ``ref``). Periodic: centres
+    wrap. Walls: hard, a centre is put back at r_i from a face it crossed and its velocity
+    towards the face is removed."""
     mix = alpha * vnorm / anorm if anorm > 0 else 0.0
     for i in nb.prange(v.shape[0]):
         m = mass[i]
@@ -258,6 +329,14 @@ def md_step(pos, v, F, mass, dt, alpha, vnorm, anorm, ref, L, periodic, disp):
                 x -= L * np.floor(x / L)
                 if x >= L:
                     x = 0.0
+            elif x < rad[i]:
+                x = rad[i]
+                if vc < 0.0:
+                    v[i, c] = 0.0
+            elif x > L - rad[i]:
+                x = L - rad[i]
+                if vc > 0.0:
+                    v[i, c] = 0.0
             pos[i, c] = x
             dd = _delta(x, ref[i, c], L, periodic)
             d2 += dd * dd

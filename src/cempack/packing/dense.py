@@ -7,12 +7,12 @@ cannot reach:
 
 1. start from a random sequential placement of the spheres shrunk by a factor ``s0`` (so that
    it succeeds easily: solid fraction 0.25), or, in ``auto`` mode, from the paper's placement
-   of every sphere it could place plus the rest dropped at uniformly random centres;
+   of every sphere it could place, each left-out sphere at the best of 16 uniform
+   candidates (largest clearance; it still overlaps);
 2. give every sphere its radius inflated by :math:`1 + \\epsilon` (:data:`EPS`) and minimise
    the overlap energy
 
    .. math:: E = \\sum_{i<j} \\tfrac12 \\min(r_i, r_j)^2\\, \\max(0, r_i + r_j - d_{ij})^2
-             \\; (+\\ \\text{walls})
 
    with FIRE (Bitzek et al., Phys. Rev. Lett. 97, 170201, 2006; the 2.0 variant of
    Guénolé et al., Comput. Mater. Sci. 175, 109584, 2020), masses :math:`r_i^2`
@@ -23,8 +23,9 @@ cannot reach:
 
 Below jamming the minimum of :math:`E` is zero, and FIRE reaches it in a few hundred to a few
 thousand steps; at and above jamming it cannot, and the run stops (no radii are ever changed
-silently). Every configuration met gives an overlap-free packing once all radii are scaled by
-:math:`s^* = \\min(d_{ij} / (r_i + r_j), x_i / r_i)`; the best such packing is the "fraction
+silently). Walls are hard (centres kept at least their radius from each face). Every
+configuration met gives an overlap-free packing once all radii are scaled by
+:math:`s^* = \\min d_{ij} / (r_i + r_j)`; the best such packing is the "fraction
 reached" of the error, and what ``keep_best`` returns (radii scaled, flagged ``jammed``).
 
 Why this algorithm (measured, 2-core machine; docs/dense.md): the earlier candidate, growth
@@ -50,6 +51,8 @@ from .engine import Packing, _bands
 
 #: Relative inflation of the radii during minimisation (the safety margin of exactness).
 EPS = 1e-4
+#: ``auto``: uniform candidates per left-out sphere; it starts at the one with most room.
+N_CANDIDATES = 16
 #: Verlet skin, in units of the smallest radius.
 SKIN = 0.5
 #: FIRE 2.0 parameters (Guénolé et al. 2020, table 1); time in units where the stiffness per
@@ -77,6 +80,7 @@ class _Fire:
         self.rel = np.zeros(rad.size)
         self.smin = np.zeros(rad.size)
         self.disp = np.zeros(rad.size)
+        self.guess = np.full(rad.size, 8, dtype=np.int64)
         self.steps = 0
         self.rebuilds = 0
         self._rebuild()
@@ -86,10 +90,10 @@ class _Fire:
         perm, start, bnd = FK.cell_sort(
             self.pos, self.rad, band_R, band_cs, band_n, band_off, self.n_cells
         )
-        for name in ("pos", "rad", "base", "v", "idx"):
+        for name in ("pos", "rad", "base", "v", "idx", "guess"):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[perm]))
         self.mass = self.rad**2
-        self.off, self.nbr = FK.verlet_pairs(
+        self.off, self.nbr, self.guess = FK.verlet_pairs(
             self.pos,
             self.rad,
             bnd,
@@ -101,6 +105,7 @@ class _Fire:
             self.L,
             self.periodic,
             self.skin,
+            self.guess,
         )
         self.ref = self.pos.copy()
         self.disp[:] = 0.0
@@ -173,12 +178,15 @@ class _Fire:
                 self.pos -= 0.5 * dt * self.v
                 if self.periodic:
                     self.pos %= self.L
+                else:
+                    np.clip(self.pos, self.rad[:, None], self.L - self.rad[:, None], self.pos)
                 self.v[:] = 0.0
             FK.md_step(
                 self.pos,
                 self.v,
                 self.F,
                 self.mass,
+                self.rad,
                 dt,
                 alpha,
                 vnorm,
@@ -257,8 +265,8 @@ def pack_dense(
     resolution : float, optional
         Accepted for the API's sake: dense positions are continuous (said in ``stats``).
     start : Packing, optional
-        A packing of the largest spheres by the paper's placement (``auto`` mode): they start
-        where it put them, the others at uniformly random centres.
+        A packing of some of the spheres by the paper's placement (``auto`` mode): they
+        start where it put them, the others at the best of 16 uniform candidates.
     max_steps : int
         Budget of FIRE steps.
     keep_best : bool
@@ -306,11 +314,23 @@ def pack_dense(
     else:
         s0 = 1.0
         rsa_n = start.n
-        pos[:rsa_n] = start.positions
-        rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
-        lo = 0.0 if periodic else rad[rsa_n:, None]
-        hi = L if periodic else L - rad[rsa_n:, None]
-        pos[rsa_n:] = lo + rng.random((n - rsa_n, 3)) * (hi - lo)
+        where = np.empty(n, dtype=np.int64)
+        where[order] = np.arange(n)
+        kept = np.zeros(n, dtype=bool)
+        kept[where[start.index]] = True
+        pos[where[start.index]] = start.positions
+        state = np.random.SeedSequence(seed).spawn(1)[0].generate_state(1, dtype=np.uint64)
+        FK.insert_best_of(
+            pos,
+            rad,
+            np.flatnonzero(kept),
+            np.flatnonzero(~kept),
+            N_CANDIDATES,
+            state.copy(),
+            L,
+            periodic,
+            _bands(rad.max(), rad.min(), L),
+        )
     t_start = time.perf_counter() - t0
 
     def fraction(scale: float) -> float:

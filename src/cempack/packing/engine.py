@@ -30,6 +30,10 @@ Boundary = Literal["walls", "periodic"]
 
 #: Blind draws for one sphere before switching to free-region sampling.
 SWITCH_FAILS = 2000
+#: ``auto``: candidates one sphere may use in the paper's placement before the rest of its
+#: size group is left to the dense algorithm (random placement "can no longer proceed"):
+#: the blind draws only, as the free-region sampling is what gets slow near saturation.
+AUTO_MAX_ATTEMPTS = SWITCH_FAILS
 #: Cap on cells per axis of one band grid and of the voxel grid (memory bound).
 MAX_GRID_AXIS = 256
 #: Largest batch of candidates tested in parallel.
@@ -59,7 +63,8 @@ class Packing:
     n_requested : int
         Number of spheres asked for.
     jammed : bool
-        True if not every sphere could be placed (only with ``on_jam='stop'``).
+        True if not every sphere could be placed (only with ``on_jam='stop'`` or
+        ``'defer'``).
     jam : dict or None
         What stopped the placement: sphere, radius, criterion, fraction reached.
     stats : dict
@@ -162,7 +167,7 @@ def pack_spheres(
     seed: int = 0,
     resolution: float | None = None,
     max_attempts: int = 1_000_000,
-    on_jam: Literal["raise", "stop"] = "raise",
+    on_jam: Literal["raise", "stop", "defer"] = "raise",
     tracking: bool = True,
     progress: Callable[[int, int], None] | None = None,
     group_ratio: float = 1.05,
@@ -190,9 +195,12 @@ def pack_spheres(
         Lattice spacing of the centres in um (the paper: 1 um); continuous if None.
     max_attempts : int
         Candidates allowed for one sphere before giving up.
-    on_jam : {'raise', 'stop'}
+    on_jam : {'raise', 'stop', 'defer'}
         ``raise``: :class:`cempack.JammingError` naming the sphere, the number placed and
         the packing fraction reached. ``stop``: return what was placed, ``jammed=True``.
+        ``defer``: leave out the rest of a size group that jams and go on with the smaller
+        spheres (``jam['deferred']`` lists the left-out input indices; what ``auto`` does
+        before the dense algorithm takes the left-out spheres).
     tracking : bool
         Free-region sampling once blind draws keep failing (default). ``False`` is the
         paper's plain redraw loop: same distribution, but it can only give up by
@@ -237,8 +245,8 @@ def pack_spheres(
         raise CempackError(f"radii must be positive numbers, got {bad!r}")
     if boundary not in ("walls", "periodic"):
         raise CempackError(f"boundary must be 'walls' or 'periodic', got {boundary!r}")
-    if on_jam not in ("raise", "stop"):
-        raise CempackError(f"on_jam must be 'raise' or 'stop', got {on_jam!r}")
+    if on_jam not in ("raise", "stop", "defer"):
+        raise CempackError(f"on_jam must be 'raise', 'stop' or 'defer', got {on_jam!r}")
     periodic = boundary == "periodic"
     d_max = 2 * float(r.max())
     if not periodic and d_max > L:
@@ -282,8 +290,8 @@ def pack_spheres(
                 boundary=boundary,
                 seed=seed,
                 resolution=resolution,
-                max_attempts=max_attempts,
-                on_jam="stop",
+                max_attempts=min(int(max_attempts), AUTO_MAX_ATTEMPTS),
+                on_jam="defer",
                 tracking=tracking,
                 progress=progress,
                 threads=threads,
@@ -329,6 +337,8 @@ def pack_spheres(
     t0 = time.perf_counter()
     placed = 0
     status = K.OK
+    first_status, first_fail = K.OK, -1
+    deferred: list[tuple[int, int]] = []
     try:
         for start, stop in _groups(rad, group_ratio, chunk):
             r_lo = float(rad[stop - 1])
@@ -359,6 +369,7 @@ def pack_spheres(
                 BATCH_MAX,
             )
             placed += k
+            fail = nxt_i
             if status == K.SWITCH:
                 # free-region sampling for the rest of the group
                 if nv > 0:
@@ -409,10 +420,16 @@ def pack_spheres(
                         stats,
                     )
                 placed += k
+                fail = nxt_i + k
             if progress is not None:
                 progress(placed, n)
             if status != K.OK:
-                break
+                if first_status == K.OK:
+                    first_status, first_fail = status, fail
+                if on_jam != "defer":
+                    break
+                deferred.append((fail, stop))
+                status = K.OK
     finally:
         nb.set_num_threads(prev_threads)
     wall = time.perf_counter() - t0
@@ -429,10 +446,14 @@ def pack_spheres(
         "wall_time_s": wall,
         "threads": n_threads,
     }
+    keep = np.zeros(n, dtype=bool)
+    keep[: first_fail if first_status != K.OK and on_jam != "defer" else n] = True
+    for a, b in deferred:
+        keep[a:b] = False
     packing = Packing(
-        positions=pos[:placed].copy(),
-        radii=rad[:placed].copy(),
-        index=order[:placed].astype(np.int64),
+        positions=pos[keep],
+        radii=rad[keep],
+        index=order[keep].astype(np.int64),
         box_edge=L,
         boundary=boundary,
         resolution=None if resolution is None else h,
@@ -440,27 +461,33 @@ def pack_spheres(
         n_requested=int(n),
         stats=st,
     )
-    if status == K.OK:
+    if first_status == K.OK:
         return packing
+    f = first_fail
     criterion = (
-        f"no room left anywhere for radius {rad[placed]:g} um (free-region search exhausted)"
-        if status == K.JAM_NO_ROOM
+        f"no room left anywhere for radius {rad[f]:g} um (free-region search exhausted)"
+        if first_status == K.JAM_NO_ROOM
         else f"{int(max_attempts):,} candidates for one sphere all overlapped (max_attempts)"
     )
     jam = {
-        "sphere": int(placed),
-        "radius_um": float(rad[placed]),
-        "diameter_um": float(2 * rad[placed]),
-        "n_placed": int(placed),
+        "sphere": int(f),
+        "radius_um": float(rad[f]),
+        "diameter_um": float(2 * rad[f]),
+        "n_placed": int(packing.n),
         "n_requested": int(n),
         "packing_fraction_reached": packing.packing_fraction,
         "requested_packing_fraction": float(np.sum(4 / 3 * np.pi * rad**3) / L**3),
-        "criterion": "no_room" if status == K.JAM_NO_ROOM else "max_attempts",
+        "criterion": "no_room" if first_status == K.JAM_NO_ROOM else "max_attempts",
         "message": criterion,
     }
+    if on_jam == "defer":  # the left-out spheres: those not in packing.index
+        jam["deferred_groups"] = [
+            {"n": b - a, "diameter_um": [float(2 * rad[b - 1]), float(2 * rad[a])]}
+            for a, b in deferred
+        ]
     if on_jam == "raise":
         raise JammingError(
-            f"placement jammed at spheres of diameter {2 * rad[placed]:g} um: {placed:,} of "
+            f"placement jammed at spheres of diameter {2 * rad[f]:g} um: {f:,} of "
             f"{n:,} placed, packing fraction {packing.packing_fraction:.4f} of "
             f"{jam['requested_packing_fraction']:.4f} requested; {criterion}"
         )
