@@ -12,7 +12,7 @@ import pytest
 from cempack.errors import JammingError
 from cempack.packing import _fire_kernels as FK
 from cempack.packing import pack_spheres, verify_packing
-from cempack.packing.engine import _bands
+from cempack.packing.dense import _search_grid
 
 from .naive import naive_overlap_forces, naive_overlapping_pairs, naive_pairs_within
 
@@ -31,9 +31,19 @@ def _random_spheres(seed, n=300, ratio=12.0):
 
 
 def _sorted(pos, rad, L):
-    band_R, band_cs, band_n, band_off, head = _bands(rad.max(), rad.min(), L)
+    band_R, band_cs, band_n, band_off, head = _search_grid(rad, L)
     perm, start, bnd = FK.cell_sort(pos, rad, band_R, band_cs, band_n, band_off, head.size)
     return perm, start, bnd, (band_R, band_cs, band_n, band_off)
+
+
+def _random_plan(m, rng):
+    """Any valid search plan: each band its own, each pair of bands from one side."""
+    plan = np.eye(m, dtype=np.bool_)
+    for a in range(m):
+        for b in range(a + 1, m):
+            plan[a, b] = rng.random() < 0.5
+            plan[b, a] = not plan[a, b]
+    return plan
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -47,9 +57,12 @@ def test_verlet_list_is_the_brute_force_pair_list(seed, periodic):
     assert np.all(np.diff(bnd) >= 0)
     skin = 0.3
     # a guess too small for most spheres: the overflow path must give the same list
-    guess = np.random.default_rng(seed).integers(0, 6, r.size)
+    rng = np.random.default_rng(seed)
+    guess = rng.integers(0, 6, r.size)
+    plan = _random_plan(band_R.size, rng)  # which side searches must not change the list
+    assert band_R.size >= 3
     off, nbr, _ = FK.verlet_pairs(
-        p, r, bnd, band_R, band_cs, band_n, band_off, start, L, periodic, skin, guess
+        p, r, bnd, band_R, band_cs, band_n, band_off, plan, start, L, periodic, skin, guess, 3
     )
     got = set()
     for i in range(r.size):
@@ -68,8 +81,22 @@ def test_forces_match_the_pairwise_twin(seed, periodic):
     pos, rad, L = _random_spheres(seed + 10, n=150)
     perm, start, bnd, (band_R, band_cs, band_n, band_off) = _sorted(pos, rad, L)
     p, r = pos[perm], rad[perm]
+    plan = _random_plan(band_R.size, np.random.default_rng(seed))
     off, nbr, _ = FK.verlet_pairs(
-        p, r, bnd, band_R, band_cs, band_n, band_off, start, L, periodic, 0.2, np.full(r.size, 50)
+        p,
+        r,
+        bnd,
+        band_R,
+        band_cs,
+        band_n,
+        band_off,
+        plan,
+        start,
+        L,
+        periodic,
+        0.2,
+        np.full(r.size, 50),
+        2,
     )
     F, rel, smin = np.zeros_like(p), np.zeros(r.size), np.zeros(r.size)
     FK.forces(p, r, off, nbr, L, periodic, F, rel, smin)
@@ -184,3 +211,18 @@ def test_structure_at_moderate_density_matches_random_placement():
             vals.append([d[:, 1].mean(), d[:, 1:].mean()])
         nn[alg] = np.mean(vals, axis=0)
     np.testing.assert_allclose(nn["dense"], nn["rsa"], rtol=0.03)
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+def test_exact_final_check_sees_the_slightest_overlap(periodic):
+    from cempack.packing.dense import _exact_check
+
+    r = np.array([1.0, 1.0, 0.5])
+    p = np.array([[3.0, 3.0, 3.0], [5.0, 3.0, 3.0], [8.0, 8.0, 8.0]])  # in contact: allowed
+    assert _exact_check(p, r, 10.0, periodic) == 0
+    q = p.copy()
+    q[1, 0] = np.nextafter(5.0, 0.0)  # one ulp closer than contact
+    assert _exact_check(q, r, 10.0, periodic) == 2
+    q = p.copy()
+    q[2] = [9.75, 8.0, 8.0]  # crosses the wall x = 10 (periodic: wraps, no overlap)
+    assert _exact_check(q, r, 10.0, periodic) == (0 if periodic else 1)

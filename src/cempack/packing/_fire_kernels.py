@@ -12,11 +12,11 @@ with per-sphere masses :math:`m_i = r_i^2`. With these choices a sphere's stiffn
 fine ones, each with a small stiffness), so one time step suits size ratios of 100. Walls
 are hard constraints (a centre stays at least r_i from each face).
 
-Neighbours come from a Verlet list (pairs closer than r_i + r_j + skin) built on the
-size-banded cell grids of the placement: each sphere searches only the bands of its own size
-and coarser (27 cells per band), so a coarse grain never scans fine cells. The list is stored
-both ways (CSR), so forces are gathered per sphere in a fixed order: the result does not
-depend on the number of threads.
+Neighbours come from a Verlet list (pairs closer than r_i + r_j + skin) built on size-banded
+cell grids (radii within a factor 2 per band): the pairs of two bands are searched from the
+side that costs less (:func:`cempack.packing.dense._scan_plan`), and those within a band from
+each sphere to the later ones. The list is stored both ways (CSR), so forces are gathered
+per sphere in a fixed order: the result does not depend on the number of threads.
 """
 
 from __future__ import annotations
@@ -117,15 +117,32 @@ def cell_sort(pos, rad, band_R, band_cs, band_n, band_off, n_cells):
 
 @nb.njit(cache=True)
 def _scan(
-    i, pos, rad, bnd, band_R, band_cs, band_n, band_off, start, L, periodic, skin, out, at, end
+    i,
+    pos,
+    rad,
+    bnd,
+    band_R,
+    band_cs,
+    band_n,
+    band_off,
+    scans,
+    start,
+    L,
+    periodic,
+    skin,
+    out,
+    at,
+    end,
 ):
-    """Pairs (i, j), j in i's band or a coarser one (j > i within the band), closer than
-    r_i + r_j + skin. Writes the j into ``out[at:end]`` as far as they fit; returns their
-    number. Spheres must be in :func:`cell_sort` order."""
+    """Pairs (i, j) closer than r_i + r_j + skin, j in a band that i's band scans
+    (``scans[b_i, b]``; within its own band, j > i). Writes the j into ``out[at:end]`` as
+    far as they fit; returns their number. Spheres must be in :func:`cell_sort` order."""
     c = 0
     ri = rad[i]
     bi = bnd[i]
-    for b in range(bi + 1):
+    for b in range(band_R.size):
+        if not scans[bi, b]:
+            continue
         reach = ri + band_R[b] + skin
         cs = band_cs[b]
         nn = band_n[b]
@@ -141,7 +158,7 @@ def _scan(
                 for cx in range(x0, x1 + 1):
                     ix = cx % nn if wx else cx
                     for j in range(start[row + ix], start[row + ix + 1]):
-                        if bnd[j] < bi or j > i:
+                        if j > i or bnd[j] != bi:
                             dx = _delta(pos[i, 0], pos[j, 0], L, periodic)
                             dy = _delta(pos[i, 1], pos[j, 1], L, periodic)
                             dz = _delta(pos[i, 2], pos[j, 2], L, periodic)
@@ -154,12 +171,19 @@ def _scan(
 
 
 @nb.njit(cache=True, parallel=True)
-def verlet_pairs(pos, rad, bnd, band_R, band_cs, band_n, band_off, start, L, periodic, skin, guess):
+def verlet_pairs(
+    pos, rad, bnd, band_R, band_cs, band_n, band_off, scans, start, L, periodic, skin, guess, chunks
+):
     """Verlet list in CSR form, both directions: neighbours of i are nbr[off[i]:off[i+1]].
+
+    ``scans[a, b]``: spheres of band a search band b for partners; for a != b exactly one of
+    ``scans[a, b]`` and ``scans[b, a]`` must be set, and every ``scans[a, a]`` (each pair is
+    found once, from the side that is cheaper to search from: :func:`scan_plan`).
 
     ``guess[i]``: expected number of half-list partners of i (e.g. from the previous list);
     one search fills slots of that size plus a margin, and only the spheres that overflow
-    them are searched again. Returns (off, nbr, half-list counts).
+    them are searched again. ``chunks``: parallel chunks of the transposition (any number
+    gives the same list). Returns (off, nbr, half-list counts).
     """
     n = rad.size
     cap = np.zeros(n + 1, dtype=np.int64)
@@ -177,6 +201,7 @@ def verlet_pairs(pos, rad, bnd, band_R, band_cs, band_n, band_off, start, L, per
             band_cs,
             band_n,
             band_off,
+            scans,
             start,
             L,
             periodic,
@@ -211,6 +236,7 @@ def verlet_pairs(pos, rad, bnd, band_R, band_cs, band_n, band_off, start, L, per
                 band_cs,
                 band_n,
                 band_off,
+                scans,
                 start,
                 L,
                 periodic,
@@ -225,24 +251,48 @@ def verlet_pairs(pos, rad, bnd, band_R, band_cs, band_n, band_off, start, L, per
         buf = grown
         for k in range(n_over):
             src[over[k]] = cap[n] + extra[k]
-    # both directions: counting sort of the half list (sequential, deterministic order)
-    deg = np.zeros(n + 1, dtype=np.int64)
-    for i in range(n):
-        deg[i + 1] += cnt[i]
-        for q in range(src[i], src[i] + cnt[i]):
-            deg[buf[q] + 1] += 1
-    for i in range(n):
-        deg[i + 1] += deg[i]
-    fill = deg[:-1].copy()
-    nbr = np.empty(deg[n], dtype=np.int32)
-    for i in range(n):
-        for q in range(src[i], src[i] + cnt[i]):
-            j = buf[q]
-            nbr[fill[i]] = j
-            fill[i] += 1
-            nbr[fill[j]] = i
-            fill[j] += 1
+    deg, nbr = _both_ways(buf, src, cnt, chunks)
     return deg, nbr, cnt
+
+
+@nb.njit(cache=True, parallel=True)
+def _both_ways(buf, src, cnt, n_chunks):
+    """CSR of the full list from the half list (sphere i: ``buf[src[i]:src[i] + cnt[i]]``).
+
+    Row i holds its own half-list partners, then the spheres whose half lists hold i, in
+    increasing order: a fixed layout, whatever the number of chunks (contiguous ranges of
+    i, processed in parallel, each writing its own slots of every row).
+    """
+    n = cnt.size
+    bounds = np.linspace(0, n, n_chunks + 1).astype(np.int64)
+    hist = np.zeros((n_chunks, n), dtype=np.int64)
+    for t in nb.prange(n_chunks):
+        for i in range(bounds[t], bounds[t + 1]):
+            for q in range(src[i], src[i] + cnt[i]):
+                hist[t, buf[q]] += 1
+    deg = np.zeros(n + 1, dtype=np.int64)
+    for j in range(n):
+        d = cnt[j]
+        for t in range(n_chunks):
+            d += hist[t, j]
+        deg[j + 1] = deg[j] + d
+    for j in nb.prange(n):  # hist becomes each chunk's first slot in row j
+        at = deg[j] + cnt[j]
+        for t in range(n_chunks):
+            h = hist[t, j]
+            hist[t, j] = at
+            at += h
+    nbr = np.empty(deg[n], dtype=np.int32)
+    for t in nb.prange(n_chunks):
+        for i in range(bounds[t], bounds[t + 1]):
+            at = deg[i]
+            for q in range(src[i], src[i] + cnt[i]):
+                j = buf[q]
+                nbr[at] = j
+                at += 1
+                nbr[hist[t, j]] = i
+                hist[t, j] += 1
+    return deg, nbr
 
 
 @nb.njit(cache=True, parallel=True)

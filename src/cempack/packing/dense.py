@@ -55,6 +55,9 @@ EPS = 1e-4
 N_CANDIDATES = 16
 #: Verlet skin, in units of the smallest radius.
 SKIN = 0.5
+#: Mean spheres per cell aimed at by the neighbour-search grids (fewer cells to visit in
+#: sparse bands: by number a paste is mostly fine grains, by volume mostly coarse ones).
+CELL_OCCUPANCY = 2.0
 #: FIRE 2.0 parameters (Guénolé et al. 2020, table 1); time in units where the stiffness per
 #: mass of a sphere is of order 10.
 DT0, DT_MAX, DT_MIN = 0.1, 1.0, 0.002
@@ -64,14 +67,63 @@ N_DELAY, F_INC, F_DEC, ALPHA0, F_ALPHA = 20, 1.1, 0.5, 0.25, 0.99
 PATIENCE = 2000
 
 
+def _band_counts(rad: NDArray, band_R: NDArray) -> NDArray:
+    """Spheres per size band (as :func:`cempack.packing._kernels.band_of` assigns them, up to
+    rounding at the band edges, which only affects the work estimates)."""
+    b = np.floor(np.log2(band_R[0] / rad)).astype(np.int64).clip(0, band_R.size - 1)
+    return np.bincount(b, minlength=band_R.size)
+
+
+def _search_grid(rad: NDArray, L: float) -> tuple[NDArray, ...]:
+    """The size bands of the placement (radii within a factor 2), each with a grid of cells
+    no smaller than its largest diameter and holding about :data:`CELL_OCCUPANCY` spheres.
+
+    The cell size only sets how much work the search does, never which pairs it finds."""
+    band_R, _, band_n, _, _ = _bands(rad.max(), rad.min(), L)
+    count = _band_counts(rad, band_R)
+    by_count = np.floor(np.cbrt(np.maximum(count, 1) / CELL_OCCUPANCY)).astype(np.int64)
+    band_n = np.clip(by_count, 1, band_n)
+    band_off = np.concatenate([[0], np.cumsum(band_n**3)[:-1]]).astype(np.int64)
+    head = np.full(int(np.sum(band_n**3)), -1, dtype=np.int32)
+    return band_R, L / band_n, band_n, band_off, head
+
+
+def _scan_plan(count: NDArray, grid: tuple[NDArray, ...], skin: float) -> NDArray:
+    """Which side searches for the pairs of each two size bands: ``plan[a, b]`` if spheres
+    of band a search band b's cells (:func:`cempack.packing._fire_kernels.verlet_pairs`).
+
+    Searching band y from a sphere of band x visits about :math:`k^3` cells,
+    :math:`k = \\min(n_y, 2 (R_x + R_y + s) / c_y + 1)` (cell size :math:`c_y`, cells per axis
+    :math:`n_y`) and tests their :math:`k^3 N_y / n_y^3` spheres; of the two directions the
+    plan takes the one with the smaller total over the :math:`N_x` spheres. A few coarse
+    grains then search the fine band instead of millions of fine grains each visiting the
+    sparse grids of every coarse band.
+    """
+    band_R, band_cs, band_n = grid[0], grid[1], grid[2]
+    m = band_R.size
+    occ = count / band_n.astype(float) ** 3
+
+    def cost(x: int, y: int) -> float:
+        k = min(float(band_n[y]), 2 * (band_R[x] + band_R[y] + skin) / band_cs[y] + 1)
+        return float(count[x]) * k**3 * (1 + occ[y])
+
+    plan = np.eye(m, dtype=np.bool_)
+    for a in range(m):
+        for b in range(a + 1, m):
+            plan[a, b] = cost(a, b) <= cost(b, a)
+            plan[b, a] = not plan[a, b]
+    return plan
+
+
 class _Fire:
     """FIRE minimisation of the overlap energy; arrays kept in cell-sorted order."""
 
     def __init__(self, pos: NDArray, rad: NDArray, L: float, periodic: bool):
         self.L, self.periodic = L, periodic
-        self.grid = _bands(rad.max(), rad.min(), L)
+        self.grid = _search_grid(rad, L)
         self.n_cells = self.grid[4].size
         self.skin = SKIN * float(rad.min())
+        self.plan = _scan_plan(_band_counts(rad, self.grid[0]), self.grid, self.skin)
         self.idx = np.arange(rad.size)
         self.pos, self.rad, self.base, self.base0 = pos.copy(), rad.copy(), rad.copy(), rad
         self.scale = 1.0
@@ -83,9 +135,12 @@ class _Fire:
         self.guess = np.full(rad.size, 8, dtype=np.int64)
         self.steps = 0
         self.rebuilds = 0
+        self.seconds = {"neighbour_lists": 0.0, "forces": 0.0, "moves": 0.0}
+        self.trace: list[tuple[int, float, float]] = []  # (step, largest overlap, s*)
         self._rebuild()
 
     def _rebuild(self) -> None:
+        t0 = time.perf_counter()
         band_R, band_cs, band_n, band_off, _ = self.grid
         perm, start, bnd = FK.cell_sort(
             self.pos, self.rad, band_R, band_cs, band_n, band_off, self.n_cells
@@ -101,15 +156,18 @@ class _Fire:
             band_cs,
             band_n,
             band_off,
+            self.plan,
             start,
             self.L,
             self.periodic,
             self.skin,
             self.guess,
+            min(nb.get_num_threads(), 8),
         )
         self.ref = self.pos.copy()
         self.disp[:] = 0.0
         self.rebuilds += 1
+        self.seconds["neighbour_lists"] += time.perf_counter() - t0
 
     def restart(self, scale: float, state: tuple[NDArray, NDArray]) -> None:
         """Back to a saved state (positions, sphere index), at rest, radii x ``scale``."""
@@ -122,8 +180,12 @@ class _Fire:
 
     def evaluate(self) -> tuple[float, float]:
         """Forces; returns (largest relative overlap, overlap-free scale s*)."""
-        if self.disp.max() > (0.5 * self.skin) ** 2:
-            self._rebuild()
+        if self.disp.max() > (0.5 * self.skin) ** 2:  # then the exact test: a pair can have
+            # come into contact unlisted only if its two displacements add up to the skin
+            top2 = np.sqrt(np.partition(self.disp, max(self.disp.size - 2, 0))[-2:])
+            if top2.sum() > self.skin:
+                self._rebuild()
+        t0 = time.perf_counter()
         FK.forces(
             self.pos,
             self.rad,
@@ -135,7 +197,9 @@ class _Fire:
             self.rel,
             self.smin,
         )
-        return float(self.rel.max()), float(min(1.0, self.smin.min()))
+        out = float(self.rel.max()), float(min(1.0, self.smin.min()))
+        self.seconds["forces"] += time.perf_counter() - t0
+        return out
 
     def run(
         self,
@@ -152,6 +216,9 @@ class _Fire:
         t_report = time.perf_counter()
         while True:
             worst, free = self.evaluate()
+            t0 = time.perf_counter()
+            if self.steps % 10 == 0:
+                self.trace.append((self.steps, worst, free * self.scale))
             if free * self.scale > best_scale * (1 + 1e-4):
                 best_scale, best_pos = free * self.scale, (self.pos.copy(), self.idx.copy())
             if worst < tol:
@@ -197,6 +264,7 @@ class _Fire:
                 self.disp,
             )
             self.steps += 1
+            self.seconds["moves"] += time.perf_counter() - t0
             if progress is not None and time.perf_counter() - t_report > 0.5:
                 progress(fraction(best_scale), worst)
                 t_report = time.perf_counter()
@@ -236,6 +304,19 @@ class _Fire:
                     lo, state = r["best_scale"], r["best"]
         res.update(best_scale=lo, best=state, bisected_between=(lo, hi))
         return res
+
+
+def _exact_check(p: NDArray, r: NDArray, L: float, periodic: bool) -> int:
+    """Spheres that overlap another (d^2 < (r_i + r_j)^2, in floating point, no tolerance)
+    or cross a wall, on a fresh neighbour list of the final positions."""
+    if r.size == 0:
+        return 0
+    f = _Fire(p, r, L, periodic)
+    f.evaluate()
+    bad = f.rel > 0.0
+    if not periodic:
+        bad |= np.any((f.pos < f.rad[:, None]) | (f.pos > L - f.rad[:, None]), axis=1)
+    return int(np.count_nonzero(bad))
 
 
 def pack_dense(
@@ -351,6 +432,8 @@ def pack_dense(
         "initial_scale": s0,
         "steps": fire.steps,
         "neighbour_list_builds": fire.rebuilds,
+        "seconds_by_part": dict(fire.seconds),
+        "overlap_trace": [list(t) for t in fire.trace],  # [step, largest overlap, s*]
         "final_max_overlap": res["final_max_overlap"],
         "start_seconds": t_start,
         "wall_time_s": time.perf_counter() - t0,
@@ -386,6 +469,17 @@ def pack_dense(
         stats.update(scale_reached=scale, fraction_reached=reached)
     if periodic:
         p = np.mod(p, L)
+    nb.set_num_threads(n_threads)
+    try:
+        n_bad = _exact_check(p, out_r, L, periodic)
+    finally:
+        nb.set_num_threads(prev_threads)
+    if n_bad:  # cannot happen unless a kernel is wrong: never return such a packing
+        raise CempackError(
+            f"dense packing: the exact final check found {n_bad} spheres overlapping or "
+            "outside the box; please report this as a bug"
+        )
+    stats["exact_check"] = "passed: every centre distance >= r_i + r_j, every sphere inside"
     jam = None
     if not complete:
         jam = {
