@@ -209,3 +209,19 @@ fraction = 0.5
     d = json.loads(out)
     assert d["jammed"] and d["n_placed"] < d["n_requested"]
     assert d["jam"]["criterion"] == "no_room" and 0.3 < d["realised_solid_fraction"] < 0.45
+
+
+@pytest.mark.parametrize("algorithm", ["dense", "auto"])
+def test_pack_config_selects_the_dense_algorithm(run_cli, small_config, tmp_path, algorithm):
+    cfg = small_config()
+    cfg.write_text(cfg.read_text().replace("seed = 4", f'seed = 4\nalgorithm = "{algorithm}"'))
+    out = tmp_path / "out"
+    code, stdout, err = run_cli("pack", cfg, "--out", out)
+    assert code == 0, err
+    summary = json.loads((out / "summary.json").read_text())
+    parts = read_particles(out / "particles.parquet")
+    assert summary["config"]["pack"]["algorithm"] == algorithm
+    assert summary["algorithm"].startswith(algorithm)  # "auto (rsa only)" if RSA sufficed
+    assert summary["n_placed"] == parts["radii"].size == summary["n_requested"]
+    assert verify_packing(parts["positions"], parts["radii"], 150.0, "walls").ok
+    assert algorithm in stdout

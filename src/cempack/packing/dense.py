@@ -65,6 +65,8 @@ N_DELAY, F_INC, F_DEC, ALPHA0, F_ALPHA = 20, 1.1, 0.5, 0.25, 0.99
 #: Steps without a 1 % lower largest overlap before a run counts as stalled (60 % of the step
 #: budget at most go to the run at full size, the rest to bisecting the radius scale).
 PATIENCE = 2000
+#: Steps between copies of the best overlap-free state (a copy of every sphere each time).
+SAVE_EVERY = 10
 
 
 def _band_counts(rad: NDArray, band_R: NDArray) -> NDArray:
@@ -212,6 +214,7 @@ class _Fire:
         best_scale, best_pos = -1.0, None
         best_worst, since = math.inf, 0
         worst = math.inf
+        saved_at = -SAVE_EVERY
         criterion = "converged"
         t_report = time.perf_counter()
         while True:
@@ -219,8 +222,10 @@ class _Fire:
             t0 = time.perf_counter()
             if self.steps % 10 == 0:
                 self.trace.append((self.steps, worst, free * self.scale))
-            if free * self.scale > best_scale * (1 + 1e-4):
+            better = free * self.scale > best_scale * (1 + 1e-4)
+            if better and (self.steps >= saved_at + SAVE_EVERY or worst < tol):
                 best_scale, best_pos = free * self.scale, (self.pos.copy(), self.idx.copy())
+                saved_at = self.steps
             if worst < tol:
                 break
             if worst < 0.99 * best_worst:
@@ -229,9 +234,11 @@ class _Fire:
                 since += 1
             if since > PATIENCE:
                 criterion = f"the largest overlap stopped falling ({PATIENCE} steps)"
-                break
-            if self.steps >= max_steps:
+            elif self.steps >= max_steps:
                 criterion = f"the step budget ran out ({max_steps} steps)"
+            if criterion != "converged":
+                if better:
+                    best_scale, best_pos = free * self.scale, (self.pos.copy(), self.idx.copy())
                 break
             P, vnorm, anorm = FK.power(self.F, self.v, self.mass)
             if P > 0:
