@@ -59,8 +59,10 @@ SKIN = 0.5
 #: sparse bands: by number a paste is mostly fine grains, by volume mostly coarse ones).
 CELL_OCCUPANCY = 2.0
 #: FIRE 2.0 parameters (Guénolé et al. 2020, table 1); time in units where the stiffness per
-#: mass of a sphere is of order 10.
-DT0, DT_MAX, DT_MIN = 0.1, 1.0, 0.002
+#: mass of a sphere is of order 10, so explicit steps are stable up to about 0.4. DT_MAX by
+#: measurement (auto, M_C22_0.60 at d_min 3 um, 2e6 spheres: 891 steps with 1.0, 433 with
+#: 0.5, 616 with 0.3): larger steps throw the deeply overlapping spheres of the start about.
+DT0, DT_MAX, DT_MIN = 0.1, 0.5, 0.002
 N_DELAY, F_INC, F_DEC, ALPHA0, F_ALPHA = 20, 1.1, 0.5, 0.25, 0.99
 #: Steps without a 1 % lower largest overlap before a run counts as stalled (60 % of the step
 #: budget at most go to the run at full size, the rest to bisecting the radius scale).
