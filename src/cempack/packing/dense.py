@@ -31,8 +31,18 @@ reached" of the error, and what ``keep_best`` returns (radii scaled, flagged ``j
 Why this algorithm (measured, 2-core machine; docs/dense.md): the earlier candidate, growth
 with Gauss-Seidel overlap removal weighted by volume, stalled at 0.62 for a 70/30 binary
 mixture of size ratio 10 because the coarse spheres hardly moved; FIRE with inertia and
-stiffness-per-mass independent of size packs the same mixture at 0.78, and equal spheres at
-0.62 (random close packing of equal spheres: ~0.64).
+stiffness-per-mass independent of size packs the same mixture at 0.81, and equal spheres at
+0.64 (random close packing), bisecting the radius scale from an unreachable target.
+
+Examples
+--------
+>>> import numpy as np
+>>> from cempack.packing import pack_spheres, verify_packing
+>>> radii = np.full(500, 0.5)
+>>> L = (500 * 4 / 3 * np.pi * 0.5**3 / 0.60) ** (1 / 3)  # solid fraction 0.60
+>>> p = pack_spheres(radii, L, boundary="periodic", algorithm="dense", seed=1)
+>>> round(p.packing_fraction, 2), verify_packing(p.positions, p.radii, L, "periodic").ok
+(0.6, True)
 """
 
 from __future__ import annotations
@@ -53,8 +63,13 @@ from .engine import Packing, _bands
 EPS = 1e-4
 #: ``auto``: uniform candidates per left-out sphere; it starts at the one with most room.
 N_CANDIDATES = 16
-#: Verlet skin, in units of the smallest radius.
+#: Verlet skin of a pair, in units of the smallest radius (half of it for each sphere).
 SKIN = 0.5
+#: A sphere's skin: this many times its move while the last list lasted, within
+#: [SKIN / 2, SKIN_MAX * SKIN / 2] smallest radii (measured on the 2e6-sphere paste: 107
+#: list builds with one skin for all, 86 with (2, 8), 65 with (4, 32), 55 with (8, 128) but
+#: longer lists; (4, 32) was fastest, 155 s instead of 196 s).
+SKIN_GAIN, SKIN_MAX = 4.0, 32.0
 #: Mean spheres per cell aimed at by the neighbour-search grids (fewer cells to visit in
 #: sparse bands: by number a paste is mostly fine grains, by volume mostly coarse ones).
 CELL_OCCUPANCY = 2.0
@@ -124,10 +139,8 @@ class _Fire:
 
     def __init__(self, pos: NDArray, rad: NDArray, L: float, periodic: bool):
         self.L, self.periodic = L, periodic
-        self.grid = _search_grid(rad, L)
-        self.n_cells = self.grid[4].size
-        self.skin = SKIN * float(rad.min())
-        self.plan = _scan_plan(_band_counts(rad, self.grid[0]), self.grid, self.skin)
+        self.s0 = 0.5 * SKIN * float(rad.min()) if rad.size else 0.0
+        self.s = np.full(rad.size, self.s0)  # each sphere's share of the Verlet skin
         self.idx = np.arange(rad.size)
         self.pos, self.rad, self.base, self.base0 = pos.copy(), rad.copy(), rad.copy(), rad
         self.scale = 1.0
@@ -144,27 +157,36 @@ class _Fire:
         self._rebuild()
 
     def _rebuild(self) -> None:
+        """Verlet list of the pairs with d < (r_i + s_i) + (r_j + s_j): valid while every
+        sphere has moved less than its own skin s_i. A sphere gets :data:`SKIN_GAIN` times
+        what it moved while the last list lasted (at least the base skin, at most
+        :data:`SKIN_MAX` times it), so the few spheres thrown far at the start get room and
+        do not force a rebuild every step."""
         t0 = time.perf_counter()
-        band_R, band_cs, band_n, band_off, _ = self.grid
+        self.s = np.clip(SKIN_GAIN * np.sqrt(self.disp), self.s0, SKIN_MAX * self.s0)
+        reach = self.rad + self.s
+        band_R, band_cs, band_n, band_off, head = _search_grid(reach, self.L)
+        plan = _scan_plan(_band_counts(reach, band_R), (band_R, band_cs, band_n), 0.0)
         perm, start, bnd = FK.cell_sort(
-            self.pos, self.rad, band_R, band_cs, band_n, band_off, self.n_cells
+            self.pos, reach, band_R, band_cs, band_n, band_off, head.size
         )
-        for name in ("pos", "rad", "base", "v", "idx", "guess"):
+        for name in ("pos", "rad", "base", "v", "idx", "guess", "s"):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[perm]))
+        self.s2 = self.s**2
         self.mass = self.rad**2
         self.off, self.nbr, self.guess = FK.verlet_pairs(
             self.pos,
-            self.rad,
+            np.ascontiguousarray(reach[perm]),
             bnd,
             band_R,
             band_cs,
             band_n,
             band_off,
-            self.plan,
+            plan,
             start,
             self.L,
             self.periodic,
-            self.skin,
+            0.0,
             self.guess,
             min(nb.get_num_threads(), 8),
         )
@@ -180,15 +202,13 @@ class _Fire:
         self.scale = scale
         self.rad = self.base * scale
         self.v[:] = 0.0
+        self.disp[:] = 0.0  # base skins
         self._rebuild()
 
     def evaluate(self) -> tuple[float, float]:
         """Forces; returns (largest relative overlap, overlap-free scale s*)."""
-        if self.disp.max() > (0.5 * self.skin) ** 2:  # then the exact test: a pair can have
-            # come into contact unlisted only if its two displacements add up to the skin
-            top2 = np.sqrt(np.partition(self.disp, max(self.disp.size - 2, 0))[-2:])
-            if top2.sum() > self.skin:
-                self._rebuild()
+        if np.any(self.disp > self.s2):  # an unlisted pair may have come into contact
+            self._rebuild()
         t0 = time.perf_counter()
         FK.forces(
             self.pos,
