@@ -31,8 +31,8 @@ def _random_spheres(seed, n=300, ratio=12.0):
 
 
 def _sorted(pos, rad, L):
-    band_R, band_cs, band_n, band_off, head = _search_grid(rad, L)
-    perm, start, bnd = FK.cell_sort(pos, rad, band_R, band_cs, band_n, band_off, head.size)
+    band_R, band_cs, band_n, band_off, n_cells = _search_grid(rad, L)
+    perm, start, bnd = FK.cell_sort(pos, rad, band_R, band_cs, band_n, band_off, n_cells)
     return perm, start, bnd, (band_R, band_cs, band_n, band_off)
 
 

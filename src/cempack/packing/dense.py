@@ -93,18 +93,18 @@ def _band_counts(rad: NDArray, band_R: NDArray) -> NDArray:
     return np.bincount(b, minlength=band_R.size)
 
 
-def _search_grid(rad: NDArray, L: float) -> tuple[NDArray, ...]:
+def _search_grid(rad: NDArray, L: float) -> tuple[NDArray, NDArray, NDArray, NDArray, int]:
     """The size bands of the placement (radii within a factor 2), each with a grid of cells
     no smaller than its largest diameter and holding about :data:`CELL_OCCUPANCY` spheres.
 
-    The cell size only sets how much work the search does, never which pairs it finds."""
+    The cell size only sets how much work the search does, never which pairs it finds.
+    Returns (band_R, band_cs, band_n, band_off, total number of cells)."""
     band_R, _, band_n, _, _ = _bands(rad.max(), rad.min(), L)
     count = _band_counts(rad, band_R)
     by_count = np.floor(np.cbrt(np.maximum(count, 1) / CELL_OCCUPANCY)).astype(np.int64)
     band_n = np.clip(by_count, 1, band_n)
     band_off = np.concatenate([[0], np.cumsum(band_n**3)[:-1]]).astype(np.int64)
-    head = np.full(int(np.sum(band_n**3)), -1, dtype=np.int32)
-    return band_R, L / band_n, band_n, band_off, head
+    return band_R, L / band_n, band_n, band_off, int(np.sum(band_n**3))
 
 
 def _scan_plan(count: NDArray, grid: tuple[NDArray, ...], skin: float) -> NDArray:
@@ -165,11 +165,9 @@ class _Fire:
         t0 = time.perf_counter()
         self.s = np.clip(SKIN_GAIN * np.sqrt(self.disp), self.s0, SKIN_MAX * self.s0)
         reach = self.rad + self.s
-        band_R, band_cs, band_n, band_off, head = _search_grid(reach, self.L)
+        band_R, band_cs, band_n, band_off, n_cells = _search_grid(reach, self.L)
         plan = _scan_plan(_band_counts(reach, band_R), (band_R, band_cs, band_n), 0.0)
-        perm, start, bnd = FK.cell_sort(
-            self.pos, reach, band_R, band_cs, band_n, band_off, head.size
-        )
+        perm, start, bnd = FK.cell_sort(self.pos, reach, band_R, band_cs, band_n, band_off, n_cells)
         for name in ("pos", "rad", "base", "v", "idx", "guess", "s"):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[perm]))
         self.s2 = self.s**2
@@ -204,6 +202,10 @@ class _Fire:
         self.v[:] = 0.0
         self.disp[:] = 0.0  # base skins
         self._rebuild()
+
+    def snapshot(self) -> tuple[NDArray, NDArray]:
+        """A copy of the state :meth:`restart` goes back to (positions, sphere index)."""
+        return self.pos.copy(), self.idx.copy()
 
     def evaluate(self) -> tuple[float, float]:
         """Forces; returns (largest relative overlap, overlap-free scale s*)."""
@@ -246,7 +248,7 @@ class _Fire:
                 self.trace.append((self.steps, worst, free * self.scale))
             better = free * self.scale > best_scale * (1 + 1e-4)
             if better and (self.steps >= saved_at + SAVE_EVERY or worst < tol):
-                best_scale, best_pos = free * self.scale, (self.pos.copy(), self.idx.copy())
+                best_scale, best_pos = free * self.scale, self.snapshot()
                 saved_at = self.steps
             if worst < tol:
                 break
@@ -260,7 +262,7 @@ class _Fire:
                 criterion = f"the step budget ran out ({max_steps} steps)"
             if criterion != "converged":
                 if better:
-                    best_scale, best_pos = free * self.scale, (self.pos.copy(), self.idx.copy())
+                    best_scale, best_pos = free * self.scale, self.snapshot()
                 break
             P, vnorm, anorm = FK.power(self.F, self.v, self.mass)
             if P > 0:
@@ -326,7 +328,7 @@ class _Fire:
             self.restart(mid, state)
             r = self.run(tol, max_steps, progress, fraction)
             if r["complete"]:  # below the tolerance, not free of overlaps at this size
-                lo, state = mid * self.evaluate()[1], (self.pos.copy(), self.idx.copy())
+                lo, state = mid * self.evaluate()[1], self.snapshot()
             else:
                 hi = mid
                 if r["best_scale"] > lo:
