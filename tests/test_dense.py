@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import cempack.packing.dense as D
 from cempack.errors import JammingError
 from cempack.packing import _fire_kernels as FK
 from cempack.packing import pack_spheres, verify_packing
@@ -99,12 +100,72 @@ def test_forces_match_the_pairwise_twin(seed, periodic):
         2,
     )
     F, rel, smin = np.zeros_like(p), np.zeros(r.size), np.zeros(r.size)
-    FK.forces(p, r, off, nbr, L, periodic, F, rel, smin)
+    none = (np.zeros(0, dtype=np.uint8), np.zeros(1, dtype=np.int64), nbr[:0])
+    no_jump, flag = np.zeros(0), np.zeros(r.size, dtype=np.uint8)
+    FK.forces(np.arange(r.size), p, r, off, nbr, none, L, periodic, F, rel, smin, no_jump, flag)
     nF, nrel, nsmin = naive_overlap_forces(p.tolist(), r.tolist(), L, periodic)
     assert rel.max() > 0.1  # the configuration does overlap
     np.testing.assert_allclose(F, nF, rtol=1e-9, atol=1e-9 * np.abs(nF).max())
     np.testing.assert_allclose(rel, nrel, rtol=1e-12)
     np.testing.assert_allclose(smin, nsmin, rtol=1e-12)
+
+
+def _forces_match_naive(f):
+    nF, nrel, nsmin = naive_overlap_forces(f.pos.tolist(), f.rad.tolist(), f.L, f.periodic)
+    np.testing.assert_allclose(f.F, nF, rtol=1e-9, atol=1e-9 * np.abs(nF).max())
+    np.testing.assert_allclose(f.rel, nrel, rtol=1e-12)
+    np.testing.assert_allclose(f.smin, nsmin, rtol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("periodic", [False, True])
+def test_partial_list_updates_and_active_forces_match_the_pairwise_twin(seed, periodic):
+    """Moves of a few spheres past their skin (partial list updates, then a full build once
+    too many) and within it (forces only for the moved spheres and their neighbours): the
+    forces must be those of all pairs, whatever path the object took."""
+    pos, rad, L = _random_spheres(seed + 20, n=300)
+    rng = np.random.default_rng(seed)
+    f = D._Fire(pos, rad, L, periodic)
+    f.evaluate()
+    _forces_match_naive(f)
+    paths = {"partial": 0, "active": 0}
+    for _ in range(30):
+        k = rng.integers(1, 8)
+        who = rng.choice(rad.size, k, replace=False)
+        far = rng.random() < 0.5  # past the skin of each (list no longer valid for them)
+        for i in who:
+            u = rng.normal(size=3)
+            length = (rng.uniform(1.2, 4.0) if far else rng.uniform(0.0, 0.1)) * f.s[i]
+            x = f.pos[i] + u / np.linalg.norm(u) * length
+            x = np.mod(x, L) if periodic else np.clip(x, f.rad[i], L - f.rad[i])
+            f.pos[i] = x
+            d = x - f.ref[i]
+            if periodic:
+                d -= L * np.round(d / L)
+            f.disp[i] = d @ d
+            f.moved[i] = 1
+            f.jump[i] = length
+        before = f.partial_updates, f.rebuilds
+        f.evaluate()
+        paths["partial"] += f.partial_updates > before[0]
+        paths["active"] += (f.partial_updates, f.rebuilds) == before
+        _forces_match_naive(f)
+    assert paths["partial"] > 0 and paths["active"] > 0
+
+
+@pytest.mark.parametrize("boundary", ["walls", "periodic"])
+def test_forces_of_the_moved_spheres_only_give_the_same_packing(monkeypatch, boundary):
+    """Recomputing only the forces that can have changed is exact: the trajectory, and so
+    the packing, is the same to the bit as with every force recomputed at every step."""
+    rng = np.random.default_rng(11)
+    radii = rng.uniform(0.3, 1.0, 600)
+    L = _box(radii, 0.58)
+    out = []
+    for share in (-1.0, 1.0):  # never / always (after the first step) only the moved ones
+        monkeypatch.setattr(D, "ACTIVE_SHARE", share)
+        out.append(pack_spheres(radii, L, boundary=boundary, seed=3, algorithm="dense"))
+    np.testing.assert_array_equal(out[0].positions, out[1].positions)
+    assert out[0].stats["steps"] == out[1].stats["steps"] > 100
 
 
 def _check(p, radii, L, boundary):

@@ -295,44 +295,79 @@ def _both_ways(buf, src, cnt, n_chunks):
     return deg, nbr
 
 
+@nb.njit(cache=True, inline="always")
+def _contact(i, j, pos, rad, L, periodic, near, flag):
+    """Force on i from j, h / (r_i + r_j) and d / (r_i + r_j) if they overlap (else h = 0);
+    ``flag[j] = 1`` if d < (r_i + r_j) + ``near`` (with ``near`` >= 0)."""
+    dx = _delta(pos[i, 0], pos[j, 0], L, periodic)
+    dy = _delta(pos[i, 1], pos[j, 1], L, periodic)
+    dz = _delta(pos[i, 2], pos[j, 2], L, periodic)
+    s = rad[i] + rad[j]
+    d2 = dx * dx + dy * dy + dz * dz
+    if near >= 0.0:
+        lim = (s + near) * (1.0 + 1e-9)
+        if d2 < lim * lim:
+            flag[j] = 1
+    if d2 >= s * s:
+        return 0.0, 0.0, 0.0, 0.0, np.inf
+    d = np.sqrt(d2)
+    h = s - d
+    k = min(rad[i], rad[j]) ** 2
+    if d < 1e-12 * s:  # coincident centres: opposite fixed directions
+        sign = 1.0 if i < j else -1.0
+        return sign * k * h * 0.6, sign * k * h * 0.48, sign * k * h * 0.64, h / s, d / s
+    f = k * h / d
+    return f * dx, f * dy, f * dz, h / s, d / s
+
+
 @nb.njit(cache=True, parallel=True)
-def forces(pos, rad, off, nbr, L, periodic, F, rel, smin):
-    """Contact forces; per sphere the largest relative overlap ``rel[i]`` (h / (r_i + r_j))
-    and the smallest ``d / (r_i + r_j)`` over its overlapping neighbours, ``smin[i]``
-    (infinite without overlaps). Walls are hard (:func:`md_step`), so they add nothing."""
-    n = rad.size
-    for i in nb.prange(n):
-        ri = rad[i]
+def forces(rows, pos, rad, off, nbr, extra, L, periodic, F, rel, smin, jump, flag):
+    """Contact forces on the spheres ``rows``; per sphere the largest relative overlap
+    ``rel[i]`` (h / (r_i + r_j)) and the smallest ``d / (r_i + r_j)`` over its overlapping
+    neighbours, ``smin[i]`` (infinite without overlaps). Walls are hard (:func:`md_step`),
+    so they add nothing.
+
+    ``extra = (redone, xoff, xnbr)``: after a partial update of the list (:func:`new_pairs`,
+    :func:`pairs_both_ways`), the pairs of a sphere with ``redone[i]`` come from the extra
+    rows ``xnbr[xoff[i]:xoff[i + 1]]`` only (an empty ``redone`` array: no partial update).
+
+    ``jump`` (empty: not used): the spheres ``rows`` moved by at most ``jump[i]`` since the
+    forces were last computed; then ``flag[j] = 1`` for each neighbour j with
+    d_ij < r_i + r_j + jump_i, the only ones whose forces can have changed too (an unmoved j
+    overlapped i before the move only if then d_ij < r_i + r_j, and the move changed d_ij
+    by at most jump_i). The others keep their forces exactly."""
+    redone, xoff, xnbr = extra
+    partial = redone.size > 0
+    marking = jump.size > 0
+    for t in nb.prange(rows.size):
+        i = rows[t]
+        near = jump[i] if marking else -1.0
         fx = 0.0
         fy = 0.0
         fz = 0.0
         worst = 0.0
         lo = np.inf
-        for q in range(off[i], off[i + 1]):
-            j = nbr[q]
-            dx = _delta(pos[i, 0], pos[j, 0], L, periodic)
-            dy = _delta(pos[i, 1], pos[j, 1], L, periodic)
-            dz = _delta(pos[i, 2], pos[j, 2], L, periodic)
-            s = ri + rad[j]
-            d2 = dx * dx + dy * dy + dz * dz
-            if d2 < s * s:
-                d = np.sqrt(d2)
-                h = s - d
-                if h / s > worst:
-                    worst = h / s
-                if d / s < lo:
-                    lo = d / s
-                k = min(ri, rad[j]) ** 2
-                if d < 1e-12 * s:  # coincident centres: opposite fixed directions
-                    sign = 1.0 if i < j else -1.0
-                    fx += sign * k * h * 0.6
-                    fy += sign * k * h * 0.48
-                    fz += sign * k * h * 0.64
-                else:
-                    f = k * h / d
-                    fx += f * dx
-                    fy += f * dy
-                    fz += f * dz
+        if not (partial and redone[i] != 0):
+            for q in range(off[i], off[i + 1]):
+                j = nbr[q]
+                if partial and redone[j] != 0:
+                    continue
+                gx, gy, gz, h, ds = _contact(i, j, pos, rad, L, periodic, near, flag)
+                if h > 0.0:
+                    fx += gx
+                    fy += gy
+                    fz += gz
+                    worst = max(worst, h)
+                    lo = min(lo, ds)
+        if partial:
+            for q in range(xoff[i], xoff[i + 1]):
+                gx, gy, gz, h, ds = _contact(i, xnbr[q], pos, rad, L, periodic, near, flag)
+                if h > 0.0:
+                    fx += gx
+                    fy += gy
+                    fz += gz
+                    worst = max(worst, h)
+                    lo = min(lo, ds)
         F[i, 0] = fx
         F[i, 1] = fy
         F[i, 2] = fz
@@ -341,15 +376,183 @@ def forces(pos, rad, off, nbr, L, periodic, F, rel, smin):
 
 
 @nb.njit(cache=True)
-def power(F, v, mass):
-    """FIRE's power P = F.v and the norms |v| and |a| (a = F / m).
+def _scan_new(
+    i,
+    ref,
+    rad,
+    s,
+    redone,
+    new,
+    R,
+    band_R,
+    band_cs,
+    band_n,
+    band_off,
+    start,
+    L,
+    periodic,
+    out,
+    at,
+    end,
+):
+    """Partners of sphere i (just moved past its skin: new reference position ``ref[i]``
+    and skin ``s[i]``): every j with |ref_i - ref_j| < (r_i + s_i) + (r_j + s_j). Spheres
+    never updated come from the cell grid of the last full build (still valid for them);
+    those updated since (``R``, ``redone[j] = 1``) from a grid of their own
+    (:func:`_grid_of`), the ones updated now (``new[j] = 1``) only for j > i. Writes into
+    ``out[at:end]`` as far as they fit; returns their number."""
+    c = 0
+    ri = rad[i] + s[i]
+    for b in range(band_R.size):
+        reach = ri + band_R[b]  # band_R[b] bounds r_j + s_j of the band's spheres
+        cs = band_cs[b]
+        nn = band_n[b]
+        x0, x1, wx = _cell_range(ref[i, 0], reach, cs, nn, periodic)
+        y0, y1, wy = _cell_range(ref[i, 1], reach, cs, nn, periodic)
+        z0, z1, wz = _cell_range(ref[i, 2], reach, cs, nn, periodic)
+        for cz in range(z0, z1 + 1):
+            iz = cz % nn if wz else cz
+            for cy in range(y0, y1 + 1):
+                iy = cy % nn if wy else cy
+                row = band_off[b] + (iz * nn + iy) * nn
+                for cx in range(x0, x1 + 1):
+                    ix = cx % nn if wx else cx
+                    for j in range(start[row + ix], start[row + ix + 1]):
+                        if redone[j] == 0:
+                            c += _listed(i, j, ri, ref, rad, s, L, periodic, out, at + c, end)
+    Rs, r_start, r_cs, r_n, r_reach = R
+    x0, x1, wx = _cell_range(ref[i, 0], ri + r_reach, r_cs, r_n, periodic)
+    y0, y1, wy = _cell_range(ref[i, 1], ri + r_reach, r_cs, r_n, periodic)
+    z0, z1, wz = _cell_range(ref[i, 2], ri + r_reach, r_cs, r_n, periodic)
+    for cz in range(z0, z1 + 1):
+        iz = cz % r_n if wz else cz
+        for cy in range(y0, y1 + 1):
+            iy = cy % r_n if wy else cy
+            row = (iz * r_n + iy) * r_n
+            for cx in range(x0, x1 + 1):
+                ix = cx % r_n if wx else cx
+                for p in range(r_start[row + ix], r_start[row + ix + 1]):
+                    j = Rs[p]
+                    if j != i and (new[j] == 0 or j > i):
+                        c += _listed(i, j, ri, ref, rad, s, L, periodic, out, at + c, end)
+    return c
+
+
+@nb.njit(cache=True)
+def _grid_of(R, ref, rad, s, L):
+    """A uniform cell grid of the spheres R by reference position, cells no smaller than the
+    largest r_j + s_j among them: (R in cell order, cell starts, cell size, cells per axis,
+    largest r_j + s_j)."""
+    reach = 0.0
+    for j in R:
+        reach = max(reach, rad[j] + s[j])
+    m = max(1, min(64, int(L / max(reach, 1e-300))))
+    cs = L / m
+    key = np.empty(R.size, dtype=np.int64)
+    start = np.zeros(m**3 + 1, dtype=np.int64)
+    for q in range(R.size):
+        j = R[q]
+        ix = min(max(int(ref[j, 0] / cs), 0), m - 1)
+        iy = min(max(int(ref[j, 1] / cs), 0), m - 1)
+        iz = min(max(int(ref[j, 2] / cs), 0), m - 1)
+        key[q] = (iz * m + iy) * m + ix
+        start[key[q] + 1] += 1
+    for c in range(m**3):
+        start[c + 1] += start[c]
+    at = start[:-1].copy()
+    Rs = np.empty(R.size, dtype=np.int64)
+    for q in range(R.size):
+        Rs[at[key[q]]] = R[q]
+        at[key[q]] += 1
+    return Rs, start, cs, m, reach
+
+
+@nb.njit(cache=True, inline="always")
+def _listed(i, j, ri, ref, rad, s, L, periodic, out, at, end):
+    dx = _delta(ref[i, 0], ref[j, 0], L, periodic)
+    dy = _delta(ref[i, 1], ref[j, 1], L, periodic)
+    dz = _delta(ref[i, 2], ref[j, 2], L, periodic)
+    lim = ri + rad[j] + s[j]
+    if dx * dx + dy * dy + dz * dz < lim * lim:
+        if at < end:
+            out[at] = j
+        return 1
+    return 0
+
+
+@nb.njit(cache=True, parallel=True)
+def new_pairs(
+    moved_now, R, ref, rad, s, redone, new, band_R, band_cs, band_n, band_off, start, L, periodic
+):
+    """Partial update of a Verlet list: the pairs (a, b) of the spheres ``moved_now`` that
+    moved past their skin (they have a new reference position and skin) with every other
+    sphere, each pair once (:func:`_scan_new`). The pairs of two other spheres stay valid:
+    those of the last full build, and those found at earlier partial updates."""
+    m = moved_now.size
+    cnt = np.zeros(m, dtype=np.int64)
+    none = np.empty(0, dtype=np.int32)
+    args = (band_R, band_cs, band_n, band_off, start, L, periodic)
+    R = _grid_of(R, ref, rad, s, L)
+    for q in nb.prange(m):
+        cnt[q] = _scan_new(moved_now[q], ref, rad, s, redone, new, R, *args, none, 0, 0)
+    at = np.zeros(m + 1, dtype=np.int64)
+    for q in range(m):
+        at[q + 1] = at[q] + cnt[q]
+    b = np.empty(at[m], dtype=np.int32)
+    a = np.empty(at[m], dtype=np.int32)
+    for q in nb.prange(m):
+        _scan_new(moved_now[q], ref, rad, s, redone, new, R, *args, b, at[q], at[q + 1])
+        a[at[q] : at[q + 1]] = moved_now[q]
+    return a, b
+
+
+@nb.njit(cache=True)
+def pairs_both_ways(a, b, n):
+    """CSR (off, nbr) over n spheres of the pairs (a[p], b[p]) in both directions, rows in
+    the order of the pairs."""
+    off = np.zeros(n + 1, dtype=np.int64)
+    for p in range(a.size):
+        off[a[p] + 1] += 1
+        off[b[p] + 1] += 1
+    for i in range(n):
+        off[i + 1] += off[i]
+    at = off[:-1].copy()
+    nbr = np.empty(off[n], dtype=np.int32)
+    for p in range(a.size):
+        nbr[at[a[p]]] = b[p]
+        at[a[p]] += 1
+        nbr[at[b[p]]] = a[p]
+        at[b[p]] += 1
+    return off, nbr
+
+
+@nb.njit(cache=True, parallel=True)
+def in_motion(v, F, out):
+    """``out[i]`` = sphere i has a velocity or a force (the only ones a FIRE step moves)."""
+    for i in nb.prange(v.shape[0]):
+        out[i] = (
+            v[i, 0] != 0.0
+            or v[i, 1] != 0.0
+            or v[i, 2] != 0.0
+            or F[i, 0] != 0.0
+            or F[i, 1] != 0.0
+            or F[i, 2] != 0.0
+        )
+
+
+@nb.njit(cache=True)
+def power(rows, F, v, mass):
+    """FIRE's power P = F.v and the norms |v| and |a| (a = F / m), summed over ``rows``
+    (increasing; the other spheres have no velocity and no force, so the sums are those
+    over all spheres, to the bit).
 
     Sequential on purpose: a fixed summation order keeps the trajectory, and so the packing,
     the same for any number of threads."""
     p = 0.0
     vv = 0.0
     aa = 0.0
-    for i in range(v.shape[0]):
+    for t in range(rows.size):
+        i = rows[t]
         m = mass[i]
         for c in range(3):
             p += F[i, c] * v[i, c]
@@ -360,15 +563,23 @@ def power(F, v, mass):
 
 
 @nb.njit(cache=True, parallel=True)
-def md_step(pos, v, F, mass, rad, dt, alpha, vnorm, anorm, ref, L, periodic, disp):
-    """Semi-implicit Euler step with FIRE's velocity mixing; ``disp[i]`` receives the squared
-    displacement since the Verlet list was built (positions ``ref``). Periodic: centres
-    wrap. Walls: hard, a centre is put back at r_i from a face it crossed and its velocity
-    towards the face is removed."""
+def md_step(
+    rows, pos, v, F, mass, rad, dt, alpha, vnorm, anorm, ref, L, periodic, disp, moved, jump
+):
+    """Semi-implicit Euler step with FIRE's velocity mixing for the spheres ``rows`` (those
+    with a velocity or a force; the step leaves the others where they are); ``disp[i]``
+    receives the squared displacement since the Verlet list was built (positions ``ref``),
+    ``moved[i] = 1`` if the centre changed, and then ``jump[i]`` grows by the length of the
+    move (it holds the move of :func:`retreat` if there was one since the forces).
+    Periodic: centres wrap. Walls: hard, a centre is put back at r_i from a face it crossed
+    and its velocity towards the face is removed."""
     mix = alpha * vnorm / anorm if anorm > 0 else 0.0
-    for i in nb.prange(v.shape[0]):
+    for t in nb.prange(rows.size):
+        i = rows[t]
         m = mass[i]
+        was = 0
         d2 = 0.0
+        step2 = 0.0
         for c in range(3):
             a = F[i, c] / m
             vc = v[i, c] + dt * a
@@ -387,7 +598,41 @@ def md_step(pos, v, F, mass, rad, dt, alpha, vnorm, anorm, ref, L, periodic, dis
                 x = L - rad[i]
                 if vc > 0.0:
                     v[i, c] = 0.0
+            if x != pos[i, c]:
+                was = 1
+                dd = _delta(x, pos[i, c], L, periodic)
+                step2 += dd * dd
             pos[i, c] = x
             dd = _delta(x, ref[i, c], L, periodic)
             d2 += dd * dd
         disp[i] = d2
+        if was:
+            jump[i] = (jump[i] if moved[i] else 0.0) + np.sqrt(step2)
+            moved[i] = 1
+
+
+@nb.njit(cache=True, parallel=True)
+def retreat(rows, pos, v, rad, dt, L, periodic, moved, jump):
+    """FIRE's reaction to uphill motion (P <= 0): every sphere of ``rows`` goes back half a
+    step (x -= dt v / 2, wrapped or kept inside the walls) and stops; ``jump[i]``: the
+    length of that move."""
+    for t in nb.prange(rows.size):
+        i = rows[t]
+        step2 = 0.0
+        for c in range(3):
+            vc = v[i, c]
+            if vc != 0.0:
+                x = pos[i, c] - 0.5 * dt * vc
+                if periodic:
+                    x -= L * np.floor(x / L)
+                    if x >= L:
+                        x = 0.0
+                else:
+                    x = min(max(x, rad[i]), L - rad[i])
+                if x != pos[i, c]:
+                    moved[i] = 1
+                    dd = _delta(x, pos[i, c], L, periodic)
+                    step2 += dd * dd
+                pos[i, c] = x
+                v[i, c] = 0.0
+        jump[i] = np.sqrt(step2)

@@ -66,10 +66,11 @@ N_CANDIDATES = 16
 #: Verlet skin of a pair, in units of the smallest radius (half of it for each sphere).
 SKIN = 0.5
 #: A sphere's skin: this many times its move while the last list lasted, within
-#: [SKIN / 2, SKIN_MAX * SKIN / 2] smallest radii (measured on the 2e6-sphere paste: 107
-#: list builds with one skin for all, 86 with (2, 8), 65 with (4, 32), 55 with (8, 128) but
-#: longer lists; (4, 32) was fastest, 155 s instead of 196 s).
-SKIN_GAIN, SKIN_MAX = 4.0, 32.0
+#: [SKIN / 2, SKIN_MAX * SKIN / 2] smallest radii. Measured on the 2e6-sphere paste (FIRE
+#: phase, docs/dense.md): with full rebuilds only, (4, 32) was fastest (65 builds, 155 s);
+#: with partial updates for the few fast movers (2, 8) is (90 s against 102 s for (4, 32)):
+#: long skins now only lengthen the lists every force evaluation walks.
+SKIN_GAIN, SKIN_MAX = 2.0, 8.0
 #: Mean spheres per cell aimed at by the neighbour-search grids (fewer cells to visit in
 #: sparse bands: by number a paste is mostly fine grains, by volume mostly coarse ones).
 CELL_OCCUPANCY = 2.0
@@ -82,6 +83,14 @@ N_DELAY, F_INC, F_DEC, ALPHA0, F_ALPHA = 20, 1.1, 0.5, 0.25, 0.99
 #: Steps without a 1 % lower largest overlap before a run counts as stalled (60 % of the step
 #: budget at most go to the run at full size, the rest to bisecting the radius scale).
 PATIENCE = 2000
+#: Partial list updates (only the spheres that moved past their skin are searched again)
+#: until this share of the spheres (at least PARTIAL_MIN, at most a quarter) has been, then
+#: a full build (measured, 2e6 spheres: 0.005 -> 90 s, 0.03 -> 100 s: the pairs of updated
+#: spheres sit outside the cell-sorted rows, and forces slow down).
+PARTIAL_SHARE, PARTIAL_MIN = 0.005, 1000
+#: New forces only for the spheres that moved and the neighbours they may have touched
+#: while at most this share of the spheres moves (late in a run most have settled).
+ACTIVE_SHARE = 0.5
 #: Steps between copies of the best overlap-free state (a copy of every sphere each time).
 SAVE_EVERY = 10
 
@@ -137,21 +146,31 @@ def _scan_plan(count: NDArray, grid: tuple[NDArray, ...], skin: float) -> NDArra
 class _Fire:
     """FIRE minimisation of the overlap energy; arrays kept in cell-sorted order."""
 
-    def __init__(self, pos: NDArray, rad: NDArray, L: float, periodic: bool):
+    def __init__(self, pos: NDArray, rad: NDArray, L: float, periodic: bool, skin: float = -1.0):
         self.L, self.periodic = L, periodic
-        self.s0 = 0.5 * SKIN * float(rad.min()) if rad.size else 0.0
-        self.s = np.full(rad.size, self.s0)  # each sphere's share of the Verlet skin
-        self.idx = np.arange(rad.size)
+        n = rad.size
+        skin = SKIN if skin < 0 else skin
+        self.s0 = 0.5 * skin * float(rad.min()) if n else 0.0
+        self.s = np.full(n, self.s0)  # each sphere's share of the Verlet skin
+        self.idx = np.arange(n)
         self.pos, self.rad, self.base, self.base0 = pos.copy(), rad.copy(), rad.copy(), rad
         self.scale = 1.0
         self.v = np.zeros_like(self.pos)
         self.F = np.zeros_like(self.pos)
-        self.rel = np.zeros(rad.size)
-        self.smin = np.zeros(rad.size)
-        self.disp = np.zeros(rad.size)
-        self.guess = np.full(rad.size, 8, dtype=np.int64)
+        self.rel = np.zeros(n)
+        self.smin = np.zeros(n)
+        self.disp = np.zeros(n)
+        self.guess = np.full(n, 8, dtype=np.int64)
+        self.all = np.arange(n)
+        self.moved = np.zeros(n, dtype=np.uint8)  # centre changed since the last forces
+        self.jump = np.zeros(n)  # by at most this
+        self.none = np.zeros(0)
+        self.flag = np.zeros(n, dtype=np.uint8)
+        self.busy = np.zeros(n, dtype=np.bool_)
         self.steps = 0
         self.rebuilds = 0
+        self.partial_updates = 0
+        self.partial_max = min(n // 4, max(PARTIAL_MIN, int(PARTIAL_SHARE * n)))
         self.seconds = {"neighbour_lists": 0.0, "forces": 0.0, "moves": 0.0}
         self.trace: list[tuple[int, float, float]] = []  # (step, largest overlap, s*)
         self._rebuild()
@@ -172,6 +191,7 @@ class _Fire:
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[perm]))
         self.s2 = self.s**2
         self.mass = self.rad**2
+        self.grid = (band_R, band_cs, band_n, band_off, start)
         self.off, self.nbr, self.guess = FK.verlet_pairs(
             self.pos,
             np.ascontiguousarray(reach[perm]),
@@ -190,7 +210,43 @@ class _Fire:
         )
         self.ref = self.pos.copy()
         self.disp[:] = 0.0
+        self.redone = np.zeros(0, dtype=np.int64)  # spheres with a new reference since
+        self.pairs = (self.nbr[:0], self.nbr[:0])  # their pairs (a, b), found since
+        self.extra = (np.zeros(0, dtype=np.uint8), np.zeros(1, dtype=np.int64), self.nbr[:0])
+        self.fresh = True  # forces of every sphere needed
         self.rebuilds += 1
+        self.seconds["neighbour_lists"] += time.perf_counter() - t0
+
+    def _update(self, out: NDArray) -> None:
+        """Partial update for the few spheres ``out`` that moved past their skin: they get a
+        new reference position and skin, and only their pairs are searched again
+        (:func:`cempack.packing._fire_kernels.new_pairs`); a full build once more than
+        :data:`PARTIAL_SHARE` of the spheres have been updated since the last one."""
+        redone = np.union1d(self.redone, out)
+        if redone.size > self.partial_max:
+            self._rebuild()
+            return
+        t0 = time.perf_counter()
+        n = self.rad.size
+        self.s[out] = np.clip(SKIN_GAIN * np.sqrt(self.disp[out]), self.s0, SKIN_MAX * self.s0)
+        self.s2[out] = self.s[out] ** 2
+        self.ref[out] = self.pos[out]
+        self.disp[out] = 0.0
+        mark = self.extra[0] if self.redone.size else np.zeros(n, dtype=np.uint8)
+        mark[out] = 1
+        new = np.zeros(n, dtype=np.uint8)
+        new[out] = 1
+        keep = (new[self.pairs[0]] == 0) & (new[self.pairs[1]] == 0)
+        a, b = FK.new_pairs(
+            out, redone, self.ref, self.rad, self.s, mark, new, *self.grid, self.L, self.periodic
+        )
+        self.pairs = (
+            np.concatenate([self.pairs[0][keep], a]),
+            np.concatenate([self.pairs[1][keep], b]),
+        )
+        xoff, xnbr = FK.pairs_both_ways(self.pairs[0], self.pairs[1], n)
+        self.redone, self.extra, self.fresh = redone, (mark, xoff, xnbr), True
+        self.partial_updates += 1
         self.seconds["neighbour_lists"] += time.perf_counter() - t0
 
     def restart(self, scale: float, state: tuple[NDArray, NDArray]) -> None:
@@ -208,21 +264,25 @@ class _Fire:
         return self.pos.copy(), self.idx.copy()
 
     def evaluate(self) -> tuple[float, float]:
-        """Forces; returns (largest relative overlap, overlap-free scale s*)."""
-        if np.any(self.disp > self.s2):  # an unlisted pair may have come into contact
-            self._rebuild()
+        """Forces; returns (largest relative overlap, overlap-free scale s*).
+
+        Only the spheres that moved since the last call and their neighbours get new forces
+        (the others' are unchanged to the bit) unless more than :data:`ACTIVE_SHARE` moved."""
+        out = np.flatnonzero(self.disp > self.s2)  # unlisted pairs may have come into contact
+        if out.size:
+            self._update(out)
         t0 = time.perf_counter()
-        FK.forces(
-            self.pos,
-            self.rad,
-            self.off,
-            self.nbr,
-            self.L,
-            self.periodic,
-            self.F,
-            self.rel,
-            self.smin,
-        )
+        args = (self.pos, self.rad, self.off, self.nbr, self.extra, self.L, self.periodic)
+        out_ = (self.F, self.rel, self.smin)
+        moved = np.flatnonzero(self.moved)
+        if self.fresh or moved.size > ACTIVE_SHARE * self.rad.size:
+            FK.forces(self.all, *args, *out_, self.none, self.flag)
+        else:  # the moved spheres, then the neighbours they may have touched
+            self.flag[:] = 0
+            FK.forces(moved, *args, *out_, self.jump, self.flag)
+            FK.forces(np.flatnonzero(self.flag > self.moved), *args, *out_, self.none, self.flag)
+        self.fresh = False
+        self.moved[:] = 0
         out = float(self.rel.max()), float(min(1.0, self.smin.min()))
         self.seconds["forces"] += time.perf_counter() - t0
         return out
@@ -264,7 +324,9 @@ class _Fire:
                 if better:
                     best_scale, best_pos = free * self.scale, self.snapshot()
                 break
-            P, vnorm, anorm = FK.power(self.F, self.v, self.mass)
+            FK.in_motion(self.v, self.F, self.busy)
+            rows = np.flatnonzero(self.busy)
+            P, vnorm, anorm = FK.power(rows, self.F, self.v, self.mass)
             if P > 0:
                 n_pos += 1
                 if n_pos > N_DELAY:
@@ -273,13 +335,19 @@ class _Fire:
                 n_pos = 0
                 if self.steps > N_DELAY:
                     dt, alpha = max(dt * F_DEC, DT_MIN), ALPHA0
-                self.pos -= 0.5 * dt * self.v
-                if self.periodic:
-                    self.pos %= self.L
-                else:
-                    np.clip(self.pos, self.rad[:, None], self.L - self.rad[:, None], self.pos)
-                self.v[:] = 0.0
+                FK.retreat(
+                    rows,
+                    self.pos,
+                    self.v,
+                    self.rad,
+                    dt,
+                    self.L,
+                    self.periodic,
+                    self.moved,
+                    self.jump,
+                )
             FK.md_step(
+                rows,
                 self.pos,
                 self.v,
                 self.F,
@@ -293,6 +361,8 @@ class _Fire:
                 self.L,
                 self.periodic,
                 self.disp,
+                self.moved,
+                self.jump,
             )
             self.steps += 1
             self.seconds["moves"] += time.perf_counter() - t0
@@ -342,7 +412,7 @@ def _exact_check(p: NDArray, r: NDArray, L: float, periodic: bool) -> int:
     or cross a wall, on a fresh neighbour list of the final positions."""
     if r.size == 0:
         return 0
-    f = _Fire(p, r, L, periodic)
+    f = _Fire(p, r, L, periodic, skin=1e-3 * SKIN)  # a short list: no motion to come
     f.evaluate()
     bad = f.rel > 0.0
     if not periodic:
@@ -448,6 +518,8 @@ def pack_dense(
     def fraction(scale: float) -> float:
         return target * min(1.0, (1 + EPS) * max(scale, 0.0)) ** 3
 
+    if not periodic:  # hard walls for the inflated radii (a step only moves what is pushed)
+        np.clip(pos, rad[:, None] * (1 + EPS), L - rad[:, None] * (1 + EPS), out=pos)
     nb.set_num_threads(n_threads)
     try:
         fire = _Fire(pos, rad * (1 + EPS), L, periodic)
@@ -463,6 +535,7 @@ def pack_dense(
         "initial_scale": s0,
         "steps": fire.steps,
         "neighbour_list_builds": fire.rebuilds,
+        "partial_list_updates": fire.partial_updates,
         "seconds_by_part": dict(fire.seconds),
         "overlap_trace": [list(t) for t in fire.trace],  # [step, largest overlap, s*]
         "final_max_overlap": res["final_max_overlap"],
