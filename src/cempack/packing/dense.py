@@ -176,11 +176,11 @@ class _Fire:
         self._rebuild()
 
     def _rebuild(self) -> None:
-        """Verlet list of the pairs with d < (r_i + s_i) + (r_j + s_j): valid while every
-        sphere has moved less than its own skin s_i. A sphere gets :data:`SKIN_GAIN` times
-        what it moved while the last list lasted (at least the base skin, at most
-        :data:`SKIN_MAX` times it), so the few spheres thrown far at the start get room and
-        do not force a rebuild every step."""
+        """Full build of the Verlet list of the pairs with d < (r_i + s_i) + (r_j + s_j):
+        valid while every sphere has moved less than its own skin s_i (:meth:`_update`
+        mends it for the few that do). A sphere gets :data:`SKIN_GAIN` times what it moved
+        while the last list lasted (at least the base skin, at most :data:`SKIN_MAX` times
+        it): the spheres thrown far at the start get room, the still ones a thin skin."""
         t0 = time.perf_counter()
         self.s = np.clip(SKIN_GAIN * np.sqrt(self.disp), self.s0, SKIN_MAX * self.s0)
         reach = self.rad + self.s
