@@ -146,10 +146,12 @@ def _scan_plan(count: NDArray, grid: tuple[NDArray, ...], skin: float) -> NDArra
 class _Fire:
     """FIRE minimisation of the overlap energy; arrays kept in cell-sorted order."""
 
-    def __init__(self, pos: NDArray, rad: NDArray, L: float, periodic: bool, skin: float = -1.0):
+    def __init__(
+        self, pos: NDArray, rad: NDArray, L: float, periodic: bool, skin: float | None = None
+    ):
         self.L, self.periodic = L, periodic
         n = rad.size
-        skin = SKIN if skin < 0 else skin
+        skin = SKIN if skin is None else skin
         self.s0 = 0.5 * skin * float(rad.min()) if n else 0.0
         self.s = np.full(n, self.s0)  # each sphere's share of the Verlet skin
         self.idx = np.arange(n)
