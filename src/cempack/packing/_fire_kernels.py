@@ -320,6 +320,25 @@ def _contact(i, j, pos, rad, L, periodic, near, flag):
     return f * dx, f * dy, f * dz, h / s, d / s
 
 
+@nb.njit(cache=True, inline="always")
+def _gather(i, nbr, q0, q1, skip_redone, redone, pos, rad, L, periodic, near, flag, acc):
+    """Adds the contacts of i with ``nbr[q0:q1]`` (without the spheres with ``redone[j]``
+    if ``skip_redone``) to ``acc`` = (fx, fy, fz, largest h / s, smallest d / s)."""
+    fx, fy, fz, worst, lo = acc
+    for q in range(q0, q1):
+        j = nbr[q]
+        if skip_redone and redone[j] != 0:
+            continue
+        gx, gy, gz, h, ds = _contact(i, j, pos, rad, L, periodic, near, flag)
+        if h > 0.0:
+            fx += gx
+            fy += gy
+            fz += gz
+            worst = max(worst, h)
+            lo = min(lo, ds)
+    return fx, fy, fz, worst, lo
+
+
 @nb.njit(cache=True, parallel=True)
 def forces(rows, pos, rad, off, nbr, extra, L, periodic, F, rel, smin, jump, flag):
     """Contact forces on the spheres ``rows``; per sphere the largest relative overlap
@@ -342,32 +361,16 @@ def forces(rows, pos, rad, off, nbr, extra, L, periodic, F, rel, smin, jump, fla
     for t in nb.prange(rows.size):
         i = rows[t]
         near = jump[i] if marking else -1.0
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
-        worst = 0.0
-        lo = np.inf
+        acc = (0.0, 0.0, 0.0, 0.0, np.inf)  # force, largest h / s, smallest d / s
         if not (partial and redone[i] != 0):
-            for q in range(off[i], off[i + 1]):
-                j = nbr[q]
-                if partial and redone[j] != 0:
-                    continue
-                gx, gy, gz, h, ds = _contact(i, j, pos, rad, L, periodic, near, flag)
-                if h > 0.0:
-                    fx += gx
-                    fy += gy
-                    fz += gz
-                    worst = max(worst, h)
-                    lo = min(lo, ds)
+            acc = _gather(
+                i, nbr, off[i], off[i + 1], partial, redone, pos, rad, L, periodic, near, flag, acc
+            )
         if partial:
-            for q in range(xoff[i], xoff[i + 1]):
-                gx, gy, gz, h, ds = _contact(i, xnbr[q], pos, rad, L, periodic, near, flag)
-                if h > 0.0:
-                    fx += gx
-                    fy += gy
-                    fz += gz
-                    worst = max(worst, h)
-                    lo = min(lo, ds)
+            acc = _gather(
+                i, xnbr, xoff[i], xoff[i + 1], False, redone, pos, rad, L, periodic, near, flag, acc
+            )
+        fx, fy, fz, worst, lo = acc
         F[i, 0] = fx
         F[i, 1] = fy
         F[i, 2] = fz
@@ -441,30 +444,16 @@ def _scan_new(
 @nb.njit(cache=True)
 def _grid_of(R, ref, rad, s, L):
     """A uniform cell grid of the spheres R by reference position, cells no smaller than the
-    largest r_j + s_j among them: (R in cell order, cell starts, cell size, cells per axis,
-    largest r_j + s_j)."""
+    largest r_j + s_j among them (one band of :func:`cell_sort`): (R in cell order, cell
+    starts, cell size, cells per axis, largest r_j + s_j)."""
     reach = 0.0
     for j in R:
         reach = max(reach, rad[j] + s[j])
     m = max(1, min(64, int(L / max(reach, 1e-300))))
     cs = L / m
-    key = np.empty(R.size, dtype=np.int64)
-    start = np.zeros(m**3 + 1, dtype=np.int64)
-    for q in range(R.size):
-        j = R[q]
-        ix = min(max(int(ref[j, 0] / cs), 0), m - 1)
-        iy = min(max(int(ref[j, 1] / cs), 0), m - 1)
-        iz = min(max(int(ref[j, 2] / cs), 0), m - 1)
-        key[q] = (iz * m + iy) * m + ix
-        start[key[q] + 1] += 1
-    for c in range(m**3):
-        start[c + 1] += start[c]
-    at = start[:-1].copy()
-    Rs = np.empty(R.size, dtype=np.int64)
-    for q in range(R.size):
-        Rs[at[key[q]]] = R[q]
-        at[key[q]] += 1
-    return Rs, start, cs, m, reach
+    band = (np.full(1, reach), np.full(1, cs), np.full(1, m), np.zeros(1, dtype=np.int64))
+    perm, start, _ = cell_sort(ref[R], np.full(R.size, reach), *band, m**3)
+    return R[perm], start, cs, m, reach
 
 
 @nb.njit(cache=True, inline="always")

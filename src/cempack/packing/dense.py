@@ -184,7 +184,7 @@ class _Fire:
         while the last list lasted (at least the base skin, at most :data:`SKIN_MAX` times
         it): the spheres thrown far at the start get room, the still ones a thin skin."""
         t0 = time.perf_counter()
-        self.s = np.clip(SKIN_GAIN * np.sqrt(self.disp), self.s0, SKIN_MAX * self.s0)
+        self.s = self._skin(self.disp)
         reach = self.rad + self.s
         band_R, band_cs, band_n, band_off, n_cells = _search_grid(reach, self.L)
         plan = _scan_plan(_band_counts(reach, band_R), (band_R, band_cs, band_n), 0.0)
@@ -219,6 +219,10 @@ class _Fire:
         self.rebuilds += 1
         self.seconds["neighbour_lists"] += time.perf_counter() - t0
 
+    def _skin(self, disp: NDArray) -> NDArray:
+        """Skins for spheres that moved sqrt(disp) while the last list lasted."""
+        return np.clip(SKIN_GAIN * np.sqrt(disp), self.s0, SKIN_MAX * self.s0)
+
     def _update(self, out: NDArray) -> None:
         """Partial update for the few spheres ``out`` that moved past their skin: they get a
         new reference position and skin, and only their pairs are searched again
@@ -230,7 +234,7 @@ class _Fire:
             return
         t0 = time.perf_counter()
         n = self.rad.size
-        self.s[out] = np.clip(SKIN_GAIN * np.sqrt(self.disp[out]), self.s0, SKIN_MAX * self.s0)
+        self.s[out] = self._skin(self.disp[out])
         self.s2[out] = self.s[out] ** 2
         self.ref[out] = self.pos[out]
         self.disp[out] = 0.0
