@@ -208,3 +208,25 @@ def naive_overlap_forces(positions, radii, box_edge, periodic):
                 rel[i] = max(rel[i], h / s)
                 smin[i] = min(smin[i], d / s)
     return F, rel, smin
+
+
+def naive_voxel_bounds(positions, radii, r_now, nv, vs, ext, box_edge, periodic):
+    """Exclusion bound of every voxel, literally: voxel (ix, iy, iz) holds the candidate
+    points of the box [i vs, i vs + ext] per axis; t = min over spheres j of (distance from
+    the centre of j to the farthest point of the box) - r_j, over the spheres whose farthest
+    point is within r_j + r_now (inf if none). Index (iz * nv + iy) * nv + ix."""
+    t = [math.inf] * nv**3
+    for ix, iy, iz in itertools.product(range(nv), repeat=3):
+        for p, r in zip(positions, radii, strict=True):
+            far2 = 0.0
+            for i, x in zip((ix, iy, iz), p, strict=True):
+                lo, hi = i * vs - x, i * vs + ext - x
+                if periodic:  # the nearest image of the box's centre, as the kernel takes
+                    shift = box_edge * round((i * vs + ext / 2 - x) / box_edge)
+                    lo, hi = lo - shift, hi - shift
+                far2 += max(lo * lo, hi * hi)
+            far = math.sqrt(far2)
+            if far <= r + r_now:
+                k = (iz * nv + iy) * nv + ix
+                t[k] = min(t[k], far - r)
+    return t

@@ -8,7 +8,12 @@ import pytest
 from cempack.errors import CempackError, JammingError
 from cempack.packing import pack_spheres, verify_packing
 
-from .naive import naive_nearest_neighbour_distances, naive_overlapping_pairs, naive_pack
+from .naive import (
+    naive_nearest_neighbour_distances,
+    naive_overlapping_pairs,
+    naive_pack,
+    naive_voxel_bounds,
+)
 
 
 def mixed_radii(rng, n):
@@ -185,3 +190,48 @@ def test_no_voxel_grid_falls_back_to_plain_redraws():
     assert p.jammed and p.jam["criterion"] == "max_attempts" and 40 < p.n < 300
     assert verify_packing(p.positions, p.radii, 10.01, "periodic").ok
     np.testing.assert_allclose(p.positions / 0.01, np.round(p.positions / 0.01), atol=1e-6)
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_voxel_exclusion_bounds_match_the_literal_twin(periodic, seed):
+    # update_voxels against naive_voxel_bounds on random spheres, a few so large that their
+    # voxel slabs are processed in parallel (K.PARALLEL_SLABS), and the bound it keeps is
+    # safe: a sphere of radius r > t anywhere in such a voxel overlaps a sphere
+    from cempack.packing import _kernels as K
+
+    rng = np.random.default_rng(seed)
+    nv, L = 20, 10.0
+    vs = L / nv
+    ext = vs - (0.1 if seed == 2 else 0.0)  # a lattice of spacing 0.1, or continuous
+    n = 6
+    pos = rng.random((n, 3)) * L
+    rad = np.concatenate([[3.5, 2.0], rng.random(n - 2) * 0.8 + 0.1])
+    r_now = 0.6
+    t = np.full(nv**3, np.inf, dtype=np.float32)
+    for j in range(n):
+        K.update_voxels(*pos[j], rad[j], r_now, t, nv, vs, ext, L, periodic)
+    assert 2 * (rad[0] + r_now) / vs + 1 >= K.PARALLEL_SLABS
+    want = np.array(naive_voxel_bounds(pos.tolist(), rad.tolist(), r_now, nv, vs, ext, L, periodic))
+    np.testing.assert_allclose(t, want.astype(np.float32), rtol=1e-6, atol=1e-5)
+    assert np.isfinite(t).sum() > nv**3 // 10
+    v = rng.integers(0, nv, (4000, 3))
+    p = v * vs + rng.random((4000, 3)) * ext
+    k = (v[:, 2] * nv + v[:, 1]) * nv + v[:, 0]
+    r = np.minimum(t[k] + 1e-4, r_now)  # just larger than the bound, where one is kept
+    d = p[:, None, :] - pos[None, :, :]
+    if periodic:
+        d -= L * np.round(d / L)
+    close = np.linalg.norm(d, axis=2) < r[:, None] + rad[None, :]
+    assert np.all(close.any(axis=1)[t[k] < r_now])
+
+
+def test_voxel_grid_grows_with_the_number_of_spheres_up_to_its_cap():
+    # the paper's box (1000 um, 1 um lattice) at d_min 3 um: 4 um voxels for a small
+    # population, 2 um for 2e6 spheres (at most VOXELS_PER_SPHERE each), never more than
+    # MAX_VOXEL_AXIS per axis
+    from cempack.packing.engine import MAX_VOXEL_AXIS, _voxels
+
+    assert _voxels(1000.0, 1.68, 1.0, False, 10_000)[:2] == (250, 4.0)
+    assert _voxels(1000.0, 1.68, 1.0, False, 2_000_000)[:2] == (500, 2.0)
+    assert _voxels(1000.0, 0.01, 0.0, False, 10**9)[0] == MAX_VOXEL_AXIS

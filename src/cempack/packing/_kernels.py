@@ -199,15 +199,21 @@ def insert(j, pos, rad, band_R, band_cs, band_n, band_off, band_count, head, nxt
     band_count[b] += 1
 
 
+#: Voxel slabs from which :func:`update_voxels` spreads over threads (a coarse sphere covers
+#: millions of fine voxels; a fine one a few dozen, not worth a parallel launch).
+PARALLEL_SLABS = 16
+
+
 @nb.njit(cache=True)
 def update_voxels(x, y, z, rj, r_now, vox_t, nv, vs, ext, L, periodic):
     """Lower t[v] = min(t[v], farthest_corner(v) - r_j) where the voxel is excluded for r_now.
 
     ``ext`` is the extent of the candidate set inside a voxel (``vs`` for continuous
-    positions, ``vs - h`` for a lattice of spacing h).
+    positions, ``vs - h`` for a lattice of spacing h). A sphere of radius r placed anywhere
+    in voxel v overlaps j if r > t[v], whatever r; voxels farther than r_j + r_now are left
+    alone (no sphere to come is larger than r_now).
     """
     R = rj + r_now
-    half = 0.5 * ext
     lo_x = int(np.floor((x - R) / vs))
     hi_x = int(np.floor((x + R) / vs))
     lo_y = int(np.floor((y - R) / vs))
@@ -219,27 +225,45 @@ def update_voxels(x, y, z, rj, r_now, vox_t, nv, vs, ext, L, periodic):
         hi_x, hi_y, hi_z = min(hi_x, nv - 1), min(hi_y, nv - 1), min(hi_z, nv - 1)
     elif hi_x - lo_x + 1 > nv:
         lo_x, hi_x, lo_y, hi_y, lo_z, hi_z = 0, nv - 1, 0, nv - 1, 0, nv - 1
+    box = (lo_x, hi_x, lo_y, hi_y)
+    if hi_z - lo_z + 1 >= PARALLEL_SLABS:
+        _voxel_slabs(x, y, z, rj, R, box, lo_z, hi_z, vox_t, nv, vs, ext, L, periodic)
+    else:
+        for kz in range(lo_z, hi_z + 1):
+            _voxel_slab(x, y, z, rj, R, box, kz, vox_t, nv, vs, ext, L, periodic)
+
+
+@nb.njit(cache=True, parallel=True)
+def _voxel_slabs(x, y, z, rj, R, box, lo_z, hi_z, vox_t, nv, vs, ext, L, periodic):
+    """The slabs lo_z..hi_z of :func:`update_voxels` in parallel (each writes its own)."""
+    for q in nb.prange(hi_z - lo_z + 1):
+        _voxel_slab(x, y, z, rj, R, box, lo_z + q, vox_t, nv, vs, ext, L, periodic)
+
+
+@nb.njit(cache=True, inline="always")
+def _voxel_slab(x, y, z, rj, R, box, kz, vox_t, nv, vs, ext, L, periodic):
+    lo_x, hi_x, lo_y, hi_y = box
+    half = 0.5 * ext
     R2 = R * R
-    for kz in range(lo_z, hi_z + 1):
-        iz = kz % nv
-        dz = abs(_delta(iz * vs + half, z, L, periodic)) + half
-        if dz > R:
+    iz = kz % nv
+    dz = abs(_delta(iz * vs + half, z, L, periodic)) + half
+    if dz > R:
+        return
+    for ky in range(lo_y, hi_y + 1):
+        iy = ky % nv
+        dy = abs(_delta(iy * vs + half, y, L, periodic)) + half
+        dyz = dy * dy + dz * dz
+        if dyz > R2:
             continue
-        for ky in range(lo_y, hi_y + 1):
-            iy = ky % nv
-            dy = abs(_delta(iy * vs + half, y, L, periodic)) + half
-            dyz = dy * dy + dz * dz
-            if dyz > R2:
-                continue
-            for kx in range(lo_x, hi_x + 1):
-                ix = kx % nv
-                dx = abs(_delta(ix * vs + half, x, L, periodic)) + half
-                d2 = dx * dx + dyz
-                if d2 <= R2:
-                    t = np.sqrt(d2) - rj
-                    v = (iz * nv + iy) * nv + ix
-                    if t < vox_t[v]:
-                        vox_t[v] = t
+        for kx in range(lo_x, hi_x + 1):
+            ix = kx % nv
+            dx = abs(_delta(ix * vs + half, x, L, periodic)) + half
+            d2 = dx * dx + dyz
+            if d2 <= R2:
+                t = np.sqrt(d2) - rj
+                v = (iz * nv + iy) * nv + ix
+                if t < vox_t[v]:
+                    vox_t[v] = t
 
 
 @nb.njit(cache=True)

@@ -34,8 +34,14 @@ SWITCH_FAILS = 2000
 #: size group is left to the dense algorithm (random placement "can no longer proceed"):
 #: the blind draws only, as the free-region sampling is what gets slow near saturation.
 AUTO_MAX_ATTEMPTS = SWITCH_FAILS
-#: Cap on cells per axis of one band grid and of the voxel grid (memory bound).
+#: Cap on cells per axis of one band grid (memory bound).
 MAX_GRID_AXIS = 256
+#: Voxels per axis of the grid of exclusion bounds (:func:`_voxels`): at most
+#: MAX_GRID_AXIS, or up to MAX_VOXEL_AXIS (512**3 float32: 0.5 GB) with up to
+#: VOXELS_PER_SPHERE voxels per sphere. Finer voxels reject more blind draws without a
+#: neighbour search: for a 2e6-sphere paste at d_min 3 um (2 um voxels instead of 4 um) the
+#: paper's placement took 29 instead of 43 s, with the same result (docs/dense.md).
+MAX_VOXEL_AXIS, VOXELS_PER_SPHERE = 512, 128
 #: Largest batch of candidates tested in parallel.
 BATCH_MAX = 4096
 #: Failed draws in a free-region entry before it is split in 8.
@@ -124,12 +130,14 @@ def _bands(r_max: float, r_min: float, L: float) -> tuple[NDArray, ...]:
     return band_R, band_cs, band_n, band_off, head
 
 
-def _voxels(L: float, r_min: float, h: float, periodic: bool) -> tuple[int, float, int]:
-    """Voxel grid for free-region tracking: (cells per axis, voxel size, lattice depth)."""
-    target = max(r_min, L / MAX_GRID_AXIS)
+def _voxels(L: float, r_min: float, h: float, periodic: bool, n: int = 0) -> tuple[int, float, int]:
+    """Voxel grid of exclusion bounds, for blind draws and free-region tracking, for n
+    spheres: (cells per axis, voxel size, lattice depth)."""
+    axis = min(MAX_VOXEL_AXIS, max(MAX_GRID_AXIS, int(np.cbrt(VOXELS_PER_SPHERE * n))))
+    target = max(r_min, L / axis)
     if h <= 0:
         nv = int(L // target) if periodic else int(math.ceil(L / target))
-        nv = max(1, min(nv, MAX_GRID_AXIS))
+        nv = max(1, min(nv, axis))
         vs = L / nv if periodic else target
         if not periodic:
             nv = int(math.ceil(L / vs))
@@ -141,7 +149,7 @@ def _voxels(L: float, r_min: float, h: float, periodic: bool) -> tuple[int, floa
             k -= 1
     vs = h * 2**k
     nv = round(L / vs) if periodic else int(math.ceil(L / vs))
-    if nv > 2 * MAX_GRID_AXIS:
+    if nv > MAX_VOXEL_AXIS:
         return 0, vs, k  # too fine to track: blind draws only
     return nv, vs, k
 
@@ -320,7 +328,7 @@ def pack_spheres(
     band_count = np.zeros(band_R.size, dtype=np.int64)
     nxt = np.full(n, -1, dtype=np.int32)
     if tracking:
-        nv, vs, depth = _voxels(L, rad[-1], h, periodic)
+        nv, vs, depth = _voxels(L, rad[-1], h, periodic, n)
     else:
         nv, vs, depth = 0, 1.0, 0
     vox_t = np.full(max(nv, 1) ** 3 if nv else 1, np.inf, dtype=np.float32)
