@@ -230,3 +230,32 @@ def naive_voxel_bounds(positions, radii, r_now, nv, vs, ext, box_edge, periodic)
                 k = (iz * nv + iy) * nv + ix
                 t[k] = min(t[k], far - r)
     return t
+
+
+def naive_best_of(positions, radii, placed, rest, cand, box_edge, periodic):
+    """Start positions of the left-out spheres, one by one: the clearance of a candidate x
+    is min_j(|x - x_j| - r_j) over the spheres already there (``placed``, then the earlier
+    ones of ``rest``) with |x - x_j| < r_i + r_j (-inf if x lies inside one, inf if none);
+    sphere i takes its first candidate with clearance >= r_i, or else the first with the
+    largest clearance."""
+    pos = {j: list(positions[j]) for j in placed}
+    for q, i in enumerate(rest):
+        r = radii[i]
+        best, pick = -math.inf, 0
+        for k, x in enumerate(cand[q]):
+            c = math.inf
+            for j, p in pos.items():
+                d_vec = [a - b for a, b in zip(x, p, strict=True)]
+                if periodic:
+                    d_vec = [v - box_edge * round(v / box_edge) for v in d_vec]
+                d = math.sqrt(sum(v * v for v in d_vec))
+                if d < radii[j]:
+                    c = -math.inf
+                elif d < r + radii[j]:
+                    c = min(c, d - radii[j])
+            if k == 0 or c > best:
+                best, pick = c, k
+            if c >= r:
+                break
+        pos[i] = list(cand[q][pick])
+    return [pos[i] for i in rest]

@@ -15,7 +15,12 @@ from cempack.packing import _fire_kernels as FK
 from cempack.packing import pack_spheres, verify_packing
 from cempack.packing.dense import _search_grid
 
-from .naive import naive_overlap_forces, naive_overlapping_pairs, naive_pairs_within
+from .naive import (
+    naive_best_of,
+    naive_overlap_forces,
+    naive_overlapping_pairs,
+    naive_pairs_within,
+)
 
 
 def _box(radii, phi):
@@ -45,6 +50,53 @@ def _random_plan(m, rng):
             plan[a, b] = rng.random() < 0.5
             plan[b, a] = not plan[a, b]
     return plan
+
+
+@pytest.mark.parametrize("n_rows", [0, 1, 63, 64, 1000])
+def test_fire_power_and_norms_match_the_plain_sums(n_rows):
+    # FK.power sums in fixed pieces, in parallel: P = sum F.v, |v|, |a| with a = F / m over
+    # the given rows, as plain Python sums give them
+    rng = np.random.default_rng(n_rows)
+    F, v = rng.normal(size=(2000, 3)), rng.normal(size=(2000, 3))
+    mass = rng.uniform(0.5, 2.0, 2000)
+    rows = np.sort(rng.choice(2000, n_rows, replace=False))
+    P = sum(float(F[i] @ v[i]) for i in rows)
+    vv = sum(float(v[i] @ v[i]) for i in rows)
+    aa = sum(float((F[i] / mass[i]) @ (F[i] / mass[i])) for i in rows)
+    got = FK.power(rows, F, v, mass)
+    np.testing.assert_allclose(got, (P, np.sqrt(vv), np.sqrt(aa)), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+@pytest.mark.parametrize("seed", range(3))
+def test_start_positions_of_left_out_spheres_match_the_one_by_one_twin(seed, periodic):
+    # auto mode's start: the left-out spheres' best-of-candidates positions against
+    # naive_best_of, for batches of 1, 3 and 64 spheres (the kernel tests a batch in
+    # parallel against the grid, then the batch's earlier spheres one by one), at a density
+    # where some candidates fit and most do not
+    from cempack.packing.engine import _bands
+
+    pos, rad, L = _random_spheres(seed, n=160)
+    order = np.argsort(-rad, kind="stable")
+    pos, rad = np.ascontiguousarray(pos[order]), np.ascontiguousarray(rad[order])
+    rng = np.random.default_rng(seed)
+    kept = rng.random(rad.size) < 0.6
+    placed, rest = np.flatnonzero(kept), np.flatnonzero(~kept)
+    cand = FK.best_of_candidates(np.uint64(seed + 7), rad, rest, 8, L, periodic)
+    lo = 0.0 if periodic else rad[rest][:, None, None]
+    assert np.all((cand >= lo) & (cand <= L - lo))
+    want = naive_best_of(pos.tolist(), rad.tolist(), placed, rest, cand.tolist(), L, periodic)
+    picks = set()
+    for batch in (1, 3, 64):
+        p = pos.copy()
+        p[rest] = np.nan
+        FK.insert_best_of(
+            p, rad, placed, rest, cand, L, periodic, _bands(rad[0], rad[-1], L), batch
+        )
+        np.testing.assert_array_equal(p[rest], np.array(want))
+        np.testing.assert_array_equal(p[placed], pos[placed])
+        picks = {int(np.flatnonzero((cand[q] == p[i]).all(axis=1))[0]) for q, i in enumerate(rest)}
+    assert 0 in picks and len(picks) > 2  # some fit at once, others take a later candidate
 
 
 @pytest.mark.parametrize("seed", range(4))

@@ -24,59 +24,108 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ._kernels import _cell_range, _delta, band_of, clearance, insert, rand01
+from ._kernels import _cell_range, _counter_u01, _delta, band_of, clearance, insert
+
+
+@nb.njit(cache=True, parallel=True)
+def best_of_candidates(key, rad, rest, n_cand, L, periodic):
+    """Uniform candidate centres for the spheres ``rest`` (``auto``): ``n_cand`` per sphere,
+    inside the walls for its radius; candidate k of the q-th sphere comes from outputs
+    3 (q n_cand + k) + (0, 1, 2) of a counter-based stream keyed by ``key``, so the draw does
+    not depend on the number of threads."""
+    m = rest.size
+    cand = np.empty((m, n_cand, 3))
+    for q in nb.prange(m):
+        r = rad[rest[q]]
+        lo = 0.0 if periodic else r
+        span = L if periodic else L - 2 * r
+        for k in range(n_cand):
+            for c in range(3):
+                cand[q, k, c] = lo + _counter_u01(key, 3 * (q * n_cand + k) + c) * span
+    return cand
+
+
+@nb.njit(cache=True, parallel=True)
+def _clearances(cand, q0, q1, rest, pos, rad, L, periodic, grid, band_count, nxt, out):
+    """Clearance (:func:`cempack.packing._kernels.clearance`, reach r_i) of the candidates
+    of spheres q0..q1-1 of ``rest`` from the spheres in the grid, in parallel."""
+    band_R, band_cs, band_n, band_off, head = grid
+    n_cand = cand.shape[1]
+    for t in nb.prange((q1 - q0) * n_cand):
+        q = q0 + t // n_cand
+        k = t % n_cand
+        out[t] = clearance(
+            cand[q, k, 0],
+            cand[q, k, 1],
+            cand[q, k, 2],
+            rad[rest[q]],
+            0.0,
+            pos,
+            rad,
+            band_R,
+            band_cs,
+            band_n,
+            band_off,
+            band_count,
+            head,
+            nxt,
+            L,
+            periodic,
+        )
 
 
 @nb.njit(cache=True)
-def insert_best_of(pos, rad, placed, rest, n_cand, state, L, periodic, grid):
+def insert_best_of(pos, rad, placed, rest, cand, L, periodic, grid, batch):
     """Start positions for the spheres random placement left out (``auto``).
 
-    Spheres ``rest`` (largest first) each go to the best of ``n_cand`` uniform candidates:
-    the one with the largest clearance min_j(d_j - r_j) from the spheres already there
-    (``placed``, then the earlier ones of ``rest``). They still overlap; the minimisation
-    removes that, and starting from shallow overlaps it needs fewer steps than from
-    uniformly random centres.
+    Spheres ``rest`` (largest first) each go to the first of their candidates ``cand[q]``
+    (:func:`best_of_candidates`) where they fit, or else to the one with the largest
+    clearance min_j(d_j - r_j) from the spheres already there (``placed``, then the earlier
+    ones of ``rest``). They still overlap; the minimisation removes that, and starting from
+    shallow overlaps it needs fewer steps than from uniformly random centres.
+
+    ``batch`` spheres at a time have their candidates' clearances from the spheres in the
+    grid computed in parallel; the earlier spheres of the same batch are then taken into
+    account one by one, so the result is the same for any batch size and thread count.
+    (Clearances as in the search: from the spheres within reach r_i, so a candidate farther
+    than that from every sphere fits, and -inf for a candidate inside a sphere.)
     """
     band_R, band_cs, band_n, band_off, head = grid
     band_count = np.zeros(band_R.size, dtype=np.int64)
     nxt = np.full(rad.size, -1, dtype=np.int32)
     for j in placed:
         insert(j, pos, rad, band_R, band_cs, band_n, band_off, band_count, head, nxt)
-    for i in rest:
-        r = rad[i]
-        lo = 0.0 if periodic else r
-        span = L if periodic else L - 2 * r
-        best, bx, by, bz = -np.inf, lo, lo, lo
-        for k in range(n_cand):
-            x = lo + rand01(state) * span
-            y = lo + rand01(state) * span
-            z = lo + rand01(state) * span
-            c = clearance(
-                x,
-                y,
-                z,
-                r,
-                0.0,
-                pos,
-                rad,
-                band_R,
-                band_cs,
-                band_n,
-                band_off,
-                band_count,
-                head,
-                nxt,
-                L,
-                periodic,
-            )
-            if k == 0 or c > best:
-                best, bx, by, bz = c, x, y, z
-            if c >= r:  # fits: no overlap at all
-                break
-        pos[i, 0] = bx
-        pos[i, 1] = by
-        pos[i, 2] = bz
-        insert(i, pos, rad, band_R, band_cs, band_n, band_off, band_count, head, nxt)
+    n_cand = cand.shape[1]
+    cl = np.empty(batch * n_cand)
+    for q0 in range(0, rest.size, batch):
+        q1 = min(rest.size, q0 + batch)
+        _clearances(cand, q0, q1, rest, pos, rad, L, periodic, grid, band_count, nxt, cl)
+        for q in range(q0, q1):
+            i = rest[q]
+            r = rad[i]
+            best, pick = -np.inf, 0
+            for k in range(n_cand):
+                c = cl[(q - q0) * n_cand + k]
+                for p in range(q0, q):  # earlier spheres of the batch: not in the grid yet
+                    j = rest[p]
+                    dx = _delta(cand[q, k, 0], pos[j, 0], L, periodic)
+                    dy = _delta(cand[q, k, 1], pos[j, 1], L, periodic)
+                    dz = _delta(cand[q, k, 2], pos[j, 2], L, periodic)
+                    d2 = dx * dx + dy * dy + dz * dz
+                    s = r + rad[j]
+                    if d2 < rad[j] * rad[j]:  # centre inside j: -inf, as the search says
+                        c = -np.inf
+                    elif d2 < s * s:
+                        c = min(c, np.sqrt(d2) - rad[j])
+                if k == 0 or c > best:
+                    best, pick = c, k
+                if c >= r:  # fits: no overlap at all
+                    break
+            pos[i, 0] = cand[q, pick, 0]
+            pos[i, 1] = cand[q, pick, 1]
+            pos[i, 2] = cand[q, pick, 2]
+        for q in range(q0, q1):
+            insert(rest[q], pos, rad, band_R, band_cs, band_n, band_off, band_count, head, nxt)
 
 
 @nb.njit(cache=True)
@@ -529,25 +578,42 @@ def in_motion(v, F, out):
         )
 
 
-@nb.njit(cache=True)
+#: Fixed pieces of the sums of :func:`power` (any thread count gives the same sums).
+POWER_CHUNKS = 64
+
+
+@nb.njit(cache=True, parallel=True)
 def power(rows, F, v, mass):
     """FIRE's power P = F.v and the norms |v| and |a| (a = F / m), summed over ``rows``
-    (increasing; the other spheres have no velocity and no force, so the sums are those
-    over all spheres, to the bit).
+    (the other spheres have no velocity and no force, so the sums are those over all).
 
-    Sequential on purpose: a fixed summation order keeps the trajectory, and so the packing,
-    the same for any number of threads."""
+    Each of :data:`POWER_CHUNKS` contiguous pieces of ``rows`` is summed in order, in
+    parallel, then the pieces in order: a summation order fixed by ``rows`` alone keeps the
+    trajectory, and so the packing, the same for any number of threads."""
+    bounds = np.linspace(0, rows.size, POWER_CHUNKS + 1).astype(np.int64)
+    part = np.zeros((POWER_CHUNKS, 3))
+    for b in nb.prange(POWER_CHUNKS):
+        p = 0.0
+        vv = 0.0
+        aa = 0.0
+        for t in range(bounds[b], bounds[b + 1]):
+            i = rows[t]
+            m = mass[i]
+            for c in range(3):
+                p += F[i, c] * v[i, c]
+                vv += v[i, c] * v[i, c]
+                a = F[i, c] / m
+                aa += a * a
+        part[b, 0] = p
+        part[b, 1] = vv
+        part[b, 2] = aa
     p = 0.0
     vv = 0.0
     aa = 0.0
-    for t in range(rows.size):
-        i = rows[t]
-        m = mass[i]
-        for c in range(3):
-            p += F[i, c] * v[i, c]
-            vv += v[i, c] * v[i, c]
-            a = F[i, c] / m
-            aa += a * a
+    for b in range(POWER_CHUNKS):
+        p += part[b, 0]
+        vv += part[b, 1]
+        aa += part[b, 2]
     return p, np.sqrt(vv), np.sqrt(aa)
 
 

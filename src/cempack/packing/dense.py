@@ -63,6 +63,8 @@ from .engine import Packing, _bands
 EPS = 1e-4
 #: ``auto``: uniform candidates per left-out sphere; it starts at the one with most room.
 N_CANDIDATES = 16
+#: ``auto``: left-out spheres whose candidates are tested in parallel at a time.
+BEST_OF_BATCH = 256
 #: Verlet skin of a pair, in units of the smallest radius (half of it for each sphere).
 SKIN = 0.5
 #: A sphere's skin: this many times its move while the last list lasted, within
@@ -507,18 +509,23 @@ def pack_dense(
         kept = np.zeros(n, dtype=bool)
         kept[where[start.index]] = True
         pos[where[start.index]] = start.positions
-        state = np.random.SeedSequence(seed).spawn(1)[0].generate_state(1, dtype=np.uint64)
-        FK.insert_best_of(
-            pos,
-            rad,
-            np.flatnonzero(kept),
-            np.flatnonzero(~kept),
-            N_CANDIDATES,
-            state.copy(),
-            L,
-            periodic,
-            _bands(rad.max(), rad.min(), L),
-        )
+        key = np.random.SeedSequence(seed).spawn(1)[0].generate_state(1, dtype=np.uint64)[0]
+        rest = np.flatnonzero(~kept)
+        nb.set_num_threads(n_threads)
+        try:
+            FK.insert_best_of(
+                pos,
+                rad,
+                np.flatnonzero(kept),
+                rest,
+                FK.best_of_candidates(key, rad, rest, N_CANDIDATES, L, periodic),
+                L,
+                periodic,
+                _bands(rad.max(), rad.min(), L),
+                BEST_OF_BATCH,
+            )
+        finally:
+            nb.set_num_threads(prev_threads)
     t_start = time.perf_counter() - t0
 
     def fraction(scale: float) -> float:
