@@ -87,9 +87,10 @@ N_DELAY, F_INC, F_DEC, ALPHA0, F_ALPHA = 20, 1.1, 0.5, 0.25, 0.99
 PATIENCE = 2000
 #: Partial list updates (only the spheres that moved past their skin are searched again)
 #: until this share of the spheres (at least PARTIAL_MIN, at most a quarter) has been, then
-#: a full build (measured, 2e6 spheres: 0.005 -> 90 s, 0.03 -> 100 s: the pairs of updated
-#: spheres sit outside the cell-sorted rows, and forces slow down).
-PARTIAL_SHARE, PARTIAL_MIN = 0.005, 1000
+#: a full build. Measured on the FIRE phase of the 2e6-sphere paste (docs/dense.md): 0.005
+#: -> 25 full builds, 84-93 s; 0.015 -> 19, 71-74 s; 0.03 -> 17, 75 s (the partial updates
+#: get dearer, and the pairs they add sit outside the cell-sorted rows).
+PARTIAL_SHARE, PARTIAL_MIN = 0.015, 1000
 #: New forces only for the spheres that moved and the neighbours they may have touched
 #: while at most this share of the spheres moves (late in a run most have settled).
 ACTIVE_SHARE = 0.5
