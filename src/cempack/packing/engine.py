@@ -40,7 +40,7 @@ MAX_GRID_AXIS = 256
 #: MAX_GRID_AXIS, or up to MAX_VOXEL_AXIS (512**3 float32: 0.5 GB) with up to
 #: VOXELS_PER_SPHERE voxels per sphere. Finer voxels reject more blind draws without a
 #: neighbour search: for a 2e6-sphere paste at d_min 3 um (2 um voxels instead of 4 um) the
-#: paper's placement took 29 instead of 43 s, with the same result (docs/dense.md).
+#: paper's placement took 28 instead of 43 s, with the same result (docs/dense.md).
 MAX_VOXEL_AXIS, VOXELS_PER_SPHERE = 512, 128
 #: Largest batch of candidates tested in parallel.
 BATCH_MAX = 4096
