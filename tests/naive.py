@@ -259,3 +259,20 @@ def naive_best_of(positions, radii, placed, rest, cand, box_edge, periodic):
                 break
         pos[i] = list(cand[q][pick])
     return [pos[i] for i in rest]
+
+
+def naive_morton_order(positions, box_edge):
+    """Spheres sorted by the Morton code of their cell, then by index: 2^k cells per axis
+    with the smallest k >= 1 (at most 10) that gives at least one cell per sphere; the code
+    interleaves the bits of the cell's (x, y, z) indices, x lowest."""
+    n = len(positions)
+    k = 1
+    while k < 10 and 8**k < n:
+        k += 1
+    m = 2**k
+
+    def code(p):
+        cell = [min(max(int(x / box_edge * m), 0), m - 1) for x in p]
+        return sum(((cell[a] >> b) & 1) << (3 * b + a) for b in range(k) for a in range(3))
+
+    return sorted(range(n), key=lambda i: (code(positions[i]), i))

@@ -17,6 +17,7 @@ from cempack.packing.dense import _search_grid
 
 from .naive import (
     naive_best_of,
+    naive_morton_order,
     naive_overlap_forces,
     naive_overlapping_pairs,
     naive_pairs_within,
@@ -38,8 +39,8 @@ def _random_spheres(seed, n=300, ratio=12.0):
 
 def _sorted(pos, rad, L):
     band_R, band_cs, band_n, band_off, n_cells = _search_grid(rad, L)
-    perm, start, bnd = FK.cell_sort(pos, rad, band_R, band_cs, band_n, band_off, n_cells)
-    return perm, start, bnd, (band_R, band_cs, band_n, band_off)
+    members, start, bnd = FK.cell_sort(pos, rad, band_R, band_cs, band_n, band_off, n_cells)
+    return members, start, bnd, (band_R, band_cs, band_n, band_off)
 
 
 def _random_plan(m, rng):
@@ -50,6 +51,18 @@ def _random_plan(m, rng):
             plan[a, b] = rng.random() < 0.5
             plan[b, a] = not plan[a, b]
     return plan
+
+
+@pytest.mark.parametrize("n", [1, 7, 300, 5000])
+def test_morton_order_is_the_literal_z_order(n):
+    # storage order of the dense packing: a counting sort by the Morton code of each
+    # sphere's cell, against the bit-by-bit twin (points on the faces included)
+    rng = np.random.default_rng(n)
+    L = 37.0
+    pos = rng.uniform(0, L, (n, 3))
+    pos[: n // 3, rng.integers(0, 3)] = rng.choice([0.0, L], n // 3)
+    got = FK.morton_order(pos, L)
+    assert got.tolist() == naive_morton_order(pos.tolist(), L)
 
 
 @pytest.mark.parametrize("n_rows", [0, 1, 63, 64, 1000])
@@ -103,25 +116,38 @@ def test_start_positions_of_left_out_spheres_match_the_one_by_one_twin(seed, per
 @pytest.mark.parametrize("periodic", [False, True])
 def test_verlet_list_is_the_brute_force_pair_list(seed, periodic):
     pos, rad, L = _random_spheres(seed)
-    perm, start, bnd, (band_R, band_cs, band_n, band_off) = _sorted(pos, rad, L)
-    p, r = pos[perm], rad[perm]
+    members, start, bnd, (band_R, band_cs, band_n, band_off) = _sorted(pos, rad, L)
     # cell_sort: a permutation, grouped by band then cell
-    assert sorted(perm.tolist()) == list(range(rad.size))
-    assert np.all(np.diff(bnd) >= 0)
+    assert sorted(members.tolist()) == list(range(rad.size))
+    assert np.all(np.diff(bnd[members]) >= 0)
     skin = 0.3
     # a guess too small for most spheres: the overflow path must give the same list
     rng = np.random.default_rng(seed)
-    guess = rng.integers(0, 6, r.size)
+    guess = rng.integers(0, 6, rad.size)
     plan = _random_plan(band_R.size, rng)  # which side searches must not change the list
     assert band_R.size >= 3
     off, nbr, _ = FK.verlet_pairs(
-        p, r, bnd, band_R, band_cs, band_n, band_off, plan, start, L, periodic, skin, guess, 3
+        pos,
+        rad,
+        bnd,
+        band_R,
+        band_cs,
+        band_n,
+        band_off,
+        plan,
+        start,
+        members,
+        L,
+        periodic,
+        skin,
+        guess,
+        3,
     )
     got = set()
-    for i in range(r.size):
+    for i in range(rad.size):
         row = nbr[off[i] : off[i + 1]].tolist()
         assert len(row) == len(set(row)) and i not in row  # no duplicates, no self
-        got |= {(min(perm[i], perm[j]), max(perm[i], perm[j])) for j in row}
+        got |= {(min(i, j), max(i, j)) for j in row}
         for j in row:  # both directions
             assert i in nbr[off[j] : off[j + 1]]
     want = naive_pairs_within(pos.tolist(), rad.tolist(), skin, L if periodic else None)
@@ -132,8 +158,8 @@ def test_verlet_list_is_the_brute_force_pair_list(seed, periodic):
 @pytest.mark.parametrize("periodic", [False, True])
 def test_forces_match_the_pairwise_twin(seed, periodic):
     pos, rad, L = _random_spheres(seed + 10, n=150)
-    perm, start, bnd, (band_R, band_cs, band_n, band_off) = _sorted(pos, rad, L)
-    p, r = pos[perm], rad[perm]
+    members, start, bnd, (band_R, band_cs, band_n, band_off) = _sorted(pos, rad, L)
+    p, r = pos, rad
     plan = _random_plan(band_R.size, np.random.default_rng(seed))
     off, nbr, _ = FK.verlet_pairs(
         p,
@@ -145,6 +171,7 @@ def test_forces_match_the_pairwise_twin(seed, periodic):
         band_off,
         plan,
         start,
+        members,
         L,
         periodic,
         0.2,

@@ -130,15 +130,14 @@ def insert_best_of(pos, rad, placed, rest, cand, L, periodic, grid, batch):
 
 @nb.njit(cache=True)
 def cell_sort(pos, rad, band_R, band_cs, band_n, band_off, n_cells):
-    """Order of the spheres by (size band, cell of the band's grid): a counting sort.
+    """The spheres by (size band, cell of the band's grid): a counting sort.
 
-    Returns ``perm`` (sphere at sorted index k is ``perm[k]``), ``start`` (``n_cells + 1``
-    entries; after reordering, the spheres of global cell c are ``start[c]:start[c + 1]``)
-    and the band of each sphere in sorted order.
-    Sorting keeps neighbours close in memory, which is most of the speed of the search.
+    Returns ``members`` (the spheres of global cell c are ``members[start[c]:start[c + 1]]``,
+    in increasing order), ``start`` (``n_cells + 1`` entries) and the band of each sphere.
     """
     n = rad.size
     key = np.empty(n, dtype=np.int64)
+    bnd = np.empty(n, dtype=np.int64)
     start = np.zeros(n_cells + 1, dtype=np.int64)
     for i in range(n):
         b = band_of(rad[i], band_R)
@@ -148,20 +147,59 @@ def cell_sort(pos, rad, band_R, band_cs, band_n, band_off, n_cells):
         iy = min(max(int(pos[i, 1] / cs), 0), m - 1)
         iz = min(max(int(pos[i, 2] / cs), 0), m - 1)
         key[i] = band_off[b] + (iz * m + iy) * m + ix
+        bnd[i] = b
         start[key[i] + 1] += 1
     for c in range(n_cells):
         start[c + 1] += start[c]
-    perm = np.empty(n, dtype=np.int64)
-    bnd = np.empty(n, dtype=np.int64)
+    members = np.empty(n, dtype=np.int64)
     for i in range(n):  # start[c] runs up to the start of cell c + 1 ...
         k = start[key[i]]
-        perm[k] = i
-        bnd[k] = band_of(rad[i], band_R)
+        members[k] = i
         start[key[i]] += 1
     for c in range(n_cells, 0, -1):  # ... so shift it back by one cell
         start[c] = start[c - 1]
     start[0] = 0
-    return perm, start, bnd
+    return members, start, bnd
+
+
+@nb.njit(cache=True, inline="always")
+def _spread3(x):
+    """The low 10 bits of x spread to every third bit (for a Morton code)."""
+    x = x & 0x3FF
+    x = (x | (x << 16)) & 0x30000FF
+    x = (x | (x << 8)) & 0x300F00F
+    x = (x | (x << 4)) & 0x30C30C3
+    x = (x | (x << 2)) & 0x9249249
+    return x
+
+
+@nb.njit(cache=True)
+def morton_order(pos, L):
+    """An order of the spheres along a Morton (Z-order) curve through a grid of about one
+    sphere per cell (2^k cells per axis, k <= 10), ties in index order: a counting sort.
+
+    Spheres close in space end up close in memory, whatever their size, so the gathers of
+    the neighbour loops (:func:`forces`, :func:`_scan`) hit the cache more often."""
+    n = pos.shape[0]
+    k = 1
+    while k < 10 and (1 << (3 * k)) < n:
+        k += 1
+    m = 1 << k
+    code = np.empty(n, dtype=np.int64)
+    count = np.zeros((1 << (3 * k)) + 1, dtype=np.int64)
+    for i in range(n):
+        ix = min(max(int(pos[i, 0] / L * m), 0), m - 1)
+        iy = min(max(int(pos[i, 1] / L * m), 0), m - 1)
+        iz = min(max(int(pos[i, 2] / L * m), 0), m - 1)
+        code[i] = _spread3(ix) | (_spread3(iy) << 1) | (_spread3(iz) << 2)
+        count[code[i] + 1] += 1
+    for c in range(count.size - 1):
+        count[c + 1] += count[c]
+    order = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        order[count[code[i]]] = i
+        count[code[i]] += 1
+    return order
 
 
 @nb.njit(cache=True)
@@ -176,6 +214,7 @@ def _scan(
     band_off,
     scans,
     start,
+    members,
     L,
     periodic,
     skin,
@@ -185,7 +224,7 @@ def _scan(
 ):
     """Pairs (i, j) closer than r_i + r_j + skin, j in a band that i's band scans
     (``scans[b_i, b]``; within its own band, j > i). Writes the j into ``out[at:end]`` as
-    far as they fit; returns their number. Spheres must be in :func:`cell_sort` order."""
+    far as they fit; returns their number. Cells as :func:`cell_sort` gives them."""
     c = 0
     ri = rad[i]
     bi = bnd[i]
@@ -206,7 +245,8 @@ def _scan(
                 row = off + (iz * nn + iy) * nn
                 for cx in range(x0, x1 + 1):
                     ix = cx % nn if wx else cx
-                    for j in range(start[row + ix], start[row + ix + 1]):
+                    for p in range(start[row + ix], start[row + ix + 1]):
+                        j = members[p]
                         if j > i or bnd[j] != bi:
                             dx = _delta(pos[i, 0], pos[j, 0], L, periodic)
                             dy = _delta(pos[i, 1], pos[j, 1], L, periodic)
@@ -221,7 +261,21 @@ def _scan(
 
 @nb.njit(cache=True, parallel=True)
 def verlet_pairs(
-    pos, rad, bnd, band_R, band_cs, band_n, band_off, scans, start, L, periodic, skin, guess, chunks
+    pos,
+    rad,
+    bnd,
+    band_R,
+    band_cs,
+    band_n,
+    band_off,
+    scans,
+    start,
+    members,
+    L,
+    periodic,
+    skin,
+    guess,
+    chunks,
 ):
     """Verlet list in CSR form, both directions: neighbours of i are nbr[off[i]:off[i+1]].
 
@@ -252,6 +306,7 @@ def verlet_pairs(
             band_off,
             scans,
             start,
+            members,
             L,
             periodic,
             skin,
@@ -287,6 +342,7 @@ def verlet_pairs(
                 band_off,
                 scans,
                 start,
+                members,
                 L,
                 periodic,
                 skin,
@@ -441,6 +497,7 @@ def _scan_new(
     band_n,
     band_off,
     start,
+    members,
     L,
     periodic,
     out,
@@ -469,7 +526,8 @@ def _scan_new(
                 row = band_off[b] + (iz * nn + iy) * nn
                 for cx in range(x0, x1 + 1):
                     ix = cx % nn if wx else cx
-                    for j in range(start[row + ix], start[row + ix + 1]):
+                    for p in range(start[row + ix], start[row + ix + 1]):
+                        j = members[p]
                         if redone[j] == 0:
                             c += _listed(i, j, ri, ref, rad, s, L, periodic, out, at + c, end)
     Rs, r_start, r_cs, r_n, r_reach = R
@@ -520,7 +578,21 @@ def _listed(i, j, ri, ref, rad, s, L, periodic, out, at, end):
 
 @nb.njit(cache=True, parallel=True)
 def new_pairs(
-    moved_now, R, ref, rad, s, redone, new, band_R, band_cs, band_n, band_off, start, L, periodic
+    moved_now,
+    R,
+    ref,
+    rad,
+    s,
+    redone,
+    new,
+    band_R,
+    band_cs,
+    band_n,
+    band_off,
+    start,
+    members,
+    L,
+    periodic,
 ):
     """Partial update of a Verlet list: the pairs (a, b) of the spheres ``moved_now`` that
     moved past their skin (they have a new reference position and skin) with every other
@@ -529,7 +601,7 @@ def new_pairs(
     m = moved_now.size
     cnt = np.zeros(m, dtype=np.int64)
     none = np.empty(0, dtype=np.int32)
-    args = (band_R, band_cs, band_n, band_off, start, L, periodic)
+    args = (band_R, band_cs, band_n, band_off, start, members, L, periodic)
     R = _grid_of(R, ref, rad, s, L)
     for q in nb.prange(m):
         cnt[q] = _scan_new(moved_now[q], ref, rad, s, redone, new, R, *args, none, 0, 0)

@@ -147,7 +147,8 @@ def _scan_plan(count: NDArray, grid: tuple[NDArray, ...], skin: float) -> NDArra
 
 
 class _Fire:
-    """FIRE minimisation of the overlap energy; arrays kept in cell-sorted order."""
+    """FIRE minimisation of the overlap energy; arrays kept in Morton order (reordered at
+    every full list build, :func:`cempack.packing._fire_kernels.morton_order`)."""
 
     def __init__(
         self, pos: NDArray, rad: NDArray, L: float, periodic: bool, skin: float | None = None
@@ -188,18 +189,21 @@ class _Fire:
         it): the spheres thrown far at the start get room, the still ones a thin skin."""
         t0 = time.perf_counter()
         self.s = self._skin(self.disp)
-        reach = self.rad + self.s
-        band_R, band_cs, band_n, band_off, n_cells = _search_grid(reach, self.L)
-        plan = _scan_plan(_band_counts(reach, band_R), (band_R, band_cs, band_n), 0.0)
-        perm, start, bnd = FK.cell_sort(self.pos, reach, band_R, band_cs, band_n, band_off, n_cells)
+        perm = FK.morton_order(self.pos, self.L)
         for name in ("pos", "rad", "base", "v", "idx", "guess", "s"):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[perm]))
         self.s2 = self.s**2
         self.mass = self.rad**2
-        self.grid = (band_R, band_cs, band_n, band_off, start)
+        reach = self.rad + self.s
+        band_R, band_cs, band_n, band_off, n_cells = _search_grid(reach, self.L)
+        plan = _scan_plan(_band_counts(reach, band_R), (band_R, band_cs, band_n), 0.0)
+        members, start, bnd = FK.cell_sort(
+            self.pos, reach, band_R, band_cs, band_n, band_off, n_cells
+        )
+        self.grid = (band_R, band_cs, band_n, band_off, start, members)
         self.off, self.nbr, self.guess = FK.verlet_pairs(
             self.pos,
-            np.ascontiguousarray(reach[perm]),
+            reach,
             bnd,
             band_R,
             band_cs,
@@ -207,6 +211,7 @@ class _Fire:
             band_off,
             plan,
             start,
+            members,
             self.L,
             self.periodic,
             0.0,
