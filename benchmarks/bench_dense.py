@@ -66,6 +66,9 @@ def paper_scale(names: list[str], algorithms: list[str], d_min: float | None) ->
                 "placed_by_dense": st.get("placed_by_dense", 0),
                 "fire_steps": st.get("steps"),
                 "neighbour_list_builds": st.get("neighbour_list_builds"),
+                "partial_list_updates": st.get("partial_list_updates"),
+                "seconds_dense_start": st.get("start_seconds"),
+                "seconds_dense_by_part": st.get("seconds_by_part"),
                 "seconds_random_placement": st.get("random_placement", {}).get(
                     "wall_time_s", st.get("wall_time_s") if alg == "rsa" else None
                 ),
