@@ -16,7 +16,9 @@ Neighbours come from a Verlet list (pairs closer than r_i + r_j + skin) built on
 cell grids (radii within a factor 2 per band): the pairs of two bands are searched from the
 side that costs less (:func:`cempack.packing.dense._scan_plan`), and those within a band from
 each sphere to the later ones. The list is stored both ways (CSR), so forces are gathered
-per sphere in a fixed order: the result does not depend on the number of threads.
+per sphere in a fixed order: the result does not depend on the number of threads. The
+spheres themselves are kept in Morton order (:func:`morton_order`), the cell grids reach
+them through an index (:func:`cell_sort`).
 """
 
 from __future__ import annotations

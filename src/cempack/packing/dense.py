@@ -89,7 +89,7 @@ PATIENCE = 2000
 #: until this share of the spheres (at least PARTIAL_MIN, at most a quarter) has been, then
 #: a full build. Measured on the FIRE phase of the 2e6-sphere paste (docs/dense.md): 0.005
 #: -> 25 full builds, 84-93 s; 0.015 -> 19, 71-74 s; 0.03 -> 17, 75 s (the partial updates
-#: get dearer, and the pairs they add sit outside the cell-sorted rows).
+#: get dearer, and the pairs they add sit outside the main rows).
 PARTIAL_SHARE, PARTIAL_MIN = 0.015, 1000
 #: New forces only for the spheres that moved and the neighbours they may have touched
 #: while at most this share of the spheres moves (late in a run most have settled).
