@@ -95,7 +95,10 @@ def test_start_positions_of_left_out_spheres_match_the_one_by_one_twin(seed, per
     rng = np.random.default_rng(seed)
     kept = rng.random(rad.size) < 0.6
     placed, rest = np.flatnonzero(kept), np.flatnonzero(~kept)
-    cand = FK.best_of_candidates(np.uint64(seed + 7), rad, rest, 8, L, periodic)
+    key = np.uint64(seed + 7)
+    cand = FK.best_of_candidates(key, rad, rest, 0, rest.size, 8, L, periodic)
+    part = FK.best_of_candidates(key, rad, rest, 5, 9, 8, L, periodic)
+    np.testing.assert_array_equal(part, cand[5:9])  # any sphere's draw on its own
     lo = 0.0 if periodic else rad[rest][:, None, None]
     assert np.all((cand >= lo) & (cand <= L - lo))
     want = naive_best_of(pos.tolist(), rad.tolist(), placed, rest, cand.tolist(), L, periodic)
@@ -103,9 +106,8 @@ def test_start_positions_of_left_out_spheres_match_the_one_by_one_twin(seed, per
     for batch in (1, 3, 64):
         p = pos.copy()
         p[rest] = np.nan
-        FK.insert_best_of(
-            p, rad, placed, rest, cand, L, periodic, _bands(rad[0], rad[-1], L), batch
-        )
+        grid = _bands(rad[0], rad[-1], L)
+        FK.insert_best_of(p, rad, placed, rest, key, 8, L, periodic, grid, batch)
         np.testing.assert_array_equal(p[rest], np.array(want))
         np.testing.assert_array_equal(p[placed], pos[placed])
         picks = {int(np.flatnonzero((cand[q] == p[i]).all(axis=1))[0]) for q, i in enumerate(rest)}

@@ -30,37 +30,38 @@ from ._kernels import _cell_range, _counter_u01, _delta, band_of, clearance, ins
 
 
 @nb.njit(cache=True, parallel=True)
-def best_of_candidates(key, rad, rest, n_cand, L, periodic):
-    """Uniform candidate centres for the spheres ``rest`` (``auto``): ``n_cand`` per sphere,
-    inside the walls for its radius; candidate k of the q-th sphere comes from outputs
-    3 (q n_cand + k) + (0, 1, 2) of a counter-based stream keyed by ``key``, so the draw does
-    not depend on the number of threads."""
-    m = rest.size
-    cand = np.empty((m, n_cand, 3))
-    for q in nb.prange(m):
+def best_of_candidates(key, rad, rest, q0, q1, n_cand, L, periodic):
+    """Uniform candidate centres for the spheres ``rest[q0:q1]`` (``auto``): ``n_cand`` per
+    sphere, inside the walls for its radius; candidate k of the q-th sphere comes from
+    outputs 3 (q n_cand + k) + (0, 1, 2) of a counter-based stream keyed by ``key``, so the
+    draw does not depend on the number of threads or on how ``rest`` is cut into batches."""
+    cand = np.empty((q1 - q0, n_cand, 3))
+    for t in nb.prange(q1 - q0):
+        q = q0 + t
         r = rad[rest[q]]
         lo = 0.0 if periodic else r
         span = L if periodic else L - 2 * r
         for k in range(n_cand):
             for c in range(3):
-                cand[q, k, c] = lo + _counter_u01(key, 3 * (q * n_cand + k) + c) * span
+                cand[t, k, c] = lo + _counter_u01(key, 3 * (q * n_cand + k) + c) * span
     return cand
 
 
 @nb.njit(cache=True, parallel=True)
-def _clearances(cand, q0, q1, rest, pos, rad, L, periodic, grid, band_count, nxt, out):
+def _clearances(cand, q0, rest, pos, rad, L, periodic, grid, band_count, nxt, out):
     """Clearance (:func:`cempack.packing._kernels.clearance`, reach r_i) of the candidates
-    of spheres q0..q1-1 of ``rest`` from the spheres in the grid, in parallel."""
+    ``cand`` of spheres q0, q0 + 1, ... of ``rest`` from the spheres in the grid, in
+    parallel."""
     band_R, band_cs, band_n, band_off, head = grid
     n_cand = cand.shape[1]
-    for t in nb.prange((q1 - q0) * n_cand):
-        q = q0 + t // n_cand
+    for t in nb.prange(cand.shape[0] * n_cand):
+        q = t // n_cand
         k = t % n_cand
         out[t] = clearance(
             cand[q, k, 0],
             cand[q, k, 1],
             cand[q, k, 2],
-            rad[rest[q]],
+            rad[rest[q0 + q]],
             0.0,
             pos,
             rad,
@@ -77,11 +78,11 @@ def _clearances(cand, q0, q1, rest, pos, rad, L, periodic, grid, band_count, nxt
 
 
 @nb.njit(cache=True)
-def insert_best_of(pos, rad, placed, rest, cand, L, periodic, grid, batch):
+def insert_best_of(pos, rad, placed, rest, key, n_cand, L, periodic, grid, batch):
     """Start positions for the spheres random placement left out (``auto``).
 
-    Spheres ``rest`` (largest first) each go to the first of their candidates ``cand[q]``
-    (:func:`best_of_candidates`) where they fit, or else to the one with the largest
+    Spheres ``rest`` (largest first) each go to the first of their ``n_cand`` candidates
+    (:func:`best_of_candidates` with ``key``) where they fit, or else to the one with the largest
     clearance min_j(d_j - r_j) from the spheres already there (``placed``, then the earlier
     ones of ``rest``). They still overlap; the minimisation removes that, and starting from
     shallow overlaps it needs fewer steps than from uniformly random centres.
@@ -97,22 +98,23 @@ def insert_best_of(pos, rad, placed, rest, cand, L, periodic, grid, batch):
     nxt = np.full(rad.size, -1, dtype=np.int32)
     for j in placed:
         insert(j, pos, rad, band_R, band_cs, band_n, band_off, band_count, head, nxt)
-    n_cand = cand.shape[1]
     cl = np.empty(batch * n_cand)
     for q0 in range(0, rest.size, batch):
         q1 = min(rest.size, q0 + batch)
-        _clearances(cand, q0, q1, rest, pos, rad, L, periodic, grid, band_count, nxt, cl)
+        cand = best_of_candidates(key, rad, rest, q0, q1, n_cand, L, periodic)
+        _clearances(cand, q0, rest, pos, rad, L, periodic, grid, band_count, nxt, cl)
         for q in range(q0, q1):
             i = rest[q]
             r = rad[i]
             best, pick = -np.inf, 0
             for k in range(n_cand):
                 c = cl[(q - q0) * n_cand + k]
+                x, y, z = cand[q - q0, k, 0], cand[q - q0, k, 1], cand[q - q0, k, 2]
                 for p in range(q0, q):  # earlier spheres of the batch: not in the grid yet
                     j = rest[p]
-                    dx = _delta(cand[q, k, 0], pos[j, 0], L, periodic)
-                    dy = _delta(cand[q, k, 1], pos[j, 1], L, periodic)
-                    dz = _delta(cand[q, k, 2], pos[j, 2], L, periodic)
+                    dx = _delta(x, pos[j, 0], L, periodic)
+                    dy = _delta(y, pos[j, 1], L, periodic)
+                    dz = _delta(z, pos[j, 2], L, periodic)
                     d2 = dx * dx + dy * dy + dz * dz
                     s = r + rad[j]
                     if d2 < rad[j] * rad[j]:  # centre inside j: -inf, as the search says
@@ -123,9 +125,9 @@ def insert_best_of(pos, rad, placed, rest, cand, L, periodic, grid, batch):
                     best, pick = c, k
                 if c >= r:  # fits: no overlap at all
                     break
-            pos[i, 0] = cand[q, pick, 0]
-            pos[i, 1] = cand[q, pick, 1]
-            pos[i, 2] = cand[q, pick, 2]
+            pos[i, 0] = cand[q - q0, pick, 0]
+            pos[i, 1] = cand[q - q0, pick, 1]
+            pos[i, 2] = cand[q - q0, pick, 2]
         for q in range(q0, q1):
             insert(rest[q], pos, rad, band_R, band_cs, band_n, band_off, band_count, head, nxt)
 

@@ -63,8 +63,10 @@ from .engine import Packing, _bands
 EPS = 1e-4
 #: ``auto``: uniform candidates per left-out sphere; it starts at the one with most room.
 N_CANDIDATES = 16
-#: ``auto``: left-out spheres whose candidates are tested in parallel at a time.
-BEST_OF_BATCH = 256
+#: ``auto``: left-out spheres whose candidates are tested in parallel at a time (2e6-sphere
+#: paste, 145,019 left out: 64 / 128 / 256 / 2048 -> 3.2-3.7 / 3.3 / 3.6-4.2 / 10.3 s; a batch
+#: checks its own earlier spheres one by one).
+BEST_OF_BATCH = 128
 #: Verlet skin of a pair, in units of the smallest radius (half of it for each sphere).
 SKIN = 0.5
 #: A sphere's skin: this many times its move while the last list lasted, within
@@ -524,7 +526,8 @@ def pack_dense(
                 rad,
                 np.flatnonzero(kept),
                 rest,
-                FK.best_of_candidates(key, rad, rest, N_CANDIDATES, L, periodic),
+                key,
+                N_CANDIDATES,
                 L,
                 periodic,
                 _bands(rad.max(), rad.min(), L),
