@@ -488,32 +488,14 @@ def forces(rows, pos, rad, off, nbr, extra, L, periodic, F, rel, smin, jump, fla
 
 
 @nb.njit(cache=True)
-def _scan_new(
-    i,
-    ref,
-    rad,
-    s,
-    redone,
-    new,
-    R,
-    band_R,
-    band_cs,
-    band_n,
-    band_off,
-    start,
-    members,
-    L,
-    periodic,
-    out,
-    at,
-    end,
-):
+def _scan_new(i, ref, rad, s, redone, new, R, grid, L, periodic, out, at, end):
     """Partners of sphere i (just moved past its skin: new reference position ``ref[i]``
     and skin ``s[i]``): every j with |ref_i - ref_j| < (r_i + s_i) + (r_j + s_j). Spheres
     never updated come from the cell grid of the last full build (still valid for them);
     those updated since (``R``, ``redone[j] = 1``) from a grid of their own
     (:func:`_grid_of`), the ones updated now (``new[j] = 1``) only for j > i. Writes into
     ``out[at:end]`` as far as they fit; returns their number."""
+    band_R, band_cs, band_n, band_off, start, members = grid
     c = 0
     ri = rad[i] + s[i]
     for b in range(band_R.size):
@@ -581,41 +563,25 @@ def _listed(i, j, ri, ref, rad, s, L, periodic, out, at, end):
 
 
 @nb.njit(cache=True, parallel=True)
-def new_pairs(
-    moved_now,
-    R,
-    ref,
-    rad,
-    s,
-    redone,
-    new,
-    band_R,
-    band_cs,
-    band_n,
-    band_off,
-    start,
-    members,
-    L,
-    periodic,
-):
+def new_pairs(moved_now, R, ref, rad, s, redone, new, grid, L, periodic):
     """Partial update of a Verlet list: the pairs (a, b) of the spheres ``moved_now`` that
     moved past their skin (they have a new reference position and skin) with every other
     sphere, each pair once (:func:`_scan_new`). The pairs of two other spheres stay valid:
-    those of the last full build, and those found at earlier partial updates."""
+    those of the last full build, and those found at earlier partial updates. ``grid``:
+    (band_R, band_cs, band_n, band_off, start, members) of the last full build."""
     m = moved_now.size
     cnt = np.zeros(m, dtype=np.int64)
     none = np.empty(0, dtype=np.int32)
-    args = (band_R, band_cs, band_n, band_off, start, members, L, periodic)
     R = _grid_of(R, ref, rad, s, L)
     for q in nb.prange(m):
-        cnt[q] = _scan_new(moved_now[q], ref, rad, s, redone, new, R, *args, none, 0, 0)
+        cnt[q] = _scan_new(moved_now[q], ref, rad, s, redone, new, R, grid, L, periodic, none, 0, 0)
     at = np.zeros(m + 1, dtype=np.int64)
     for q in range(m):
         at[q + 1] = at[q] + cnt[q]
     b = np.empty(at[m], dtype=np.int32)
     a = np.empty(at[m], dtype=np.int32)
     for q in nb.prange(m):
-        _scan_new(moved_now[q], ref, rad, s, redone, new, R, *args, b, at[q], at[q + 1])
+        _scan_new(moved_now[q], ref, rad, s, redone, new, R, grid, L, periodic, b, at[q], at[q + 1])
         a[at[q] : at[q + 1]] = moved_now[q]
     return a, b
 

@@ -254,7 +254,7 @@ class _Fire:
         new[out] = 1
         keep = (new[self.pairs[0]] == 0) & (new[self.pairs[1]] == 0)
         a, b = FK.new_pairs(
-            out, redone, self.ref, self.rad, self.s, mark, new, *self.grid, self.L, self.periodic
+            out, redone, self.ref, self.rad, self.s, mark, new, self.grid, self.L, self.periodic
         )
         self.pairs = (
             np.concatenate([self.pairs[0][keep], a]),
