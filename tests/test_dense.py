@@ -128,23 +128,8 @@ def test_verlet_list_is_the_brute_force_pair_list(seed, periodic):
     guess = rng.integers(0, 6, rad.size)
     plan = _random_plan(band_R.size, rng)  # which side searches must not change the list
     assert band_R.size >= 3
-    off, nbr, _ = FK.verlet_pairs(
-        pos,
-        rad,
-        bnd,
-        band_R,
-        band_cs,
-        band_n,
-        band_off,
-        plan,
-        start,
-        members,
-        L,
-        periodic,
-        skin,
-        guess,
-        3,
-    )
+    grid = (band_R, band_cs, band_n, band_off, start, members)
+    off, nbr, _ = FK.verlet_pairs(pos, rad, bnd, grid, plan, L, periodic, skin, guess, 3)
     got = set()
     for i in range(rad.size):
         row = nbr[off[i] : off[i + 1]].tolist()
@@ -163,23 +148,8 @@ def test_forces_match_the_pairwise_twin(seed, periodic):
     members, start, bnd, (band_R, band_cs, band_n, band_off) = _sorted(pos, rad, L)
     p, r = pos, rad
     plan = _random_plan(band_R.size, np.random.default_rng(seed))
-    off, nbr, _ = FK.verlet_pairs(
-        p,
-        r,
-        bnd,
-        band_R,
-        band_cs,
-        band_n,
-        band_off,
-        plan,
-        start,
-        members,
-        L,
-        periodic,
-        0.2,
-        np.full(r.size, 50),
-        2,
-    )
+    grid = (band_R, band_cs, band_n, band_off, start, members)
+    off, nbr, _ = FK.verlet_pairs(p, r, bnd, grid, plan, L, periodic, 0.2, np.full(r.size, 50), 2)
     F, rel, smin = np.zeros_like(p), np.zeros(r.size), np.zeros(r.size)
     none = (np.zeros(0, dtype=np.uint8), np.zeros(1, dtype=np.int64), nbr[:0])
     no_jump, flag = np.zeros(0), np.zeros(r.size, dtype=np.uint8)

@@ -207,28 +207,11 @@ def morton_order(pos, L):
 
 
 @nb.njit(cache=True)
-def _scan(
-    i,
-    pos,
-    rad,
-    bnd,
-    band_R,
-    band_cs,
-    band_n,
-    band_off,
-    scans,
-    start,
-    members,
-    L,
-    periodic,
-    skin,
-    out,
-    at,
-    end,
-):
+def _scan(i, pos, rad, bnd, grid, scans, L, periodic, skin, out, at, end):
     """Pairs (i, j) closer than r_i + r_j + skin, j in a band that i's band scans
     (``scans[b_i, b]``; within its own band, j > i). Writes the j into ``out[at:end]`` as
     far as they fit; returns their number. Cells as :func:`cell_sort` gives them."""
+    band_R, band_cs, band_n, band_off, start, members = grid
     c = 0
     ri = rad[i]
     bi = bnd[i]
@@ -264,28 +247,17 @@ def _scan(
 
 
 @nb.njit(cache=True, parallel=True)
-def verlet_pairs(
-    pos,
-    rad,
-    bnd,
-    band_R,
-    band_cs,
-    band_n,
-    band_off,
-    scans,
-    start,
-    members,
-    L,
-    periodic,
-    skin,
-    guess,
-    chunks,
-):
+def verlet_pairs(pos, rad, bnd, grid, scans, L, periodic, skin, guess, chunks):
     """Verlet list in CSR form, both directions: neighbours of i are nbr[off[i]:off[i+1]].
+
+    ``grid``: (band_R, band_cs, band_n, band_off, start, members), the size bands' cell
+    grids (:func:`cempack.packing.dense._search_grid`, :func:`cell_sort`); ``bnd``: the
+    band of each sphere.
 
     ``scans[a, b]``: spheres of band a search band b for partners; for a != b exactly one of
     ``scans[a, b]`` and ``scans[b, a]`` must be set, and every ``scans[a, a]`` (each pair is
-    found once, from the side that is cheaper to search from: :func:`scan_plan`).
+    found once, from the side that is cheaper to search from:
+    :func:`cempack.packing.dense._scan_plan`).
 
     ``guess[i]``: expected number of half-list partners of i (e.g. from the previous list);
     one search fills slots of that size plus a margin, and only the spheres that overflow
@@ -299,25 +271,7 @@ def verlet_pairs(
     buf = np.empty(cap[n], dtype=np.int32)
     cnt = np.zeros(n, dtype=np.int64)
     for i in nb.prange(n):
-        cnt[i] = _scan(
-            i,
-            pos,
-            rad,
-            bnd,
-            band_R,
-            band_cs,
-            band_n,
-            band_off,
-            scans,
-            start,
-            members,
-            L,
-            periodic,
-            skin,
-            buf,
-            cap[i],
-            cap[i + 1],
-        )
+        cnt[i] = _scan(i, pos, rad, bnd, grid, scans, L, periodic, skin, buf, cap[i], cap[i + 1])
     src = cap[:-1].copy()
     n_over = 0
     for i in range(n):
@@ -335,25 +289,7 @@ def verlet_pairs(
         buf2 = np.empty(extra[n_over], dtype=np.int32)
         for k in nb.prange(n_over):
             i = over[k]
-            _scan(
-                i,
-                pos,
-                rad,
-                bnd,
-                band_R,
-                band_cs,
-                band_n,
-                band_off,
-                scans,
-                start,
-                members,
-                L,
-                periodic,
-                skin,
-                buf2,
-                extra[k],
-                extra[k + 1],
-            )
+            _scan(i, pos, rad, bnd, grid, scans, L, periodic, skin, buf2, extra[k], extra[k + 1])
         grown = np.empty(buf.size + buf2.size, dtype=np.int32)
         grown[: buf.size] = buf
         grown[buf.size :] = buf2
