@@ -57,7 +57,7 @@ from numpy.typing import NDArray
 
 from ..errors import CempackError, JammingError
 from . import _fire_kernels as FK
-from .engine import Packing, _bands
+from .engine import Packing, _bands, _numba_threads, _thread_count
 
 #: Relative inflation of the radii during minimisation (the safety margin of exactness).
 EPS = 1e-4
@@ -486,10 +486,7 @@ def pack_dense(
     order = np.argsort(-r, kind="stable")
     rad = r[order]
     target = float(np.sum(4 / 3 * np.pi * rad**3) / L**3)
-    prev_threads = nb.get_num_threads()
-    n_threads = prev_threads if threads is None else int(threads)
-    if not 1 <= n_threads <= nb.config.NUMBA_NUM_THREADS:
-        raise CempackError(f"threads must be in 1..{nb.config.NUMBA_NUM_THREADS}, got {threads!r}")
+    n_threads = _thread_count(threads)
     t0 = time.perf_counter()
     pos = np.empty((n, 3))
     if start is None:
@@ -514,8 +511,7 @@ def pack_dense(
         pos[where[start.index]] = start.positions
         key = np.random.SeedSequence(seed).spawn(1)[0].generate_state(1, dtype=np.uint64)[0]
         rest = np.flatnonzero(~kept)
-        nb.set_num_threads(n_threads)
-        try:
+        with _numba_threads(n_threads):
             FK.insert_best_of(
                 pos,
                 rad,
@@ -528,8 +524,6 @@ def pack_dense(
                 _bands(rad.max(), rad.min(), L),
                 BEST_OF_BATCH,
             )
-        finally:
-            nb.set_num_threads(prev_threads)
     t_start = time.perf_counter() - t0
 
     def fraction(scale: float) -> float:
@@ -537,12 +531,9 @@ def pack_dense(
 
     if not periodic:  # hard walls for the inflated radii (a step only moves what is pushed)
         np.clip(pos, rad[:, None] * (1 + EPS), L - rad[:, None] * (1 + EPS), out=pos)
-    nb.set_num_threads(n_threads)
-    try:
+    with _numba_threads(n_threads):
         fire = _Fire(pos, rad * (1 + EPS), L, periodic)
         res = fire.densest(EPS / 2, max_steps, progress, fraction)
-    finally:
-        nb.set_num_threads(prev_threads)
     complete = res["complete"]
     stats = {
         "algorithm": "dense" if start is None else "auto",
@@ -590,11 +581,8 @@ def pack_dense(
         stats.update(scale_reached=scale, fraction_reached=reached)
     if periodic:
         p = np.mod(p, L)
-    nb.set_num_threads(n_threads)
-    try:
+    with _numba_threads(n_threads):
         n_bad = _exact_check(p, out_r, L, periodic)
-    finally:
-        nb.set_num_threads(prev_threads)
     if n_bad:  # cannot happen unless a kernel is wrong: never return such a packing
         raise CempackError(
             f"dense packing: the exact final check found {n_bad} spheres overlapping or "

@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -113,6 +114,25 @@ class Packing:
             "jam": self.jam,
             "stats": self.stats,
         }
+
+
+def _thread_count(threads: int | None) -> int:
+    """numba threads to use: ``threads``, or numba's current number if None."""
+    n = nb.get_num_threads() if threads is None else int(threads)
+    if not 1 <= n <= nb.config.NUMBA_NUM_THREADS:
+        raise CempackError(f"threads must be in 1..{nb.config.NUMBA_NUM_THREADS}, got {threads!r}")
+    return n
+
+
+@contextmanager
+def _numba_threads(n: int) -> Iterator[None]:
+    """Run the block with n numba threads, then restore the number there was."""
+    prev = nb.get_num_threads()
+    nb.set_num_threads(n)
+    try:
+        yield
+    finally:
+        nb.set_num_threads(prev)
 
 
 def _seed_state(seed: int) -> NDArray[np.uint64]:
@@ -337,17 +357,13 @@ def pack_spheres(
     counter = np.zeros(1, dtype=np.int64)
     stats = np.zeros(K.N_STATS)
     switch = SWITCH_FAILS if tracking else int(max_attempts) + 1
-    prev_threads = nb.get_num_threads()
-    n_threads = prev_threads if threads is None else int(threads)
-    if not 1 <= n_threads <= nb.config.NUMBA_NUM_THREADS:
-        raise CempackError(f"threads must be in 1..{nb.config.NUMBA_NUM_THREADS}, got {threads!r}")
-    nb.set_num_threads(n_threads)
+    n_threads = _thread_count(threads)
     t0 = time.perf_counter()
     placed = 0
     status = K.OK
     first_status, first_fail = K.OK, -1
     deferred: list[tuple[int, int]] = []
-    try:
+    with _numba_threads(n_threads):
         for start, stop in _groups(rad, group_ratio, chunk):
             r_lo = float(rad[stop - 1])
             k, status, nxt_i = K.place_group_blind(
@@ -438,8 +454,6 @@ def pack_spheres(
                     break
                 deferred.append((fail, stop))
                 status = K.OK
-    finally:
-        nb.set_num_threads(prev_threads)
     wall = time.perf_counter() - t0
     st = {
         "attempts": int(stats[K.ST_ATTEMPTS]),
