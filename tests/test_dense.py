@@ -87,7 +87,7 @@ def test_start_positions_of_left_out_spheres_match_the_one_by_one_twin(seed, per
     # naive_best_of, for batches of 1, 3 and 64 spheres (the kernel tests a batch in
     # parallel against the grid, then the batch's earlier spheres one by one), at a density
     # where some candidates fit and most do not
-    from cempack.packing.engine import _bands
+    from cempack.packing.core import linked_grid
 
     pos, rad, L = _random_spheres(seed, n=160)
     order = np.argsort(-rad, kind="stable")
@@ -106,7 +106,7 @@ def test_start_positions_of_left_out_spheres_match_the_one_by_one_twin(seed, per
     for batch in (1, 3, 64):
         p = pos.copy()
         p[rest] = np.nan
-        grid = _bands(rad[0], rad[-1], L)
+        grid = linked_grid(rad[0], rad[-1], L, rad.size)
         FK.insert_best_of(p, rad, placed, rest, key, 8, L, periodic, grid, batch)
         np.testing.assert_array_equal(p[rest], np.array(want))
         np.testing.assert_array_equal(p[placed], pos[placed])
@@ -128,7 +128,7 @@ def test_verlet_list_is_the_brute_force_pair_list(seed, periodic):
     guess = rng.integers(0, 6, rad.size)
     plan = _random_plan(band_R.size, rng)  # which side searches must not change the list
     assert band_R.size >= 3
-    grid = (band_R, band_cs, band_n, band_off, start, members)
+    grid = FK.CellGrid(band_R, band_cs, band_n, band_off, start, members)
     off, nbr, _ = FK.verlet_pairs(pos, rad, bnd, grid, plan, L, periodic, skin, guess, 3)
     got = set()
     for i in range(rad.size):
@@ -148,7 +148,7 @@ def test_forces_match_the_pairwise_twin(seed, periodic):
     members, start, bnd, (band_R, band_cs, band_n, band_off) = _sorted(pos, rad, L)
     p, r = pos, rad
     plan = _random_plan(band_R.size, np.random.default_rng(seed))
-    grid = (band_R, band_cs, band_n, band_off, start, members)
+    grid = FK.CellGrid(band_R, band_cs, band_n, band_off, start, members)
     off, nbr, _ = FK.verlet_pairs(p, r, bnd, grid, plan, L, periodic, 0.2, np.full(r.size, 50), 2)
     F, rel, smin = np.zeros_like(p), np.zeros(r.size), np.zeros(r.size)
     none = (np.zeros(0, dtype=np.uint8), np.zeros(1, dtype=np.int64), nbr[:0])
@@ -293,6 +293,19 @@ def test_unreachable_target_is_a_clear_error_or_the_best_on_request():
     assert verify_packing(p.positions, p.radii, L, "periodic").ok
 
 
+class _DenseProgress:
+    """A progress callback as the CLI's: counts, and the dense algorithm's own reports."""
+
+    def __init__(self, seen):
+        self.seen = seen
+
+    def __call__(self, done, total):
+        pass
+
+    def dense(self, fraction, overlap):
+        self.seen.append((fraction, overlap))
+
+
 def test_progress_reports_fraction_and_overlap():
     radii = np.full(400, 0.5)
     L = _box(radii, 0.55)
@@ -302,7 +315,7 @@ def test_progress_reports_fraction_and_overlap():
         L,
         boundary="periodic",
         algorithm="dense",
-        dense_progress=lambda f, h: seen.append((f, h)),
+        progress=_DenseProgress(seen),
     )
     assert seen and seen[-1][1] < 5e-5  # last report: converged
     assert seen[-1][0] == pytest.approx(0.55, rel=1e-3)

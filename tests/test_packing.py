@@ -175,9 +175,9 @@ def test_no_voxel_grid_falls_back_to_plain_redraws():
     # a periodic lattice whose box is an odd number of spacings admits no voxel grid that
     # tiles it coarsely enough: the placement goes on with plain redraws and gives up by
     # max_attempts, saying so
-    from cempack.packing.engine import _voxels
+    from cempack.packing.rsa import voxel_grid
 
-    assert _voxels(10.01, 1.0, 0.01, True)[0] == 0
+    assert voxel_grid(10.01, 1.0, 0.01, True)[0] == 0
     p = pack_spheres(
         np.full(300, 1.0),
         10.01,
@@ -198,7 +198,8 @@ def test_voxel_exclusion_bounds_match_the_literal_twin(periodic, seed):
     # update_voxels against naive_voxel_bounds on random spheres, a few so large that their
     # voxel slabs are processed in parallel (K.PARALLEL_SLABS), and the bound it keeps is
     # safe: a sphere of radius r > t anywhere in such a voxel overlaps a sphere
-    from cempack.packing import _kernels as K
+    from cempack.packing import _rsa_kernels as K
+    from cempack.packing._primitives import Voxels
 
     rng = np.random.default_rng(seed)
     nv, L = 20, 10.0
@@ -209,8 +210,9 @@ def test_voxel_exclusion_bounds_match_the_literal_twin(periodic, seed):
     rad = np.concatenate([[3.5, 2.0], rng.random(n - 2) * 0.8 + 0.1])
     r_now = 0.6
     t = np.full(nv**3, np.inf, dtype=np.float32)
+    vox = Voxels(t, nv, vs, ext)
     for j in range(n):
-        K.update_voxels(*pos[j], rad[j], r_now, t, nv, vs, ext, L, periodic)
+        K.update_voxels(*pos[j], rad[j], r_now, vox, L, periodic)
     assert 2 * (rad[0] + r_now) / vs + 1 >= K.PARALLEL_SLABS
     want = np.array(naive_voxel_bounds(pos.tolist(), rad.tolist(), r_now, nv, vs, ext, L, periodic))
     np.testing.assert_allclose(t, want.astype(np.float32), rtol=1e-6, atol=1e-5)
@@ -230,8 +232,8 @@ def test_voxel_grid_grows_with_the_number_of_spheres_up_to_its_cap():
     # the paper's box (1000 um, 1 um lattice) at d_min 3 um: 4 um voxels for a small
     # population, 2 um for 2e6 spheres (at most VOXELS_PER_SPHERE each), never more than
     # MAX_VOXEL_AXIS per axis
-    from cempack.packing.engine import MAX_VOXEL_AXIS, _voxels
+    from cempack.packing.rsa import MAX_VOXEL_AXIS, voxel_grid
 
-    assert _voxels(1000.0, 1.68, 1.0, False, 10_000)[:2] == (250, 4.0)
-    assert _voxels(1000.0, 1.68, 1.0, False, 2_000_000)[:2] == (500, 2.0)
-    assert _voxels(1000.0, 0.01, 0.0, False, 10**9)[0] == MAX_VOXEL_AXIS
+    assert voxel_grid(1000.0, 1.68, 1.0, False, 10_000)[:2] == (250, 4.0)
+    assert voxel_grid(1000.0, 1.68, 1.0, False, 2_000_000)[:2] == (500, 2.0)
+    assert voxel_grid(1000.0, 0.01, 0.0, False, 10**9)[0] == MAX_VOXEL_AXIS

@@ -316,9 +316,9 @@ class PackSpec(_Strict):
     classes_per_decade: Annotated[int, Field(ge=1, le=100)] = 10
     seed: Annotated[int, Field(ge=0)] = 0
     on_jam: Literal["raise", "stop"] = "raise"
-    max_attempts: Annotated[int, Field(ge=1)] = 1_000_000
+    max_attempts: Annotated[int, Field(ge=1)] | None = None
     algorithm: Literal["rsa", "dense", "auto"] = "rsa"
-    max_steps: Annotated[int, Field(ge=1)] = 20_000
+    max_steps: Annotated[int, Field(ge=1)] | None = None
 
 
 class SpacingSpec(_Strict):

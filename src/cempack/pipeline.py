@@ -164,7 +164,6 @@ def run_pack(
             threads=threads,
             algorithm=spec.algorithm,
             max_steps=spec.max_steps,
-            dense_progress=getattr(progress, "dense", None),
         )
     except JammingError as exc:
         raise JammingError(

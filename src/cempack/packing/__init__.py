@@ -1,10 +1,61 @@
-"""Particle packing: the container, the placement kernels and their checks.
+"""Particle packing: sphere packings in a cube behind one seam, and their independent check.
 
-* :func:`pack_spheres` - random sequential placement, largest first (paper, section 7).
-* :func:`verify_packing` - independent check of the physical invariants.
+* :func:`pack_spheres` - pack radii in a box with a named algorithm (the registry,
+  :mod:`cempack.packing.registry`); :func:`register_algorithm` adds one from outside.
+* ``rsa`` - :func:`~cempack.packing.rsa.pack_rsa`, the paper's random sequential placement,
+  largest first (paper, section 7; docs/placement.md).
+* ``dense`` - :func:`~cempack.packing.dense.pack_dense`, FIRE minimisation of the overlap
+  energy for solid fractions random placement cannot reach (docs/dense.md).
+* ``auto`` - :func:`~cempack.packing.auto.pack_auto`, the first while it can proceed, the
+  second for what it left out.
+* :func:`verify_packing` - the physical invariants, checked by code that shares nothing with
+  the algorithms.
+
+Layout: :mod:`~cempack.packing.core` (the :class:`Packing` result, input checks, size bands,
+threads), one module per algorithm, their numba kernels in ``_rsa_kernels`` and
+``_fire_kernels`` on the shared primitives of ``_primitives``.
 """
 
-from .engine import Packing, pack_spheres
+from .auto import OPTIONS as _AUTO_OPTIONS
+from .auto import pack_auto
+from .core import Packing
+from .dense import OPTIONS as _DENSE_OPTIONS
+from .dense import pack_dense
+from .registry import Algorithm, algorithms, get_algorithm, pack_spheres, register_algorithm
+from .rsa import OPTIONS as _RSA_OPTIONS
+from .rsa import pack_rsa
 from .verify import PackingCheck, verify_packing
 
-__all__ = ["Packing", "pack_spheres", "PackingCheck", "verify_packing"]
+register_algorithm(
+    "rsa",
+    pack_rsa,
+    options=_RSA_OPTIONS,
+    on_jam=("raise", "stop", "defer"),
+    description="the paper's random sequential placement, largest first",
+)
+register_algorithm(
+    "dense",
+    pack_dense,
+    options=_DENSE_OPTIONS,
+    description="FIRE minimisation of the overlap energy (exact radii, continuous positions)",
+)
+register_algorithm(
+    "auto",
+    pack_auto,
+    options=_AUTO_OPTIONS,
+    description="the paper's placement while it proceeds, then FIRE for the rest",
+)
+
+__all__ = [
+    "Packing",
+    "pack_spheres",
+    "register_algorithm",
+    "algorithms",
+    "get_algorithm",
+    "Algorithm",
+    "pack_rsa",
+    "pack_dense",
+    "pack_auto",
+    "PackingCheck",
+    "verify_packing",
+]

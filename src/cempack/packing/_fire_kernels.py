@@ -23,10 +23,18 @@ them through an index (:func:`cell_sort`).
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numba as nb
 import numpy as np
 
-from ._kernels import _cell_range, _counter_u01, _delta, band_of, clearance, insert
+from ._primitives import band_of, cell_range, clearance, counter_u01, delta, insert
+
+#: The size bands' cell grids of a Verlet-list build, spheres sorted by (band, cell)
+#: (:func:`cell_sort`): band radii ``band_R``, cell sizes ``band_cs``, cells per axis
+#: ``band_n``, offsets ``band_off``; the spheres of global cell c are
+#: ``members[start[c]:start[c + 1]]``.
+CellGrid = namedtuple("CellGrid", ["band_R", "band_cs", "band_n", "band_off", "start", "members"])
 
 
 @nb.njit(cache=True, parallel=True)
@@ -43,38 +51,21 @@ def best_of_candidates(key, rad, rest, q0, q1, n_cand, L, periodic):
         span = L if periodic else L - 2 * r
         for k in range(n_cand):
             for c in range(3):
-                cand[t, k, c] = lo + _counter_u01(key, 3 * (q * n_cand + k) + c) * span
+                cand[t, k, c] = lo + counter_u01(key, 3 * (q * n_cand + k) + c) * span
     return cand
 
 
 @nb.njit(cache=True, parallel=True)
-def _clearances(cand, q0, rest, pos, rad, L, periodic, grid, band_count, nxt, out):
-    """Clearance (:func:`cempack.packing._kernels.clearance`, reach r_i) of the candidates
-    ``cand`` of spheres q0, q0 + 1, ... of ``rest`` from the spheres in the grid, in
-    parallel."""
-    band_R, band_cs, band_n, band_off, head = grid
+def _clearances(cand, q0, rest, pos, rad, L, periodic, grid, out):
+    """Clearance (:func:`cempack.packing._primitives.clearance`, reach r_i) of the candidates
+    ``cand`` of spheres q0, q0 + 1, ... of ``rest`` from the spheres in the
+    :class:`~cempack.packing._primitives.LinkedGrid` ``grid``, in parallel."""
     n_cand = cand.shape[1]
     for t in nb.prange(cand.shape[0] * n_cand):
         q = t // n_cand
         k = t % n_cand
-        out[t] = clearance(
-            cand[q, k, 0],
-            cand[q, k, 1],
-            cand[q, k, 2],
-            rad[rest[q0 + q]],
-            0.0,
-            pos,
-            rad,
-            band_R,
-            band_cs,
-            band_n,
-            band_off,
-            band_count,
-            head,
-            nxt,
-            L,
-            periodic,
-        )
+        x, y, z = cand[q, k, 0], cand[q, k, 1], cand[q, k, 2]
+        out[t] = clearance(x, y, z, rad[rest[q0 + q]], 0.0, pos, rad, grid, L, periodic)
 
 
 @nb.njit(cache=True)
@@ -92,17 +83,16 @@ def insert_best_of(pos, rad, placed, rest, key, n_cand, L, periodic, grid, batch
     account one by one, so the result is the same for any batch size and thread count.
     (Clearances as in the search: from the spheres within reach r_i, so a candidate farther
     than that from every sphere fits, and -inf for a candidate inside a sphere.)
+
+    ``grid``: an empty :class:`~cempack.packing._primitives.LinkedGrid` for the spheres.
     """
-    band_R, band_cs, band_n, band_off, head = grid
-    band_count = np.zeros(band_R.size, dtype=np.int64)
-    nxt = np.full(rad.size, -1, dtype=np.int32)
     for j in placed:
-        insert(j, pos, rad, band_R, band_cs, band_n, band_off, band_count, head, nxt)
+        insert(j, pos, rad, grid)
     cl = np.empty(batch * n_cand)
     for q0 in range(0, rest.size, batch):
         q1 = min(rest.size, q0 + batch)
         cand = best_of_candidates(key, rad, rest, q0, q1, n_cand, L, periodic)
-        _clearances(cand, q0, rest, pos, rad, L, periodic, grid, band_count, nxt, cl)
+        _clearances(cand, q0, rest, pos, rad, L, periodic, grid, cl)
         for q in range(q0, q1):
             i = rest[q]
             r = rad[i]
@@ -112,9 +102,9 @@ def insert_best_of(pos, rad, placed, rest, key, n_cand, L, periodic, grid, batch
                 x, y, z = cand[q - q0, k, 0], cand[q - q0, k, 1], cand[q - q0, k, 2]
                 for p in range(q0, q):  # earlier spheres of the batch: not in the grid yet
                     j = rest[p]
-                    dx = _delta(x, pos[j, 0], L, periodic)
-                    dy = _delta(y, pos[j, 1], L, periodic)
-                    dz = _delta(z, pos[j, 2], L, periodic)
+                    dx = delta(x, pos[j, 0], L, periodic)
+                    dy = delta(y, pos[j, 1], L, periodic)
+                    dz = delta(z, pos[j, 2], L, periodic)
                     d2 = dx * dx + dy * dy + dz * dz
                     s = r + rad[j]
                     if d2 < rad[j] * rad[j]:  # centre inside j: -inf, as the search says
@@ -129,7 +119,7 @@ def insert_best_of(pos, rad, placed, rest, key, n_cand, L, periodic, grid, batch
             pos[i, 1] = cand[q - q0, pick, 1]
             pos[i, 2] = cand[q - q0, pick, 2]
         for q in range(q0, q1):
-            insert(rest[q], pos, rad, band_R, band_cs, band_n, band_off, band_count, head, nxt)
+            insert(rest[q], pos, rad, grid)
 
 
 @nb.njit(cache=True)
@@ -222,9 +212,9 @@ def _scan(i, pos, rad, bnd, grid, scans, L, periodic, skin, out, at, end):
         cs = band_cs[b]
         nn = band_n[b]
         off = band_off[b]
-        x0, x1, wx = _cell_range(pos[i, 0], reach, cs, nn, periodic)
-        y0, y1, wy = _cell_range(pos[i, 1], reach, cs, nn, periodic)
-        z0, z1, wz = _cell_range(pos[i, 2], reach, cs, nn, periodic)
+        x0, x1, wx = cell_range(pos[i, 0], reach, cs, nn, periodic)
+        y0, y1, wy = cell_range(pos[i, 1], reach, cs, nn, periodic)
+        z0, z1, wz = cell_range(pos[i, 2], reach, cs, nn, periodic)
         for cz in range(z0, z1 + 1):
             iz = cz % nn if wz else cz
             for cy in range(y0, y1 + 1):
@@ -235,9 +225,9 @@ def _scan(i, pos, rad, bnd, grid, scans, L, periodic, skin, out, at, end):
                     for p in range(start[row + ix], start[row + ix + 1]):
                         j = members[p]
                         if j > i or bnd[j] != bi:
-                            dx = _delta(pos[i, 0], pos[j, 0], L, periodic)
-                            dy = _delta(pos[i, 1], pos[j, 1], L, periodic)
-                            dz = _delta(pos[i, 2], pos[j, 2], L, periodic)
+                            dx = delta(pos[i, 0], pos[j, 0], L, periodic)
+                            dy = delta(pos[i, 1], pos[j, 1], L, periodic)
+                            dz = delta(pos[i, 2], pos[j, 2], L, periodic)
                             lim = ri + rad[j] + skin
                             if dx * dx + dy * dy + dz * dz < lim * lim:
                                 if at + c < end:
@@ -250,8 +240,8 @@ def _scan(i, pos, rad, bnd, grid, scans, L, periodic, skin, out, at, end):
 def verlet_pairs(pos, rad, bnd, grid, scans, L, periodic, skin, guess, chunks):
     """Verlet list in CSR form, both directions: neighbours of i are nbr[off[i]:off[i+1]].
 
-    ``grid``: (band_R, band_cs, band_n, band_off, start, members), the size bands' cell
-    grids (:func:`cempack.packing.dense._search_grid`, :func:`cell_sort`); ``bnd``: the
+    ``grid``: the size bands' cell grids, a :class:`CellGrid`
+    (:func:`cempack.packing.dense._search_grid`, :func:`cell_sort`); ``bnd``: the
     band of each sphere.
 
     ``scans[a, b]``: spheres of band a search band b for partners; for a != b exactly one of
@@ -344,9 +334,9 @@ def _both_ways(buf, src, cnt, n_chunks):
 def _contact(i, j, pos, rad, L, periodic, near, flag):
     """Force on i from j, h / (r_i + r_j) and d / (r_i + r_j) if they overlap (else h = 0);
     ``flag[j] = 1`` if d < (r_i + r_j) + ``near`` (with ``near`` >= 0)."""
-    dx = _delta(pos[i, 0], pos[j, 0], L, periodic)
-    dy = _delta(pos[i, 1], pos[j, 1], L, periodic)
-    dz = _delta(pos[i, 2], pos[j, 2], L, periodic)
+    dx = delta(pos[i, 0], pos[j, 0], L, periodic)
+    dy = delta(pos[i, 1], pos[j, 1], L, periodic)
+    dz = delta(pos[i, 2], pos[j, 2], L, periodic)
     s = rad[i] + rad[j]
     d2 = dx * dx + dy * dy + dz * dz
     if near >= 0.0:
@@ -438,9 +428,9 @@ def _scan_new(i, ref, rad, s, redone, new, R, grid, L, periodic, out, at, end):
         reach = ri + band_R[b]  # band_R[b] bounds r_j + s_j of the band's spheres
         cs = band_cs[b]
         nn = band_n[b]
-        x0, x1, wx = _cell_range(ref[i, 0], reach, cs, nn, periodic)
-        y0, y1, wy = _cell_range(ref[i, 1], reach, cs, nn, periodic)
-        z0, z1, wz = _cell_range(ref[i, 2], reach, cs, nn, periodic)
+        x0, x1, wx = cell_range(ref[i, 0], reach, cs, nn, periodic)
+        y0, y1, wy = cell_range(ref[i, 1], reach, cs, nn, periodic)
+        z0, z1, wz = cell_range(ref[i, 2], reach, cs, nn, periodic)
         for cz in range(z0, z1 + 1):
             iz = cz % nn if wz else cz
             for cy in range(y0, y1 + 1):
@@ -453,9 +443,9 @@ def _scan_new(i, ref, rad, s, redone, new, R, grid, L, periodic, out, at, end):
                         if redone[j] == 0:
                             c += _listed(i, j, ri, ref, rad, s, L, periodic, out, at + c, end)
     Rs, r_start, r_cs, r_n, r_reach = R
-    x0, x1, wx = _cell_range(ref[i, 0], ri + r_reach, r_cs, r_n, periodic)
-    y0, y1, wy = _cell_range(ref[i, 1], ri + r_reach, r_cs, r_n, periodic)
-    z0, z1, wz = _cell_range(ref[i, 2], ri + r_reach, r_cs, r_n, periodic)
+    x0, x1, wx = cell_range(ref[i, 0], ri + r_reach, r_cs, r_n, periodic)
+    y0, y1, wy = cell_range(ref[i, 1], ri + r_reach, r_cs, r_n, periodic)
+    z0, z1, wz = cell_range(ref[i, 2], ri + r_reach, r_cs, r_n, periodic)
     for cz in range(z0, z1 + 1):
         iz = cz % r_n if wz else cz
         for cy in range(y0, y1 + 1):
@@ -487,9 +477,9 @@ def _grid_of(R, ref, rad, s, L):
 
 @nb.njit(cache=True, inline="always")
 def _listed(i, j, ri, ref, rad, s, L, periodic, out, at, end):
-    dx = _delta(ref[i, 0], ref[j, 0], L, periodic)
-    dy = _delta(ref[i, 1], ref[j, 1], L, periodic)
-    dz = _delta(ref[i, 2], ref[j, 2], L, periodic)
+    dx = delta(ref[i, 0], ref[j, 0], L, periodic)
+    dy = delta(ref[i, 1], ref[j, 1], L, periodic)
+    dz = delta(ref[i, 2], ref[j, 2], L, periodic)
     lim = ri + rad[j] + s[j]
     if dx * dx + dy * dy + dz * dz < lim * lim:
         if at < end:
@@ -633,10 +623,10 @@ def md_step(
                     v[i, c] = 0.0
             if x != pos[i, c]:
                 was = 1
-                dd = _delta(x, pos[i, c], L, periodic)
+                dd = delta(x, pos[i, c], L, periodic)
                 step2 += dd * dd
             pos[i, c] = x
-            dd = _delta(x, ref[i, c], L, periodic)
+            dd = delta(x, ref[i, c], L, periodic)
             d2 += dd * dd
         disp[i] = d2
         if was:
@@ -664,7 +654,7 @@ def retreat(rows, pos, v, rad, dt, L, periodic, moved, jump):
                     x = min(max(x, rad[i]), L - rad[i])
                 if x != pos[i, c]:
                     moved[i] = 1
-                    dd = _delta(x, pos[i, c], L, periodic)
+                    dd = delta(x, pos[i, c], L, periodic)
                     step2 += dd * dd
                 pos[i, c] = x
                 v[i, c] = 0.0

@@ -26,7 +26,7 @@ thousand steps; at and above jamming it cannot, and the run stops (no radii are 
 silently). Walls are hard (centres kept at least their radius from each face). Every
 configuration met gives an overlap-free packing once all radii are scaled by
 :math:`s^* = \\min d_{ij} / (r_i + r_j)`; the best such packing is the "fraction
-reached" of the error, and what ``keep_best`` returns (radii scaled, flagged ``jammed``).
+reached" of the error, and what ``on_jam="stop"`` returns (radii scaled, flagged ``jammed``).
 
 Why this algorithm (measured, 2-core machine; docs/dense.md): the earlier candidate, growth
 with Gauss-Seidel overlap removal weighted by volume, stalled at 0.62 for a 70/30 binary
@@ -50,14 +50,33 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from typing import Literal
 
 import numba as nb
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ..errors import CempackError, JammingError
 from . import _fire_kernels as FK
-from .engine import Packing, _bands, _numba_threads, _thread_count
+from .core import (
+    Boundary,
+    Packing,
+    band_table,
+    check_choice,
+    check_spheres,
+    linked_grid,
+    numba_threads,
+    thread_count,
+)
+from .rsa import pack_rsa
+
+__all__ = ["pack_dense", "OPTIONS"]
+
+#: Options :func:`pack_dense` takes beyond those of every algorithm (see
+#: :func:`cempack.packing.pack_spheres`).
+OPTIONS = ("max_steps",)
+#: Default budget of FIRE steps.
+MAX_STEPS = 20_000
 
 #: Relative inflation of the radii during minimisation (the safety margin of exactness).
 EPS = 1e-4
@@ -101,7 +120,7 @@ SAVE_EVERY = 10
 
 
 def _band_counts(rad: NDArray, band_R: NDArray) -> NDArray:
-    """Spheres per size band (as :func:`cempack.packing._kernels.band_of` assigns them, up to
+    """Spheres per size band (as :func:`cempack.packing._primitives.band_of` assigns them, up to
     rounding at the band edges, which only affects the work estimates)."""
     b = np.floor(np.log2(band_R[0] / rad)).astype(np.int64).clip(0, band_R.size - 1)
     return np.bincount(b, minlength=band_R.size)
@@ -113,7 +132,7 @@ def _search_grid(rad: NDArray, L: float) -> tuple[NDArray, NDArray, NDArray, NDA
 
     The cell size only sets how much work the search does, never which pairs it finds.
     Returns (band_R, band_cs, band_n, band_off, total number of cells)."""
-    band_R, _, band_n, _, _ = _bands(rad.max(), rad.min(), L)
+    band_R, _, band_n, _ = band_table(rad.max(), rad.min(), L)
     count = _band_counts(rad, band_R)
     by_count = np.floor(np.cbrt(np.maximum(count, 1) / CELL_OCCUPANCY)).astype(np.int64)
     band_n = np.clip(by_count, 1, band_n)
@@ -202,7 +221,7 @@ class _Fire:
         members, start, bnd = FK.cell_sort(
             self.pos, reach, band_R, band_cs, band_n, band_off, n_cells
         )
-        self.grid = (band_R, band_cs, band_n, band_off, start, members)
+        self.grid = FK.CellGrid(band_R, band_cs, band_n, band_off, start, members)
         self.off, self.nbr, self.guess = FK.verlet_pairs(
             self.pos,
             reach,
@@ -432,68 +451,74 @@ def _exact_check(p: NDArray, r: NDArray, L: float, periodic: bool) -> int:
 
 
 def pack_dense(
-    radii: NDArray,
+    radii: ArrayLike,
     box_edge: float,
     *,
-    boundary: str = "walls",
+    boundary: Boundary = "walls",
     seed: int = 0,
-    resolution: float | None = None,
-    start: Packing | None = None,
-    max_steps: int = 20_000,
-    keep_best: bool = False,
-    progress: Callable[[float, float], None] | None = None,
+    on_jam: Literal["raise", "stop"] = "raise",
     threads: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    max_steps: int = MAX_STEPS,
+    start: Packing | None = None,
 ) -> Packing:
-    """Dense packing of exactly these spheres (see the module docstring).
+    """Dense packing of exactly these spheres by FIRE minimisation (see the module docstring).
 
     Parameters
     ----------
-    radii : ndarray
+    radii : array_like
         Sphere radii (um).
     box_edge : float
         Edge of the cube (um).
     boundary : {'walls', 'periodic'}
+        Hard walls, or a periodic box (every diameter <= box_edge / 2).
     seed : int
         Seed of the start configuration; same seed, same packing.
-    resolution : float, optional
-        Accepted for the API's sake: dense positions are continuous (said in ``stats``).
-    start : Packing, optional
-        A packing of some of the spheres by the paper's placement (``auto`` mode): they
-        start where it put them, the others at the best of 16 uniform candidates.
-    max_steps : int
-        Budget of FIRE steps.
-    keep_best : bool
-        If the target is not reached, return the best overlap-free packing (all radii
-        scaled by the reported factor, ``jammed=True``) instead of raising.
-    progress : callable, optional
-        ``progress(fraction, max_overlap)``: solid fraction of the best overlap-free state so
-        far and the current largest relative overlap, about twice a second.
+    on_jam : {'raise', 'stop'}
+        If the target is not reached: ``raise`` a :class:`cempack.JammingError` giving the
+        fraction reached, or ``stop``: return the best overlap-free packing (all radii
+        scaled by the reported factor, ``jammed=True``).
     threads : int, optional
         numba threads (the packing does not depend on it).
+    progress : callable, optional
+        A progress callback; if it has a method ``dense(fraction, max_overlap)``, that is
+        called about twice a second with the solid fraction of the best overlap-free state
+        so far and the current largest relative overlap.
+    max_steps : int
+        Budget of FIRE steps.
+    start : Packing, optional
+        A packing of some of the spheres by the paper's placement (``auto``): they start
+        where it put them, the others at the best of :data:`N_CANDIDATES` uniform candidates.
+
+    Returns
+    -------
+    Packing
+        Continuous positions (``resolution`` None).
 
     Raises
     ------
     JammingError
-        The target was not reached: the message gives the fraction reached and why it gave
-        up.
+        The target was not reached and ``on_jam`` is ``raise``: the message gives the
+        fraction reached and why it gave up.
     """
-    from .engine import pack_spheres
-
-    r = np.asarray(radii, dtype=float).ravel()
-    L = float(box_edge)
-    periodic = boundary == "periodic"
+    r, L, periodic = check_spheres(radii, box_edge, boundary)
+    check_choice("on_jam", on_jam, ("raise", "stop"))
+    if isinstance(max_steps, bool) or int(max_steps) < 1:
+        raise CempackError(f"max_steps must be >= 1, got {max_steps!r}")
+    keep_best = on_jam == "stop"
+    dense_progress = getattr(progress, "dense", None)
     n = r.size
     order = np.argsort(-r, kind="stable")
     rad = r[order]
     target = float(np.sum(4 / 3 * np.pi * rad**3) / L**3)
-    n_threads = _thread_count(threads)
+    n_threads = thread_count(threads)
     t0 = time.perf_counter()
     pos = np.empty((n, 3))
     if start is None:
         # a random placement of the shrunk spheres at a solid fraction it reaches easily
         s0 = min(1.0, (0.25 / target) ** (1 / 3))
         while True:
-            first = pack_spheres(
+            first = pack_rsa(
                 rad * s0, L, boundary=boundary, seed=seed, on_jam="stop", threads=threads
             )
             if not first.jammed:
@@ -511,7 +536,8 @@ def pack_dense(
         pos[where[start.index]] = start.positions
         key = np.random.SeedSequence(seed).spawn(1)[0].generate_state(1, dtype=np.uint64)[0]
         rest = np.flatnonzero(~kept)
-        with _numba_threads(n_threads):
+        grid = linked_grid(rad.max(), rad.min(), L, n)
+        with numba_threads(n_threads):
             FK.insert_best_of(
                 pos,
                 rad,
@@ -521,7 +547,7 @@ def pack_dense(
                 N_CANDIDATES,
                 L,
                 periodic,
-                _bands(rad.max(), rad.min(), L),
+                grid,
                 BEST_OF_BATCH,
             )
     t_start = time.perf_counter() - t0
@@ -531,9 +557,9 @@ def pack_dense(
 
     if not periodic:  # hard walls for the inflated radii (a step only moves what is pushed)
         np.clip(pos, rad[:, None] * (1 + EPS), L - rad[:, None] * (1 + EPS), out=pos)
-    with _numba_threads(n_threads):
+    with numba_threads(n_threads):
         fire = _Fire(pos, rad * (1 + EPS), L, periodic)
-        res = fire.densest(EPS / 2, max_steps, progress, fraction)
+        res = fire.densest(EPS / 2, int(max_steps), dense_progress, fraction)
     complete = res["complete"]
     stats = {
         "algorithm": "dense" if start is None else "auto",
@@ -551,11 +577,6 @@ def pack_dense(
         "wall_time_s": time.perf_counter() - t0,
         "threads": n_threads,
     }
-    if resolution is not None:
-        stats["note"] = (
-            "dense packing positions are continuous (the lattice applies to the random "
-            "placement only)"
-        )
     if start is not None:
         stats["random_placement"] = start.stats
     if complete:
@@ -581,7 +602,7 @@ def pack_dense(
         stats.update(scale_reached=scale, fraction_reached=reached)
     if periodic:
         p = np.mod(p, L)
-    with _numba_threads(n_threads):
+    with numba_threads(n_threads):
         n_bad = _exact_check(p, out_r, L, periodic)
     if n_bad:  # cannot happen unless a kernel is wrong: never return such a packing
         raise CempackError(
@@ -599,7 +620,7 @@ def pack_dense(
             "n_placed": n,
             "n_requested": n,
             "message": "dense packing stopped below the target; every radius scaled by "
-            f"{stats['scale_reached']:.6f} to keep the best overlap-free packing (keep_best)",
+            f"{stats['scale_reached']:.6f} to keep the best overlap-free packing (on_jam 'stop')",
         }
     return Packing(
         positions=p,

@@ -1,14 +1,9 @@
-"""Compiled kernels of the random sequential placement (numba). No materials, no files.
+"""Compiled kernels of the paper's placement, random sequential addition largest first (numba).
 
-Data structures
----------------
-*Band grids* (the neighbour search). Spheres are sorted by size bands: band ``b`` holds radii
-in ``(R_b/2, R_b]`` with ``R_b = r_max / 2**b``, in a uniform grid of cells at least ``2 R_b``
-wide (head/next linked lists). A candidate of radius ``r`` meets sphere ``j`` of band ``b``
-only if their centres are closer than ``r + R_b``, so per band it visits at most 3 cells per
-axis when ``r <= R_b`` (always true when placing largest first). The cost per candidate is
-O(number of bands) = O(log(d_max/d_min)), not O((d_max/d_min)^3) as with one grid sized by
-the largest sphere.
+No materials, no files: spheres, a box and the bundles of :mod:`cempack.packing._primitives`
+(the size-band grid of placed spheres :class:`LinkedGrid`, the exclusion :class:`Voxels`).
+The specification they implement, and why they give the paper's distribution of packings, is
+docs/placement.md.
 
 *Exclusion voxels* (where a centre can still go). A voxel of side ``vs`` cannot hold the
 centre of a sphere of radius ``r`` if it lies inside the exclusion sphere of radius
@@ -25,7 +20,8 @@ entry uniformly in it, a point uniformly in the entry. Entries that keep failing
 over a superset of the free region followed by the exact overlap test is uniform over the
 free region. When no entry is left, no sphere of radius ``>= r_lo`` fits anywhere (jammed).
 
-Random numbers: splitmix64 on an explicit state, so a seed fixes the candidate stream.
+The box travels as ``box = (L, periodic, h)``: edge (um), periodic or walls, lattice spacing
+of the centres (0: continuous).
 """
 
 from __future__ import annotations
@@ -33,10 +29,22 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-# status codes returned by place_group
+from ._primitives import (
+    clearance,
+    counter_u01,
+    delta,
+    gather,
+    insert,
+    overlaps,
+    rand01,
+    randint,
+)
+
+# status codes returned by the place_group kernels
 OK = 0
 JAM_NO_ROOM = 1  # the free-region list is empty: provably no room for radius r_lo
 JAM_MAX_ATTEMPTS = 2  # one sphere used up max_attempts
+SWITCH = 3  # a sphere used up its blind draws; continue with free-region sampling
 
 # stats slots
 ST_ATTEMPTS = 0
@@ -47,156 +55,8 @@ ST_UNRESOLVED_VOLUME = 4  # volume of leaf cells dropped without proof of exclus
 ST_TRACKED_STARTS = 5
 N_STATS = 6
 
+#: Levels of free-region splitting below a voxel for continuous positions.
 MAX_DEPTH_CONTINUOUS = 6
-SPLIT_AFTER = 4
-
-
-@nb.njit(cache=True, inline="always")
-def _next_u64(state):
-    state[0] += np.uint64(0x9E3779B97F4A7C15)
-    z = state[0]
-    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-    return z ^ (z >> np.uint64(31))
-
-
-@nb.njit(cache=True, inline="always")
-def rand01(state):
-    """Uniform double in [0, 1) from the splitmix64 state."""
-    return float(_next_u64(state) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
-
-
-@nb.njit(cache=True, inline="always")
-def randint(state, n):
-    """Uniform integer in [0, n)."""
-    k = int(rand01(state) * n)
-    return k if k < n else n - 1
-
-
-@nb.njit(cache=True, inline="always")
-def _delta(a, b, L, periodic):
-    d = a - b
-    if periodic:
-        d -= L * np.floor(d / L + 0.5)
-    return d
-
-
-@nb.njit(cache=True)
-def _cell_range(x, reach, cs, n, periodic):
-    lo = int(np.floor((x - reach) / cs))
-    hi = int(np.floor((x + reach) / cs))
-    if periodic:
-        if hi - lo + 1 >= n:
-            return 0, n - 1, False
-        return lo, hi, True
-    if lo < 0:
-        lo = 0
-    if hi > n - 1:
-        hi = n - 1
-    return lo, hi, False
-
-
-@nb.njit(cache=True)
-def overlaps(
-    x, y, z, r, pos, rad, band_R, band_cs, band_n, band_off, band_count, head, nxt, L, periodic
-):
-    """True if a sphere (x, y, z, r) overlaps a placed one: distance < r + r_j."""
-    return (
-        clearance(
-            x,
-            y,
-            z,
-            r,
-            r,
-            pos,
-            rad,
-            band_R,
-            band_cs,
-            band_n,
-            band_off,
-            band_count,
-            head,
-            nxt,
-            L,
-            periodic,
-        )
-        < r
-    )
-
-
-@nb.njit(cache=True)
-def gather(
-    cx,
-    cy,
-    cz,
-    reach0,
-    buf,
-    pos,
-    band_R,
-    band_cs,
-    band_n,
-    band_off,
-    band_count,
-    head,
-    nxt,
-    L,
-    periodic,
-):
-    """Indices of spheres j with |c - x_j| <= reach0 + R_b on every axis, into ``buf``.
-
-    Returns (buffer, count); the buffer grows when full.
-    """
-    cnt = 0
-    for b in range(band_R.size):
-        if band_count[b] == 0:
-            continue
-        reach = reach0 + band_R[b]
-        cs = band_cs[b]
-        n = band_n[b]
-        off = band_off[b]
-        x0, x1, wx = _cell_range(cx, reach, cs, n, periodic)
-        y0, y1, wy = _cell_range(cy, reach, cs, n, periodic)
-        z0, z1, wz = _cell_range(cz, reach, cs, n, periodic)
-        for kz in range(z0, z1 + 1):
-            iz = kz % n if wz else kz
-            for ky in range(y0, y1 + 1):
-                iy = ky % n if wy else ky
-                for kx in range(x0, x1 + 1):
-                    ix = kx % n if wx else kx
-                    j = head[off + (iz * n + iy) * n + ix]
-                    while j >= 0:
-                        if cnt == buf.size:
-                            nb_ = np.empty(2 * buf.size, dtype=buf.dtype)
-                            nb_[: buf.size] = buf
-                            buf = nb_
-                        buf[cnt] = j
-                        cnt += 1
-                        j = nxt[j]
-    return buf, cnt
-
-
-@nb.njit(cache=True, inline="always")
-def band_of(r, band_R):
-    """Band b with R_b / 2 < r <= R_b (the last band takes anything smaller)."""
-    b = 0
-    while b < band_R.size - 1 and r <= 0.5 * band_R[b]:
-        b += 1
-    return b
-
-
-@nb.njit(cache=True)
-def insert(j, pos, rad, band_R, band_cs, band_n, band_off, band_count, head, nxt):
-    """Register placed sphere j in the grid of its size band."""
-    b = band_of(rad[j], band_R)
-    cs = band_cs[b]
-    n = band_n[b]
-    ix = min(max(int(pos[j, 0] / cs), 0), n - 1)
-    iy = min(max(int(pos[j, 1] / cs), 0), n - 1)
-    iz = min(max(int(pos[j, 2] / cs), 0), n - 1)
-    cell = band_off[b] + (iz * n + iy) * n + ix
-    nxt[j] = head[cell]
-    head[cell] = j
-    band_count[b] += 1
 
 
 #: Voxel slabs from which :func:`update_voxels` spreads over threads (a coarse sphere covers
@@ -205,14 +65,15 @@ PARALLEL_SLABS = 16
 
 
 @nb.njit(cache=True)
-def update_voxels(x, y, z, rj, r_now, vox_t, nv, vs, ext, L, periodic):
+def update_voxels(x, y, z, rj, r_now, vox, L, periodic):
     """Lower t[v] = min(t[v], farthest_corner(v) - r_j) where the voxel is excluded for r_now.
 
-    ``ext`` is the extent of the candidate set inside a voxel (``vs`` for continuous
+    ``vox.ext`` is the extent of the candidate set inside a voxel (``vs`` for continuous
     positions, ``vs - h`` for a lattice of spacing h). A sphere of radius r placed anywhere
     in voxel v overlaps j if r > t[v], whatever r; voxels farther than r_j + r_now are left
     alone (no sphere to come is larger than r_now).
     """
+    nv, vs = vox.nv, vox.vs
     R = rj + r_now
     lo_x = int(np.floor((x - R) / vs))
     hi_x = int(np.floor((x + R) / vs))
@@ -225,39 +86,40 @@ def update_voxels(x, y, z, rj, r_now, vox_t, nv, vs, ext, L, periodic):
         hi_x, hi_y, hi_z = min(hi_x, nv - 1), min(hi_y, nv - 1), min(hi_z, nv - 1)
     elif hi_x - lo_x + 1 > nv:
         lo_x, hi_x, lo_y, hi_y, lo_z, hi_z = 0, nv - 1, 0, nv - 1, 0, nv - 1
-    box = (lo_x, hi_x, lo_y, hi_y)
+    span = (lo_x, hi_x, lo_y, hi_y)
     if hi_z - lo_z + 1 >= PARALLEL_SLABS:
-        _voxel_slabs(x, y, z, rj, R, box, lo_z, hi_z, vox_t, nv, vs, ext, L, periodic)
+        _voxel_slabs(x, y, z, rj, R, span, lo_z, hi_z, vox, L, periodic)
     else:
         for kz in range(lo_z, hi_z + 1):
-            _voxel_slab(x, y, z, rj, R, box, kz, vox_t, nv, vs, ext, L, periodic)
+            _voxel_slab(x, y, z, rj, R, span, kz, vox, L, periodic)
 
 
 @nb.njit(cache=True, parallel=True)
-def _voxel_slabs(x, y, z, rj, R, box, lo_z, hi_z, vox_t, nv, vs, ext, L, periodic):
+def _voxel_slabs(x, y, z, rj, R, span, lo_z, hi_z, vox, L, periodic):
     """The slabs lo_z..hi_z of :func:`update_voxels` in parallel (each writes its own)."""
     for q in nb.prange(hi_z - lo_z + 1):
-        _voxel_slab(x, y, z, rj, R, box, lo_z + q, vox_t, nv, vs, ext, L, periodic)
+        _voxel_slab(x, y, z, rj, R, span, lo_z + q, vox, L, periodic)
 
 
 @nb.njit(cache=True, inline="always")
-def _voxel_slab(x, y, z, rj, R, box, kz, vox_t, nv, vs, ext, L, periodic):
-    lo_x, hi_x, lo_y, hi_y = box
+def _voxel_slab(x, y, z, rj, R, span, kz, vox, L, periodic):
+    lo_x, hi_x, lo_y, hi_y = span
+    vox_t, nv, vs, ext = vox
     half = 0.5 * ext
     R2 = R * R
     iz = kz % nv
-    dz = abs(_delta(iz * vs + half, z, L, periodic)) + half
+    dz = abs(delta(iz * vs + half, z, L, periodic)) + half
     if dz > R:
         return
     for ky in range(lo_y, hi_y + 1):
         iy = ky % nv
-        dy = abs(_delta(iy * vs + half, y, L, periodic)) + half
+        dy = abs(delta(iy * vs + half, y, L, periodic)) + half
         dyz = dy * dy + dz * dz
         if dyz > R2:
             continue
         for kx in range(lo_x, hi_x + 1):
             ix = kx % nv
-            dx = abs(_delta(ix * vs + half, x, L, periodic)) + half
+            dx = abs(delta(ix * vs + half, x, L, periodic)) + half
             d2 = dx * dx + dyz
             if d2 <= R2:
                 t = np.sqrt(d2) - rj
@@ -329,30 +191,13 @@ def _inside_allowed(o, ext, r_lo, L, periodic):
 
 
 @nb.njit(cache=True)
-def place_group(
-    pos,
-    rad,
-    start,
-    stop,
-    L,
-    periodic,
-    h,
-    band_R,
-    band_cs,
-    band_n,
-    band_off,
-    band_count,
-    head,
-    nxt,
-    state,
-    max_attempts,
-    stats,
-):
+def place_group(pos, rad, start, stop, box, grid, state, max_attempts, stats):
     """Place spheres start..stop-1 one by one by plain redraws (the paper's loop).
 
     Used when no voxel grid fits the box (free-region sampling impossible): each sphere gets
     uniform candidates until one fits or ``max_attempts`` are spent. Returns (placed, status).
     """
+    L, periodic, h = box
     placed = 0
     for i in range(start, stop):
         r = rad[i]
@@ -360,23 +205,7 @@ def place_group(
         for _ in range(max_attempts):
             stats[ST_ATTEMPTS] += 1
             x, y, z = _draw_blind(state, r, L, periodic, h)
-            if not overlaps(
-                x,
-                y,
-                z,
-                r,
-                pos,
-                rad,
-                band_R,
-                band_cs,
-                band_n,
-                band_off,
-                band_count,
-                head,
-                nxt,
-                L,
-                periodic,
-            ):
+            if not overlaps(x, y, z, r, pos, rad, grid, L, periodic):
                 found = True
                 break
         if not found:
@@ -384,13 +213,9 @@ def place_group(
         pos[i, 0] = x
         pos[i, 1] = y
         pos[i, 2] = z
-        insert(i, pos, rad, band_R, band_cs, band_n, band_off, band_count, head, nxt)
+        insert(i, pos, rad, grid)
         placed += 1
     return placed, OK
-
-
-# ---------------------------------------------------------------------- parallel blind phase
-SWITCH = 3  # status: a sphere used up its blind draws; continue with free-region sampling
 
 
 @nb.njit(cache=True, inline="always")
@@ -398,9 +223,9 @@ def _clear_of_batch(x, y, z, r, acc_idx, n_acc, pos, rad, L, periodic):
     """True if (x, y, z, r) overlaps none of the spheres accepted earlier in the batch."""
     for q in range(n_acc):
         j = acc_idx[q]
-        dx = _delta(x, pos[j, 0], L, periodic)
-        dy = _delta(y, pos[j, 1], L, periodic)
-        dz = _delta(z, pos[j, 2], L, periodic)
+        dx = delta(x, pos[j, 0], L, periodic)
+        dy = delta(y, pos[j, 1], L, periodic)
+        dz = delta(z, pos[j, 2], L, periodic)
         s = r + rad[j]
         if dx * dx + dy * dy + dz * dz < s * s:
             return False
@@ -408,24 +233,10 @@ def _clear_of_batch(x, y, z, r, acc_idx, n_acc, pos, rad, L, periodic):
 
 
 @nb.njit(cache=True, inline="always")
-def _counter_u01(key, t):
-    """Counter-based uniform in [0, 1): the t-th output of splitmix64 keyed by ``key``.
-
-    Candidate n uses outputs 3n, 3n + 1, 3n + 2, so any candidate can be drawn without the
-    ones before it: the stream is the same whatever the number of threads.
-    """
-    z = key + np.uint64(t + 1) * np.uint64(0x9E3779B97F4A7C15)
-    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-    z = z ^ (z >> np.uint64(31))
-    return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
-
-
-@nb.njit(cache=True, inline="always")
 def _counter_candidate(key, n, r, L, periodic, h):
-    u0 = _counter_u01(key, 3 * n)
-    u1 = _counter_u01(key, 3 * n + 1)
-    u2 = _counter_u01(key, 3 * n + 2)
+    u0 = counter_u01(key, 3 * n)
+    u1 = counter_u01(key, 3 * n + 1)
+    u2 = counter_u01(key, 3 * n + 2)
     if h > 0.0:
         if periodic:
             k0, m = 0, int(np.floor(L / h + 1e-9))
@@ -443,94 +254,13 @@ def _counter_candidate(key, n, r, L, periodic, h):
     return r + u0 * w, r + u1 * w, r + u2 * w
 
 
-@nb.njit(cache=True)
-def clearance(
-    x,
-    y,
-    z,
-    r_reach,
-    r_floor,
-    pos,
-    rad,
-    band_R,
-    band_cs,
-    band_n,
-    band_off,
-    band_count,
-    head,
-    nxt,
-    L,
-    periodic,
-):
-    """min_j (|x - x_j| - r_j) over placed spheres that could block a radius <= r_reach.
-
-    A sphere of radius r fits at x iff the clearance is >= r. The search stops with -inf as
-    soon as a sphere overlaps a sphere of radius ``r_floor`` there (then nothing the candidate
-    may serve fits; for ``r_floor = r_reach = r`` this is the exact overlap test
-    distance < r + r_j). Returns +inf when no sphere is within reach. Bands are searched
-    finest first: candidates that fail mostly fail on a near neighbour of their own size.
-    """
-    best = np.inf
-    for bb in range(band_R.size):
-        b = band_R.size - 1 - bb
-        if band_count[b] == 0:
-            continue
-        reach = r_reach + band_R[b]
-        cs = band_cs[b]
-        n = band_n[b]
-        off = band_off[b]
-        x0, x1, wx = _cell_range(x, reach, cs, n, periodic)
-        y0, y1, wy = _cell_range(y, reach, cs, n, periodic)
-        z0, z1, wz = _cell_range(z, reach, cs, n, periodic)
-        for cz in range(z0, z1 + 1):
-            iz = cz % n if wz else cz
-            for cy in range(y0, y1 + 1):
-                iy = cy % n if wy else cy
-                for cx in range(x0, x1 + 1):
-                    ix = cx % n if wx else cx
-                    j = head[off + (iz * n + iy) * n + ix]
-                    while j >= 0:
-                        dx = _delta(x, pos[j, 0], L, periodic)
-                        dy = _delta(y, pos[j, 1], L, periodic)
-                        dz = _delta(z, pos[j, 2], L, periodic)
-                        d2 = dx * dx + dy * dy + dz * dz
-                        s = r_floor + rad[j]
-                        if d2 < s * s:
-                            return -np.inf  # overlaps even the smallest radius it may serve
-                        s = r_reach + rad[j]
-                        if d2 < s * s:
-                            c = np.sqrt(d2) - rad[j]
-                            if c < best:
-                                best = c
-                        j = nxt[j]
-    return best
-
-
 @nb.njit(cache=True, parallel=True)
-def _pretest(
-    key,
-    n0,
-    nb_,
-    r_reach,
-    r_floor,
-    pos,
-    rad,
-    band_R,
-    band_cs,
-    band_n,
-    band_off,
-    band_count,
-    head,
-    nxt,
-    vox_t,
-    nv,
-    vs,
-    L,
-    periodic,
-    h,
-    cand,
-    clear,
-):
+def _pretest(key, n0, nb_, r_reach, r_floor, pos, rad, grid, vox, box, cand, clear):
+    """Blind candidates n0..n0 + nb_ - 1 of the counter stream ``key`` into ``cand``, and
+    their clearances (:func:`clearance`) into ``clear``, in parallel; a candidate in a voxel
+    excluded for ``r_floor`` gets -inf without a neighbour search."""
+    L, periodic, h = box
+    vox_t, nv, vs = vox.t, vox.nv, vox.vs
     for b in nb.prange(nb_):
         x, y, z = _counter_candidate(key, n0 + b, r_floor, L, periodic, h)
         cand[b, 0] = x
@@ -543,53 +273,11 @@ def _pretest(
             if vox_t[(vz * nv + vy) * nv + vx] <= r_floor:
                 clear[b] = -np.inf  # inside an exclusion sphere for every radius it may serve
                 continue
-        clear[b] = clearance(
-            x,
-            y,
-            z,
-            r_reach,
-            r_floor,
-            pos,
-            rad,
-            band_R,
-            band_cs,
-            band_n,
-            band_off,
-            band_count,
-            head,
-            nxt,
-            L,
-            periodic,
-        )
+        clear[b] = clearance(x, y, z, r_reach, r_floor, pos, rad, grid, L, periodic)
 
 
 @nb.njit(cache=True)
-def place_group_blind(
-    pos,
-    rad,
-    start,
-    stop,
-    r_lo,
-    L,
-    periodic,
-    h,
-    band_R,
-    band_cs,
-    band_n,
-    band_off,
-    band_count,
-    head,
-    nxt,
-    vox_t,
-    nv,
-    vs,
-    key,
-    counter,
-    max_attempts,
-    switch_fails,
-    stats,
-    batch_max,
-):
+def place_group_blind(pos, rad, start, stop, r_lo, box, grid, vox, key, counter, limits, stats):
     """Blind (uniform) draws for spheres start..stop-1, candidates tested in parallel.
 
     A batch of candidates from the counter stream is tested against the placed spheres in
@@ -598,7 +286,13 @@ def place_group_blind(
     earlier in the batch. This is exactly the sequential redraw loop, so the result does not
     depend on the number of threads. Returns (placed, status, index of the next sphere);
     status SWITCH means that sphere had ``switch_fails`` failed draws.
+
+    ``limits = (max_attempts, switch_fails, batch_max)``: candidates one sphere may use in
+    all, blind ones before free-region sampling, candidates tested at a time; ``counter[0]``
+    is the next candidate of the stream ``key``.
     """
+    L, periodic, h = box
+    max_attempts, switch_fails, batch_max = limits
     cand = np.empty((batch_max, 3))
     clear = np.empty(batch_max)
     acc_idx = np.empty(batch_max, dtype=np.int64)
@@ -618,30 +312,7 @@ def place_group_blind(
         # candidates are drawn for the smallest radius they may serve (the largest region);
         # those outside a larger sphere's region are rejected below, which keeps the draw
         # uniform over each sphere's own region
-        _pretest(
-            key,
-            n0,
-            nb_,
-            r_reach,
-            r_floor,
-            pos,
-            rad,
-            band_R,
-            band_cs,
-            band_n,
-            band_off,
-            band_count,
-            head,
-            nxt,
-            vox_t,
-            nv,
-            vs,
-            L,
-            periodic,
-            h,
-            cand,
-            clear,
-        )
+        _pretest(key, n0, nb_, r_reach, r_floor, pos, rad, grid, vox, box, cand, clear)
         n_acc = 0
         used = 0
         for b in range(nb_):
@@ -659,11 +330,9 @@ def place_group_blind(
                 pos[i, 0] = x
                 pos[i, 1] = y
                 pos[i, 2] = z
-                insert(i, pos, rad, band_R, band_cs, band_n, band_off, band_count, head, nxt)
-                if nv > 0:
-                    update_voxels(
-                        x, y, z, r, r_lo, vox_t, nv, vs, vs - h if h > 0.0 else vs, L, periodic
-                    )
+                insert(i, pos, rad, grid)
+                if vox.nv > 0:
+                    update_voxels(x, y, z, r, r_lo, vox, L, periodic)
                 acc_idx[n_acc] = i
                 n_acc += 1
                 placed += 1
@@ -683,72 +352,16 @@ def place_group_blind(
 
 
 @nb.njit(cache=True, parallel=True)
-def _pretest_points(
-    cand,
-    nb_,
-    r_reach,
-    r_floor,
-    pos,
-    rad,
-    band_R,
-    band_cs,
-    band_n,
-    band_off,
-    band_count,
-    head,
-    nxt,
-    L,
-    periodic,
-    clear,
-):
+def _pretest_points(cand, nb_, r_reach, r_floor, pos, rad, grid, L, periodic, clear):
+    """Clearances (:func:`clearance`) of the points ``cand[:nb_]`` into ``clear``, in
+    parallel."""
     for b in nb.prange(nb_):
-        clear[b] = clearance(
-            cand[b, 0],
-            cand[b, 1],
-            cand[b, 2],
-            r_reach,
-            r_floor,
-            pos,
-            rad,
-            band_R,
-            band_cs,
-            band_n,
-            band_off,
-            band_count,
-            head,
-            nxt,
-            L,
-            periodic,
-        )
+        x, y, z = cand[b, 0], cand[b, 1], cand[b, 2]
+        clear[b] = clearance(x, y, z, r_reach, r_floor, pos, rad, grid, L, periodic)
 
 
 @nb.njit(cache=True)
-def place_group_tracked(
-    pos,
-    rad,
-    start,
-    stop,
-    r_lo,
-    L,
-    periodic,
-    h,
-    band_R,
-    band_cs,
-    band_n,
-    band_off,
-    band_count,
-    head,
-    nxt,
-    vox_t,
-    nv,
-    vs,
-    depth,
-    state,
-    max_attempts,
-    stats,
-    split_after,
-    batch_max,
-):
+def place_group_tracked(pos, rad, start, stop, r_lo, box, grid, vox, depth, state, limits, stats):
     """Free-region sampling for spheres start..stop-1, candidates tested in parallel.
 
     The voxels not excluded for ``r_lo`` are listed; each batch draws candidates from the
@@ -758,7 +371,14 @@ def place_group_tracked(
     found excluded are dropped, entries that keep failing are split). Every candidate is
     uniform over a superset of the free region at the time it is used, so the placement stays
     exact; the draws are sequential, so the result does not depend on the number of threads.
+
+    ``depth``: levels of splitting below a voxel; ``limits = (max_attempts, split_after,
+    batch_max)``: candidates one sphere may use, failed draws in an entry before it is split,
+    candidates tested at a time; ``state``: the splitmix64 state of the draws.
     """
+    L, periodic, h = box
+    max_attempts, split_after, batch_max = limits
+    vox_t, nv, vs = vox.t, vox.nv, vox.vs
     n_levels = depth + 1
     codes = np.empty((n_levels, 16), dtype=np.int64)
     fails = np.zeros((n_levels, 16), dtype=np.int32)
@@ -850,24 +470,7 @@ def place_group_tracked(
             nd += 1
         # 2. test against the placed spheres in parallel
         r_floor = rad[min(i + nd - 1, stop - 1)] if nd > 0 else rad[i]
-        _pretest_points(
-            cand,
-            nd,
-            rad[i],
-            r_floor,
-            pos,
-            rad,
-            band_R,
-            band_cs,
-            band_n,
-            band_off,
-            band_count,
-            head,
-            nxt,
-            L,
-            periodic,
-            clear,
-        )
+        _pretest_points(cand, nd, rad[i], r_floor, pos, rad, grid, L, periodic, clear)
         # 3. hand out in draw order
         n_acc = 0
         used = 0
@@ -892,8 +495,8 @@ def place_group_tracked(
                 pos[i, 0] = x
                 pos[i, 1] = y
                 pos[i, 2] = z
-                insert(i, pos, rad, band_R, band_cs, band_n, band_off, band_count, head, nxt)
-                update_voxels(x, y, z, r, r_lo, vox_t, nv, vs, ext[0], L, periodic)
+                insert(i, pos, rad, grid)
+                update_voxels(x, y, z, r, r_lo, vox, L, periodic)
                 acc_idx[n_acc] = i
                 n_acc += 1
                 placed += 1
@@ -909,23 +512,7 @@ def place_group_tracked(
             split = False
             if leaf and h > 0.0:
                 # one lattice point: drop it once it is excluded for r_lo (exact)
-                drop = overlaps(
-                    x,
-                    y,
-                    z,
-                    r_lo,
-                    pos,
-                    rad,
-                    band_R,
-                    band_cs,
-                    band_n,
-                    band_off,
-                    band_count,
-                    head,
-                    nxt,
-                    L,
-                    periodic,
-                )
+                drop = overlaps(x, y, z, r_lo, pos, rad, grid, L, periodic)
             elif leaf:
                 if fails[lv, k] >= split_after:
                     drop = True
@@ -956,23 +543,11 @@ def place_group_tracked(
             cs = 0.5 * s
             ce = cs - h if h > 0.0 else cs
             hc = 0.5 * ce
-            buf, nbuf = gather(
-                ix * s + 0.5 * cs + hc,
-                iy * s + 0.5 * cs + hc,
-                iz * s + 0.5 * cs + hc,
-                r_lo,
-                buf,
-                pos,
-                band_R,
-                band_cs,
-                band_n,
-                band_off,
-                band_count,
-                head,
-                nxt,
-                L,
-                periodic,
-            )
+            # the placed spheres near the eight children
+            cx = ix * s + 0.5 * cs + hc
+            cy = iy * s + 0.5 * cs + hc
+            cz = iz * s + 0.5 * cs + hc
+            buf, nbuf = gather(cx, cy, cz, r_lo, buf, pos, grid, L, periodic)
             for c in range(8):
                 jx = 2 * ix + (c & 1)
                 jy = 2 * iy + ((c >> 1) & 1)
@@ -988,9 +563,9 @@ def place_group_tracked(
                 excluded = False
                 for t in range(nbuf):
                     j = buf[t]
-                    dx = abs(_delta(qx, pos[j, 0], L, periodic)) + hc
-                    dy = abs(_delta(qy, pos[j, 1], L, periodic)) + hc
-                    dz = abs(_delta(qz, pos[j, 2], L, periodic)) + hc
+                    dx = abs(delta(qx, pos[j, 0], L, periodic)) + hc
+                    dy = abs(delta(qy, pos[j, 1], L, periodic)) + hc
+                    dz = abs(delta(qz, pos[j, 2], L, periodic)) + hc
                     sr = r_lo + rad[j]
                     if dx * dx + dy * dy + dz * dz <= sr * sr:
                         excluded = True

@@ -1,0 +1,334 @@
+"""The paper's placement: random sequential addition of spheres, largest first (paper,
+section 7; specification in docs/placement.md).
+
+:func:`pack_rsa` places spheres one by one, largest first, each at a uniformly random centre
+(optionally on a lattice, the paper uses 1 um) in a cubic container, redrawing any candidate
+that overlaps a placed sphere (centre distance < r_i + r_j). That is the paper's algorithm;
+the compiled kernels (:mod:`cempack.packing._rsa_kernels`) give the same distribution of
+packings, only faster: a size-banded grid makes each candidate cost O(log(d_max/d_min))
+instead of growing with the size ratio, and once blind draws keep failing they draw
+candidates only where a centre can still go, which also detects when no room is left.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import replace
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..errors import CempackError, JammingError
+from . import _rsa_kernels as K
+from ._primitives import Voxels
+from .core import (
+    MAX_GRID_AXIS,
+    Boundary,
+    Packing,
+    check_choice,
+    check_spheres,
+    linked_grid,
+    numba_threads,
+    seed_state,
+    thread_count,
+)
+
+__all__ = ["pack_rsa", "OPTIONS"]
+
+#: Options :func:`pack_rsa` takes beyond those of every algorithm (see
+#: :func:`cempack.packing.pack_spheres`).
+OPTIONS = ("resolution", "max_attempts", "tracking", "group_ratio", "chunk")
+
+#: Blind draws for one sphere before switching to free-region sampling.
+SWITCH_FAILS = 2000
+#: Voxels per axis of the grid of exclusion bounds (:func:`voxel_grid`): at most
+#: MAX_GRID_AXIS, or up to MAX_VOXEL_AXIS (512**3 float32: 0.5 GB) with up to
+#: VOXELS_PER_SPHERE voxels per sphere. Finer voxels reject more blind draws without a
+#: neighbour search: for a 2e6-sphere paste at d_min 3 um (2 um voxels instead of 4 um) the
+#: paper's placement took 28 instead of 43 s, with the same result (docs/dense.md).
+MAX_VOXEL_AXIS, VOXELS_PER_SPHERE = 512, 128
+#: Largest batch of candidates tested in parallel.
+BATCH_MAX = 4096
+#: Failed draws in a free-region entry before it is split in 8.
+SPLIT_AFTER = 4
+#: Default candidates allowed for one sphere.
+MAX_ATTEMPTS = 1_000_000
+
+
+def check_lattice(resolution: float | None, r_max: float, L: float, periodic: bool) -> float:
+    """The lattice spacing h of the centres (0.0 for continuous positions), checked.
+
+    Parameters
+    ----------
+    resolution : float or None
+        Lattice spacing (um), positive; on a periodic box ``L / resolution`` must be whole.
+    r_max : float
+        Largest radius (um): some lattice point must be at least r_max from every wall.
+    L : float
+        Box edge (um).
+    periodic : bool
+        Periodic box or walls.
+
+    Returns
+    -------
+    float
+    """
+    if resolution is None:
+        return 0.0
+    if isinstance(resolution, bool):
+        raise CempackError(f"resolution must be a lattice spacing in um, got {resolution!r}")
+    h = float(resolution)
+    if not (math.isfinite(h) and h > 0):
+        raise CempackError(
+            f"resolution must be a positive lattice spacing in um, got {resolution!r}"
+        )
+    if periodic and abs(L / h - round(L / h)) > 1e-9:
+        raise CempackError(
+            f"a periodic lattice needs box_edge/resolution to be whole, got {L:g}/{h:g}"
+        )
+    if not periodic and math.ceil(r_max / h - 1e-9) * h > L - r_max + 1e-9:
+        raise CempackError(
+            f"no lattice point of spacing {h:g} um is at least "
+            f"{r_max:g} um from every wall of a {L:g} um box"
+        )
+    return h
+
+
+def voxel_grid(
+    L: float, r_min: float, h: float, periodic: bool, n: int = 0
+) -> tuple[int, float, int]:
+    """Voxel grid of exclusion bounds, for blind draws and free-region tracking, for ``n``
+    spheres of smallest radius ``r_min`` (um) in a box of edge ``L`` (um), lattice ``h``.
+
+    Returns
+    -------
+    nv : int
+        Voxels per axis (0: the lattice admits no grid that fits; blind draws only).
+    vs : float
+        Voxel size (um).
+    depth : int
+        Levels of splitting below a voxel (down to one lattice point, or
+        ``MAX_DEPTH_CONTINUOUS`` for continuous positions).
+    """
+    axis = min(MAX_VOXEL_AXIS, max(MAX_GRID_AXIS, int(np.cbrt(VOXELS_PER_SPHERE * n))))
+    target = max(r_min, L / axis)
+    if h <= 0:
+        nv = int(L // target) if periodic else int(math.ceil(L / target))
+        nv = max(1, min(nv, axis))
+        vs = L / nv if periodic else target
+        if not periodic:
+            nv = int(math.ceil(L / vs))
+        return nv, vs, K.MAX_DEPTH_CONTINUOUS
+    k = max(0, int(math.ceil(math.log2(target / h))))
+    if periodic:
+        m = round(L / h)
+        while k > 0 and m % (2**k):
+            k -= 1
+    vs = h * 2**k
+    nv = round(L / vs) if periodic else int(math.ceil(L / vs))
+    if nv > MAX_VOXEL_AXIS:
+        return 0, vs, k  # too fine to track: blind draws only
+    return nv, vs, k
+
+
+def _groups(rad: NDArray, ratio: float, chunk: int) -> list[tuple[int, int]]:
+    """Consecutive runs of the sorted radii within a factor ``ratio``, at most ``chunk`` long."""
+    out = []
+    i, n = 0, rad.size
+    while i < n:
+        j = i + 1
+        lim = rad[i] / ratio
+        while j < n and rad[j] >= lim and j - i < chunk:
+            j += 1
+        out.append((i, j))
+        i = j
+    return out
+
+
+def pack_rsa(
+    radii: ArrayLike,
+    box_edge: float,
+    *,
+    boundary: Boundary = "walls",
+    seed: int = 0,
+    on_jam: Literal["raise", "stop", "defer"] = "raise",
+    threads: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    resolution: float | None = None,
+    max_attempts: int = MAX_ATTEMPTS,
+    tracking: bool = True,
+    group_ratio: float = 1.05,
+    chunk: int = 200_000,
+) -> Packing:
+    """Place spheres largest first at uniformly random non-overlapping positions (the paper).
+
+    Parameters
+    ----------
+    radii : array_like
+        Sphere radii in um (any order; placed largest first, ties in input order).
+    box_edge : float
+        Edge of the cubic container in um (the paper: 1000, twice the largest diameter).
+    boundary : {'walls', 'periodic'}
+        ``walls``: each centre at least its radius from every face (the paper).
+        ``periodic``: minimum-image overlap test, no wall effect; needs every diameter
+        <= box_edge / 2.
+    seed : int
+        Seed of the candidate stream; same seed, same packing.
+    on_jam : {'raise', 'stop', 'defer'}
+        ``raise``: :class:`cempack.JammingError` naming the sphere, the number placed and
+        the packing fraction reached. ``stop``: return what was placed, ``jammed=True``.
+        ``defer``: leave out the rest of a size group that jams and go on with the smaller
+        spheres (``jam['deferred_groups']`` gives the count and diameter range of each
+        left-out group; the left-out spheres are those not in ``index``). This is what
+        ``auto`` does before the dense algorithm takes the left-out spheres.
+    threads : int, optional
+        Threads testing candidates in parallel (default: numba's, i.e. ``NUMBA_NUM_THREADS``
+        or all cores). The packing is the same for any number of threads.
+    progress : callable, optional
+        ``progress(n_done, n_total)`` called between groups of spheres.
+    resolution : float, optional
+        Lattice spacing of the centres in um (the paper: 1 um); continuous if None.
+    max_attempts : int
+        Candidates allowed for one sphere before giving up.
+    tracking : bool
+        Free-region sampling once blind draws keep failing (default). ``False`` is the
+        paper's plain redraw loop: same distribution, but it can only give up by
+        ``max_attempts``.
+    group_ratio, chunk : float, int
+        Spheres within a radius ratio ``group_ratio`` (and at most ``chunk`` of them) share
+        one free-region list.
+
+    Returns
+    -------
+    Packing
+
+    Examples
+    --------
+    >>> p = pack_rsa([5.0] * 20 + [2.0] * 50, 60.0, seed=1)
+    >>> p.n, round(p.packing_fraction, 4)
+    (70, 0.0562)
+    """
+    r, L, periodic = check_spheres(radii, box_edge, boundary)
+    check_choice("on_jam", on_jam, ("raise", "stop", "defer"))
+    h = check_lattice(resolution, float(r.max()), L, periodic)
+    if isinstance(max_attempts, bool) or int(max_attempts) < 1:
+        raise CempackError(f"max_attempts must be >= 1, got {max_attempts!r}")
+    n_threads = thread_count(threads)
+    order = np.argsort(-r, kind="stable")
+    rad = np.ascontiguousarray(r[order])
+    n = rad.size
+    pos = np.zeros((n, 3))
+    grid = linked_grid(rad[0], rad[-1], L, n)
+    nv, vs, depth = voxel_grid(L, rad[-1], h, periodic, n) if tracking else (0, 1.0, 0)
+    vox = Voxels(
+        np.full(max(nv, 1) ** 3 if nv else 1, np.inf, dtype=np.float32),
+        nv,
+        vs,
+        vs - h if h > 0.0 else vs,
+    )
+    box = (L, periodic, h)
+    state = seed_state(seed)
+    key = seed_state(seed + 0x5EED)[0]
+    counter = np.zeros(1, dtype=np.int64)
+    stats = np.zeros(K.N_STATS)
+    switch = SWITCH_FAILS if tracking else int(max_attempts) + 1
+    t0 = time.perf_counter()
+    placed = 0
+    status = K.OK
+    first_status, first_fail = K.OK, -1
+    deferred: list[tuple[int, int]] = []
+    with numba_threads(n_threads):
+        for start, stop in _groups(rad, group_ratio, chunk):
+            r_lo = float(rad[stop - 1])
+            blind = (int(max_attempts), switch, BATCH_MAX)
+            k, status, nxt_i = K.place_group_blind(
+                pos, rad, start, stop, r_lo, box, grid, vox, key, counter, blind, stats
+            )
+            placed += k
+            fail = nxt_i
+            if status == K.SWITCH:
+                # free-region sampling for the rest of the group
+                if nv > 0:
+                    limits = (int(max_attempts), SPLIT_AFTER, BATCH_MAX)
+                    k, status = K.place_group_tracked(
+                        pos, rad, nxt_i, stop, r_lo, box, grid, vox, depth, state, limits, stats
+                    )
+                else:  # no voxel grid fits: sequential blind draws until max_attempts
+                    k, status = K.place_group(
+                        pos, rad, nxt_i, stop, box, grid, state, int(max_attempts), stats
+                    )
+                placed += k
+                fail = nxt_i + k
+            if progress is not None:
+                progress(placed, n)
+            if status != K.OK:
+                if first_status == K.OK:
+                    first_status, first_fail = status, fail
+                if on_jam != "defer":
+                    break
+                deferred.append((fail, stop))
+                status = K.OK
+    wall = time.perf_counter() - t0
+    st = {
+        "algorithm": "rsa",
+        "attempts": int(stats[K.ST_ATTEMPTS]),
+        "attempts_per_sphere": float(stats[K.ST_ATTEMPTS]) / max(placed, 1),
+        "tracked_attempts": int(stats[K.ST_TRACKED_ATTEMPTS]),
+        "tracked_starts": int(stats[K.ST_TRACKED_STARTS]),
+        "tracked_voxels_listed": int(stats[K.ST_TRACKED_ENTRIES]),
+        "splits": int(stats[K.ST_SPLITS]),
+        "unresolved_volume_um3": float(stats[K.ST_UNRESOLVED_VOLUME]),
+        "voxel_size_um": vs if nv else None,
+        "n_bands": int(grid.band_R.size),
+        "wall_time_s": wall,
+        "threads": n_threads,
+    }
+    keep = np.zeros(n, dtype=bool)
+    keep[: first_fail if first_status != K.OK and on_jam != "defer" else n] = True
+    for a, b in deferred:
+        keep[a:b] = False
+    packing = Packing(
+        positions=pos[keep],
+        radii=rad[keep],
+        index=order[keep].astype(np.int64),
+        box_edge=L,
+        boundary=boundary,
+        resolution=None if resolution is None else h,
+        seed=int(seed),
+        n_requested=int(n),
+        stats=st,
+    )
+    if first_status == K.OK:
+        return packing
+    f = first_fail
+    criterion = (
+        f"no room left anywhere for radius {rad[f]:g} um (free-region search exhausted)"
+        if first_status == K.JAM_NO_ROOM
+        else f"{int(max_attempts):,} candidates for one sphere all overlapped (max_attempts)"
+    )
+    jam = {
+        "sphere": int(f),
+        "radius_um": float(rad[f]),
+        "diameter_um": float(2 * rad[f]),
+        "n_placed": int(packing.n),
+        "n_requested": int(n),
+        "packing_fraction_reached": packing.packing_fraction,
+        "requested_packing_fraction": float(np.sum(4 / 3 * np.pi * rad**3) / L**3),
+        "criterion": "no_room" if first_status == K.JAM_NO_ROOM else "max_attempts",
+        "message": criterion,
+    }
+    if on_jam == "defer":  # the left-out spheres: those not in packing.index
+        jam["deferred_groups"] = [
+            {"n": b - a, "diameter_um": [float(2 * rad[b - 1]), float(2 * rad[a])]}
+            for a, b in deferred
+        ]
+    if on_jam == "raise":
+        raise JammingError(
+            f"placement jammed at spheres of diameter {2 * rad[f]:g} um: {f:,} of "
+            f"{n:,} placed, packing fraction {packing.packing_fraction:.4f} of "
+            f"{jam['requested_packing_fraction']:.4f} requested; {criterion}"
+        )
+    return replace(packing, jammed=True, jam=jam)
