@@ -8,7 +8,7 @@ import pytest
 from cempack.compaction import fit_compaction, read_compaction
 from cempack.errors import CempackError
 from cempack.paper import PAPER_R2, strength_regressions
-from cempack.stats import linear_fit
+from cempack.strength import linear_fit
 
 from .conftest import EXAMPLES
 

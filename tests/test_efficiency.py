@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
+from cempack.config import OptimizePCSpec
 from cempack.efficiency import (
-    OptimizePCSpec,
     optimize_pc,
     pc_number_per_volume,
     predicted_spacing,

@@ -96,10 +96,10 @@ def test_seed_option_overrides_and_reproduces(run_cli, small_config, tmp_path):
 
 
 def test_labels_follow_the_population(small_config):
-    from cempack.pipeline import run_pack
+    from cempack.pipeline import pack_options, run_pack
 
     spec, mix, _ = load_pack_config(small_config())
-    run = run_pack(spec, mix)
+    run = run_pack(mix, **pack_options(spec))
     cls = run.population.class_index[run.packing.index]
     for k in range(run.population.counts.shape[0]):
         got = np.bincount(run.material[cls == k], minlength=2)
@@ -150,7 +150,7 @@ def test_run_writes_everything_and_spacing_matches_the_file(run_cli, small_confi
     sp = summary["spacing"]
     assert sp["n_particles"] == pc.shape[0] and sp["k"] == 20
     assert sp["mean_um"] == pytest.approx(ref.mean) and sp["std_um"] == pytest.approx(ref.std)
-    assert sp["guarded"]["mean"] == pytest.approx(ref.guarded["mean"])
+    assert sp["guarded"]["mean_um"] == pytest.approx(ref.guarded["mean_um"])
     assert sum(c["n_particles"] for c in sp["per_class"]) == pc.shape[0]
     # cempack spacing on the folder recomputes the same numbers (k given again)
     code, stdout, err = run_cli("spacing", out, "--k", "20", "--json")

@@ -79,12 +79,12 @@ def _auto_walls():
 
 
 def _paper_paste():
-    from cempack.paper import load_paper_materials, paper_mix, paper_pack_spec, paper_pastes
+    from cempack.paper import load_paper_materials, paper_mix, paper_pack_options, paper_pastes
     from cempack.pipeline import run_pack
 
     paste = paper_pastes()[0]
-    spec = paper_pack_spec(paste, seed=0, box_edge=150.0)
-    run = run_pack(spec, paper_mix(paste, load_paper_materials()))
+    opts = paper_pack_options(paste, seed=0, box_edge=150.0)
+    run = run_pack(paper_mix(paste, load_paper_materials()), **opts)
     return _hash(run.packing, run.material, run.is_pc)
 
 

@@ -34,7 +34,7 @@ def test_against_brute_force(periodic):
         wall = np.minimum(x.min(axis=1), (L - x).min(axis=1))
         keep = wall >= ref[:, -1]
         assert res.n_guarded == keep.sum() > 0
-        assert res.guarded["mean"] == pytest.approx(ref[keep].mean(), rel=1e-12)
+        assert res.guarded["mean_um"] == pytest.approx(ref[keep].mean(), rel=1e-12)
 
 
 def test_surface_gaps():
@@ -79,7 +79,7 @@ def test_walls_bias_and_guard_zone():
     res = knn_spacing(rng.random((n, 3)) * L, k, box_edge=L, periodic=False)
     base = poisson_mean_knn_distance(n / L**3, k)
     assert res.mean > 1.02 * base
-    assert res.guarded["mean"] == pytest.approx(base, rel=0.01)
+    assert res.guarded["mean_um"] == pytest.approx(base, rel=0.01)
     assert 0 < res.n_guarded < n
 
 
@@ -90,7 +90,7 @@ def test_per_class_and_cross():
     res = knn_spacing(x, 10, box_edge=30.0, periodic=True, classes=cls)
     assert sum(c["n_particles"] for c in res.per_class) == 600
     w = np.array([c["n_particles"] for c in res.per_class])
-    assert np.average([c["mean"] for c in res.per_class], weights=w) == pytest.approx(res.mean)
+    assert np.average([c["mean_um"] for c in res.per_class], weights=w) == pytest.approx(res.mean)
     y = rng.random((900, 3)) * 30
     cross = knn_cross_spacing(x, y, 10, box_edge=30.0, periodic=True)
     d = x[:, None] - y[None]

@@ -123,9 +123,9 @@ def test_sweep_on_a_cluster_survives_a_killed_worker_and_resumes(cluster, sweep_
 
     res = run_sweep(spec, base, out, scheduler=address, on_result=kill_one)
     assert killed and workers[0].poll() is not None
-    assert res["n_tasks"] == 7 and not res["missing"]
+    assert res.n_tasks == 7 and not res.missing
     # a failing task (its config does not exist) is recorded, the others complete
-    assert res["n_ok"] == 6 and res["n_failed"] == 1
+    assert res.n_ok == 6 and res.n_failed == 1
     table = pq.read_table(out / "results.parquet").to_pylist()
     assert len(table) == 7
     bad = [r for r in table if r["status"] != "ok"]
@@ -133,7 +133,7 @@ def test_sweep_on_a_cluster_survives_a_killed_worker_and_resumes(cluster, sweep_
     ok = [r for r in table if r["status"] == "ok"]
     assert sorted(r["seed"] for r in ok) == [0, 1, 2, 3, 4, 5]
     assert all(r["n_placed"] == r["n_requested"] and r["box_edge_um"] == 160.0 for r in ok)
-    assert all(0.8 < r["ratio_to_baseline"] < 1.3 for r in ok)
+    assert all(0.8 < r["spacing_ratio_to_baseline"] < 1.3 for r in ok)
     # same seed -> same packing -> same spacing, whichever worker ran it
     rerun = run_sweep(spec, base, tmp_path / "again", scheduler="serial")
     again = {
@@ -141,10 +141,10 @@ def test_sweep_on_a_cluster_survives_a_killed_worker_and_resumes(cluster, sweep_
     }
     for r in ok:
         assert again[r["task_id"]]["spacing_mean_um"] == r["spacing_mean_um"]
-    assert rerun["n_ok"] == 6
+    assert rerun.n_ok == 6
     # running the same sweep again skips what is done (and retries the failed task)
     res2 = run_sweep(spec, base, out, scheduler="serial")
-    assert res2["n_skipped"] == 6 and res2["n_run"] == 1
+    assert res2.n_skipped == 6 and res2.n_run == 1
 
 
 def test_interrupted_sweep_keeps_finished_results(sweep_file, tmp_path):
@@ -158,11 +158,11 @@ def test_interrupted_sweep_keeps_finished_results(sweep_file, tmp_path):
             raise KeyboardInterrupt
 
     res = run_sweep(spec, base, out, scheduler="serial", on_result=stop_after_two)
-    assert res["interrupted"] and len(res["missing"]) == 5
+    assert res.interrupted and len(res.missing) == 5
     assert len(pq.read_table(out / "results.parquet")) == 2
     assert len(list((out / "particles").glob("*.parquet"))) == 2
     res = run_sweep(spec, base, out, scheduler="serial")
-    assert res["n_skipped"] == 2 and not res["missing"]
+    assert res.n_skipped == 2 and not res.missing
 
 
 def test_sweep_file_errors(run_cli, tmp_path):

@@ -8,7 +8,7 @@ The public API follows the pipeline (PSD -> mix -> CPM / paste -> statistics):
 * :mod:`cempack.optimize` - combination grids and optimisation of blends.
 * :mod:`cempack.paste` - paste design per m3.
 * :mod:`cempack.compaction` - experimental packing density (compaction test).
-* :mod:`cempack.stats` - strength regressions.
+* :mod:`cempack.strength` - strength regressions on spacing, w/c or packing density.
 * :mod:`cempack.population` - mix + PD + box -> particles per size class; PC labels.
 * :mod:`cempack.packing` - :func:`pack_spheres`, the paper's placement, compiled.
 * :mod:`cempack.spacing` - :func:`knn_spacing`, k-NN PC spacing and baselines.
@@ -18,19 +18,13 @@ The public API follows the pipeline (PSD -> mix -> CPM / paste -> statistics):
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
-
+from ._version import __version__
 from .errors import CempackError, ConfigError, JammingError, PSDError
 from .materials import Material, Mix
 from .packing import pack_spheres, verify_packing
 from .pipeline import Result, run
 from .psd import PSD, read_psd
 from .spacing import knn_spacing
-
-try:
-    __version__ = version("cempack")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0.0.0+unknown"
 
 __all__ = [
     "pack_spheres",

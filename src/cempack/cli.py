@@ -18,6 +18,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from .errors import CempackError
+from .spacing.statistics import K_NEIGHBOURS
 
 app = typer.Typer(
     name="cempack",
@@ -36,6 +37,14 @@ ThreadsOpt = Annotated[
     int | None,
     typer.Option(help="Threads for the placement (default: NUMBA_NUM_THREADS or all cores)."),
 ]
+
+
+def _use_agg() -> None:
+    """Figures from the command line go to files: the Agg backend (the library never chooses
+    one, so that notebooks keep theirs)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
 
 
 def _emit_json(data: Any) -> None:
@@ -110,9 +119,7 @@ def psd_cmd(
         tr = psd.truncate(d_min=d_min)
         res["truncation"] = {"d_min_um": d_min, "removed_below": tr.removed_below, "kept": tr.kept}
     if plot is not None:
-        import matplotlib
-
-        matplotlib.use("Agg")
+        _use_agg()
         ax = psd.plot(d_min=d_min)
         ax.figure.savefig(plot, dpi=120)
         res["plot"] = str(plot)
@@ -233,9 +240,7 @@ def optimize_cmd(
             classes_per_decade=spec.classes_per_decade,
         ).to_dict()
     if plot is not None:
-        import matplotlib
-
-        matplotlib.use("Agg")
+        _use_agg()
         ax = grid.plot()
         ax.figure.savefig(plot, dpi=120, bbox_inches="tight")
         res["plot"] = str(plot)
@@ -301,9 +306,7 @@ def pd_exp_cmd(
     fit = read_compaction(data)
     res = fit.to_dict()
     if plot is not None:
-        import matplotlib
-
-        matplotlib.use("Agg")
+        _use_agg()
         ax = fit.plot()
         ax.figure.savefig(plot, dpi=120, bbox_inches="tight")
     if json_:
@@ -330,16 +333,14 @@ def fit_cmd(
 ) -> None:
     """Linear regression of strength on a metric, with R2 and standard errors."""
     from .io import numeric_column, read_table
-    from .stats import linear_fit
+    from .strength import linear_fit
 
     table = read_table(data)
     xs = numeric_column(table, x, str(data))
     ys = numeric_column(table, y, str(data))
     fit = linear_fit(xs, ys, x, y)
     if plot is not None:
-        import matplotlib
-
-        matplotlib.use("Agg")
+        _use_agg()
         ax = fit.plot(xs, ys)
         ax.figure.savefig(plot, dpi=120, bbox_inches="tight")
     if json_:
@@ -361,16 +362,10 @@ def paper_cmd(
         float | None,
         typer.Option(help="Container edge in um (default: the paper's 2 x d_max = 1000)."),
     ] = None,
-    full: Annotated[
-        bool,
-        typer.Option(
-            "--full", help="The paper's full 1000 um container (the default; overrides --box)."
-        ),
-    ] = False,
     no_simulation: Annotated[
         bool, typer.Option("--no-simulation", help="Only the analytic part.")
     ] = False,
-    k: Annotated[int, typer.Option(help="PC neighbours per PC particle.")] = 100,
+    k: Annotated[int, typer.Option(help="PC neighbours per PC particle.")] = K_NEIGHBOURS,
     json_: JsonOpt = False,
 ) -> None:
     """Reproduce the paper's study: mix design, CPM, packings, PC spacing, regressions."""
@@ -378,6 +373,9 @@ def paper_cmd(
 
     if seeds < 1:
         raise CempackError(f"--seeds must be >= 1, got {seeds}")
+    if box is not None and not box > 0:
+        raise CempackError(f"--box must be a positive container edge in um, got {box:g}")
+    _use_agg()
     status = console.status("the paper's study", spinner="dots") if not json_ else _null()
     with status as st:
 
@@ -388,7 +386,7 @@ def paper_cmd(
         r = run_study(
             out,
             materials,
-            box_edge=None if full else box,
+            box_edge=box,
             seeds=seeds,
             k=k,
             simulate=not no_simulation,
@@ -452,6 +450,7 @@ def run_cmd(
     """Population, packing, labels, PC spacing, summary and figures in one go."""
     from .pipeline import run
 
+    _use_agg()
     with _progress_bar("placing", not json_) as cb:
         res = run(config, out, seed=seed, k=k, progress=cb, vtu=vtu, threads=threads)
     if json_:
@@ -470,7 +469,7 @@ def run_cmd(
     if sp.guarded is not None:
         console.print(
             f"guard zone: {sp.n_guarded:,} particles kept, mean "
-            f"{sp.guarded['mean']:.3f} um, std {sp.guarded['std']:.3f} um"
+            f"{sp.guarded['mean_um']:.3f} um, std {sp.guarded['std_um']:.3f} um"
         )
     console.print(f"wrote {out}")
 
@@ -478,7 +477,7 @@ def run_cmd(
 @app.command("spacing")
 def spacing_cmd(
     folder: Annotated[Path, typer.Argument(help="Folder written by cempack pack.")],
-    k: Annotated[int, typer.Option(help="PC neighbours per PC particle.")] = 100,
+    k: Annotated[int, typer.Option(help="PC neighbours per PC particle.")] = K_NEIGHBOURS,
     surface: Annotated[bool, typer.Option("--surface", help="Surface gaps d - r_i - r_j.")] = False,
     json_: JsonOpt = False,
 ) -> None:
@@ -499,7 +498,7 @@ def spacing_cmd(
     ]
     if sp["guarded"] is not None:
         rows += [
-            ["guarded mean [um]", sp["guarded"]["mean"]],
+            ["guarded mean [um]", sp["guarded"]["mean_um"]],
             ["guarded particles", sp["n_guarded"]],
         ]
     _table(f"{sp['k']}-NN PC spacing ({sp['kind']}, {sp['boundary']})", ["quantity", "value"], rows)
@@ -536,19 +535,19 @@ def sweep_cmd(
     finally:
         signal.signal(signal.SIGTERM, old_term)
     if json_:
-        _emit_json(dict(res))
+        _emit_json(res.to_dict())
     else:
         console.print(
-            f"{res['n_tasks']} tasks: {res['n_skipped']} already done, "
-            f"{res['n_run']} run, {res['n_ok']} ok, {res['n_failed']} failed; "
-            f"results: {res['results']}"
+            f"{res.n_tasks} tasks: {res.n_skipped} already done, "
+            f"{res.n_run} run, {res.n_ok} ok, {res.n_failed} failed; "
+            f"results: {res.results}"
         )
-        if res["missing"]:
+        if res.missing:
             console.print(
-                f"[yellow]missing:[/yellow] {len(res['missing'])} tasks "
-                f"({', '.join(res['missing'][:5])}...); run again to resume"
+                f"[yellow]missing:[/yellow] {len(res.missing)} tasks "
+                f"({', '.join(res.missing[:5])}...); run again to resume"
             )
-    if res["interrupted"]:
+    if res.interrupted:
         sys.exit(130)
 
 
@@ -676,12 +675,15 @@ def pack_cmd(
 ) -> None:
     """Pack a mix: population, largest-first placement, PC labels; writes particles + summary."""
     from .io import load_pack_config
-    from .pipeline import run_pack, write_pack_outputs
+    from .pipeline import pack_options, run_pack, write_pack_outputs
 
     spec, mix, raw = load_pack_config(config)
+    opts = pack_options(spec)
+    if seed is not None:
+        opts["seed"] = seed
     with _progress_bar("placing", not json_) as cb:
-        run = run_pack(spec, mix, seed=seed, progress=cb, threads=threads)
-    resolved = dict(raw, pack=run.spec.model_dump())
+        run = run_pack(mix, **opts, progress=cb, threads=threads)
+    resolved = dict(raw, pack={**spec.model_dump(), **run.options})
     paths = write_pack_outputs(run, out, vtu=vtu, csv=csv, config=resolved)
     summary = run.summary(resolved)
     if json_:

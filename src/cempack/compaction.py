@@ -16,6 +16,7 @@ import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -59,20 +60,22 @@ class CompactionFit:
             "r2": self.r2,
         }
 
-    def plot(self, ax=None):
-        """Packing density against pressure with the fitted parabola; returns the axes."""
-        import matplotlib.pyplot as plt
+    def plot(self, ax: Any = None) -> Any:
+        """Packing density against pressure with the fitted parabola
+        (:func:`cempack.plots.plot_compaction`).
 
-        if ax is None:
-            _, ax = plt.subplots(figsize=(5, 3.5))
-        p = np.linspace(0, self.pressure_mpa.max() * 1.05, 200)
-        c0, c1, c2 = self.coefficients
-        ax.plot(self.pressure_mpa, self.packing_density, "o", label="measured")
-        ax.plot(p, c0 + c1 * p + c2 * p**2, "-", label=f"quadratic, PD(0) = {c0:.3f}")
-        ax.set_xlabel("pressure [MPa]")
-        ax.set_ylabel("packing density [-]")
-        ax.legend()
-        return ax
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Where to draw; a new figure if None.
+
+        Returns
+        -------
+        matplotlib Axes
+        """
+        from .plots import plot_compaction
+
+        return plot_compaction(self, ax=ax)
 
 
 def fit_compaction(

@@ -66,6 +66,8 @@ COMPACTION_INDEX = {
     "vibration+compression": 9.0,
     "wet packing": 6.7,
 }
+#: Default compaction index: vibration + compression, the paper's (de Larrard's K = 9).
+DEFAULT_K = COMPACTION_INDEX["vibration+compression"]
 
 
 def loosening_coefficient(d_coarse: ArrayLike, d_fine: ArrayLike) -> NDArray[np.float64]:
@@ -171,7 +173,7 @@ def virtual_packing_density(d: ArrayLike, y: ArrayLike, beta: ArrayLike) -> floa
     return float(g[y > 0].min())
 
 
-def packing_density(d: ArrayLike, y: ArrayLike, beta: ArrayLike, K: float = 9.0) -> float:
+def packing_density(d: ArrayLike, y: ArrayLike, beta: ArrayLike, K: float = DEFAULT_K) -> float:
     """Actual packing density :math:`\\Phi` of the CPM for compaction index ``K``.
 
     Solves :math:`K = \\sum_i (y_i/\\beta_i)/(1/\\Phi - 1/\\gamma_i)` (de Larrard 1999, eq.
@@ -182,7 +184,7 @@ def packing_density(d: ArrayLike, y: ArrayLike, beta: ArrayLike, K: float = 9.0)
     --------
     A single class: :math:`\\Phi = \\beta/(1 + 1/K)`.
 
-    >>> round(packing_density([10.0], [1.0], [0.64], K=9.0), 4)
+    >>> round(packing_density([10.0], [1.0], [0.64], K=DEFAULT_K), 4)
     0.576
     """
     return cpm(d, y, beta, K).phi
@@ -240,7 +242,7 @@ class CPMResult:
         }
 
 
-def cpm(d: ArrayLike, y: ArrayLike, beta: ArrayLike, K: float = 9.0) -> CPMResult:
+def cpm(d: ArrayLike, y: ArrayLike, beta: ArrayLike, K: float = DEFAULT_K) -> CPMResult:
     """Virtual packing densities per class, dominant class and actual packing density.
 
     Arguments as for :func:`packing_density`; returns a :class:`CPMResult`.
@@ -351,7 +353,7 @@ class BlendEvaluator:
             a[:, k] = m[:, sel] @ self.v[sel]
         self.A = a
 
-    def evaluate(self, fractions: ArrayLike, K: float = 9.0) -> tuple[NDArray, NDArray]:
+    def evaluate(self, fractions: ArrayLike, K: float = DEFAULT_K) -> tuple[NDArray, NDArray]:
         """Virtual (gamma) and actual (phi) packing density for each row of ``fractions``.
 
         ``fractions`` has shape (n_blends, n_materials); each row sums to 1.

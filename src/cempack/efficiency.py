@@ -35,29 +35,21 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Any
 
 import numpy as np
-from pydantic import Field, model_validator
 
+from .config import OptimizePCFile, OptimizePCSpec, load_toml, validate
 from .errors import CempackError
-from .io import (
-    OptimizeMaterialSpec,
-    _Strict,
-    _validate,
-    load_material,
-    load_toml,
-    resolve_material_path,
-)
+from .io import load_material, resolve_material_path, write_toml
 from .materials import Material, Mix
 from .optimize import simplex_grid
-from .population import DEFAULT_CLASSES_PER_DECADE
+from .population import D_MIN, DEFAULT_CLASSES_PER_DECADE
 from .psd import geometric_edges
-from .spacing import poisson_mean_knn_distance
-from .stats import LinearFit, linear_fit
+from .spacing import K_NEIGHBOURS, poisson_mean_knn_distance
+from .strength import LinearFit, linear_fit
 
 __all__ = [
-    "OptimizePCSpec",
     "load_optimize_pc",
     "pc_number_per_volume",
     "predicted_spacing",
@@ -67,39 +59,10 @@ __all__ = [
 ]
 
 
-class OptimizePCSpec(_Strict):
-    K: Annotated[float, Field(gt=0)] = 9.0
-    step: Annotated[float, Field(gt=0, le=0.5)] = 0.02
-    packing_density: Literal["cpm"] | Annotated[float, Field(gt=0, lt=1)] = "cpm"
-    d_min: Annotated[float, Field(gt=0)] = 6.0
-    k: Annotated[int, Field(ge=1)] = 100
-    target_strength_mpa: Annotated[float, Field(gt=0)] | None = None
-    max_spacing_um: Annotated[float, Field(gt=0)] | None = None
-    strength_intercept: float | None = None
-    strength_slope: float | None = None
-    ratio_to_baseline: Annotated[float, Field(gt=0)] = 1.0
-    verify: Annotated[int, Field(ge=0)] = 2
-    verify_box_edge: Annotated[float, Field(gt=0)] = 300.0
-    verify_seeds: Annotated[int, Field(ge=1)] = 2
-    materials: list[OptimizeMaterialSpec] = Field(min_length=2)
-
-    @model_validator(mode="after")
-    def _target(self) -> OptimizePCSpec:
-        if (self.target_strength_mpa is None) == (self.max_spacing_um is None):
-            raise ValueError("give one target: target_strength_mpa or max_spacing_um")
-        if (self.strength_intercept is None) != (self.strength_slope is None):
-            raise ValueError("give both strength_intercept and strength_slope, or neither")
-        return self
-
-
-class OptimizePCFile(_Strict):
-    optimize_pc: OptimizePCSpec
-
-
 def load_optimize_pc(path: str | Path) -> tuple[OptimizePCSpec, list[Material], list[Path]]:
     """Load an ``[optimize_pc]`` file: spec, materials and their files (in order)."""
     p = Path(path)
-    spec = _validate(OptimizePCFile, load_toml(p), str(p)).optimize_pc
+    spec = validate(OptimizePCFile, load_toml(p), str(p)).optimize_pc
     files = [
         resolve_material_path(m.material, p.parent, f"{p}: optimize_pc.materials[{i}].material")
         for i, m in enumerate(spec.materials)
@@ -128,7 +91,7 @@ def pc_number_per_volume(
 
 
 def predicted_spacing(
-    pd_times_pc: np.ndarray | float, pc_per_volume: float, k: int = 100, ratio: float = 1.0
+    pd_times_pc: np.ndarray | float, pc_per_volume: float, k: int = K_NEIGHBOURS, ratio: float = 1.0
 ) -> np.ndarray:
     """Predicted mean k-NN PC distance (um) for PD x f_pc (the Poisson baseline x ratio)."""
     x = np.asarray(pd_times_pc, dtype=float)
@@ -138,7 +101,7 @@ def predicted_spacing(
 
 
 def strength_relation(
-    pc: Material, d_min: float = 6.0, k: int = 100, ratio: float = 1.0
+    pc: Material, d_min: float = D_MIN, k: int = K_NEIGHBOURS, ratio: float = 1.0
 ) -> LinearFit:
     """Strength vs predicted spacing, fitted to the paper's seven pastes (Table 4 strengths,
     their measured PD and PC fraction, this cement's PSD). ``ratio`` scales the predicted
@@ -287,25 +250,23 @@ def verify_candidates(
     cfg_dir.mkdir(parents=True, exist_ok=True)
     names = []
     for j, cand in enumerate(opt.candidates[: spec.verify]):
-        lines = [
-            "[pack]",
-            f"packing_density = {cand['packing_density']:.6f}",
-            f"d_min = {spec.d_min:g}",
-            'boundary = "walls"',
-            "resolution = 1.0",
-            "",
-            "[mix]",
-            f'name = "candidate {j}"',
+        components = [
+            {"material": str(f.resolve()), "fraction": round(frac, 6)}
+            for f, (_, frac) in zip(material_files, cand["blend"].items(), strict=True)
+            if frac > 0
         ]
-        for f, (_, frac) in zip(material_files, cand["blend"].items(), strict=True):
-            if frac > 0:
-                lines += [
-                    "[[mix.components]]",
-                    f'material = "{f.resolve()}"',
-                    f"fraction = {frac:.6f}",
-                ]
-        path = cfg_dir / f"candidate_{j}.toml"
-        path.write_text("\n".join(lines) + "\n")
+        path = write_toml(
+            cfg_dir / f"candidate_{j}.toml",
+            {
+                "pack": {
+                    "packing_density": round(cand["packing_density"], 6),
+                    "d_min": spec.d_min,
+                    "boundary": "walls",
+                    "resolution": 1.0,
+                },
+                "mix": {"name": f"candidate {j}", "components": components},
+            },
+        )
         names.append(path.name)
     if not names:
         return []
@@ -316,7 +277,7 @@ def verify_candidates(
         k=spec.k,
     )
     res = run_sweep(sweep, cfg_dir, out / "verification", scheduler=scheduler)
-    rows = pq.read_table(res["results"]).to_pylist()
+    rows = pq.read_table(res.results).to_pylist()
     out_rows = []
     rel = opt.relation
     for j, name in enumerate(names):
@@ -328,7 +289,9 @@ def verify_candidates(
             entry["simulated_spacing_um"] = float(means.mean())
             entry["simulated_plain_mean_um"] = float(np.mean([r["spacing_mean_um"] for r in mine]))
             entry["seed_to_seed_std_um"] = float(means.std(ddof=1)) if means.size > 1 else None
-            entry["ratio_to_baseline"] = float(np.mean([r["ratio_to_baseline"] for r in mine]))
+            entry["ratio_to_baseline"] = float(
+                np.mean([r["spacing_ratio_to_baseline"] for r in mine])
+            )
             if rel is not None:
                 entry["strength_from_simulated_spacing_mpa"] = float(
                     rel["intercept"] + rel["slope"] * entry["simulated_spacing_um"]

@@ -1,53 +1,44 @@
-"""Configuration files (TOML) and tables (CSV): loading and validation.
+"""Reading and writing files: material, mix and run configs (loaded into library objects),
+CSV tables, JSON and TOML outputs, particle files (Parquet, CSV, VTU).
 
-Files are validated with pydantic models that forbid unknown keys, so a typo is an error, and
-every error is turned into one sentence naming the file, the field and the value
-(:class:`cempack.errors.ConfigError`). Relative paths in a file are relative to that file.
-
-Material file (``examples/materials/*.toml``)::
-
-    [material]
-    name = "CEM I 52.5 R"
-    density = 3.22          # g/cm3
-    role = "cement"         # or "inert"
-    [material.packing]
-    measured = 0.56         # measured packing density ...
-    K = 6.7                 # ... and the compaction index of its test (or: beta = 0.6)
-    [material.psd]
-    model = "rrsb"          # or: file = "cement.csv" (+ reader options), or sizes/passing
-    x_prime = 11.0
-    n = 1.0
-    d_lo = 0.1
-    d_hi = 100.0
-
-Mix file (``examples/mixes/*.toml``)::
-
-    [mix]
-    name = "M_C28"
-    K = 9.0
-    [[mix.components]]
-    material = "../materials/cem_i_52_5_r.toml"
-    fraction = 0.28
+The schemas of the TOML files are in :mod:`cempack.config` (the reference, key by key, is
+docs/configuration.md). Every output is written to a temporary name beside its place and
+renamed into it (:func:`atomic_path`), so a reader never sees half a file.
 """
 
 from __future__ import annotations
 
 import csv
-import difflib
 import json
-import tomllib
+import os
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from .config import (
+    MaterialFile,
+    MaterialSpec,
+    MixFile,
+    MixSpec,
+    OptimizeFile,
+    OptimizeSpec,
+    PackFile,
+    PackSpec,
+    PSDSpec,
+    format_validation_error,
+    load_toml,
+    validate,
+)
 from .errors import CempackError, ConfigError
-from .materials import CLASSES_PER_DECADE, Material, Mix
+from .materials import Material, Mix
 from .psd import PSD, from_lognormal, from_rrsb, read_psd
 
 __all__ = [
     "load_toml",
+    "load_run_config",
+    "write_toml",
+    "atomic_path",
     "load_material",
     "load_mix",
     "load_optimize",
@@ -58,198 +49,53 @@ __all__ = [
 ]
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+def psd_from_spec(spec: PSDSpec, base: Path, name: str) -> PSD:
+    """Make the PSD of a validated ``[material.psd]`` table (file paths relative to ``base``).
 
+    Parameters
+    ----------
+    spec : PSDSpec
+        The table.
+    base : Path
+        Folder of the material file.
+    name : str
+        Name of the PSD.
 
-Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-Fraction = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
-
-
-class PSDSpec(_Strict):
-    """Where a material's PSD comes from: a model, a file, or inline values."""
-
-    model: Literal["rrsb", "lognormal"] | None = None
-    x_prime: Positive | None = None
-    n: Positive | None = None
-    d50: Positive | None = None
-    sigma: Positive | None = None
-    d_lo: Positive | None = None
-    d_hi: Positive | None = None
-    points: Annotated[int, Field(ge=3, le=10000)] = 60
-    file: str | None = None
-    size_col: int | str = 0
-    passing_col: int | str | None = None
-    share_col: int | str | None = None
-    unit: Literal["auto", "percent", "fraction"] = "auto"
-    share_bound: Literal["upper", "lower"] = "upper"
-    delimiter: str | None = None
-    decimal: Literal[".", ","] = "."
-    size_unit: Literal["um", "mm"] = "um"
-    sizes: list[float] | None = None
-    passing: list[float] | None = None
-
-    @model_validator(mode="after")
-    def _one_source(self) -> PSDSpec:
-        sources = [self.model is not None, self.file is not None, self.sizes is not None]
-        if sum(sources) != 1:
-            raise ValueError("give exactly one of model, file or sizes/passing")
-        if self.model == "rrsb" and (self.x_prime is None or self.n is None):
-            raise ValueError("model 'rrsb' needs x_prime and n")
-        if self.model == "lognormal" and (self.d50 is None or self.sigma is None):
-            raise ValueError("model 'lognormal' needs d50 and sigma")
-        if self.model and (self.d_lo is None or self.d_hi is None):
-            raise ValueError("a model PSD needs its range d_lo and d_hi (um)")
-        if self.sizes is not None and (
-            self.passing is None or len(self.passing) != len(self.sizes)
-        ):
-            raise ValueError("inline sizes need a passing list of the same length")
-        return self
-
-    def build(self, base: Path, name: str) -> PSD:
-        """Make the PSD (file paths relative to ``base``)."""
-        if self.model == "rrsb":
-            return from_rrsb(self.x_prime, self.n, self.d_lo, self.d_hi, self.points, name=name)
-        if self.model == "lognormal":
-            return from_lognormal(self.d50, self.sigma, self.d_lo, self.d_hi, self.points, name)
-        if self.file is not None:
-            opts = self.model_dump(
-                include={
-                    "size_col",
-                    "passing_col",
-                    "share_col",
-                    "unit",
-                    "share_bound",
-                    "delimiter",
-                    "decimal",
-                    "size_unit",
-                }
-            )
-            return read_psd(base / self.file, name=name, **opts)
-        sizes = np.asarray(self.sizes, dtype=float)
-        passing = np.asarray(self.passing, dtype=float)
-        if self.size_unit == "mm":
-            sizes = sizes * 1000
-        unit = self.unit
-        if unit == "auto":
-            unit = "percent" if passing.max() > 1 + 1e-9 else "fraction"
-        return PSD(sizes, passing / (100.0 if unit == "percent" else 1.0), name=name)
-
-
-class PackingSpec(_Strict):
-    """Packing data of a material: beta, or a measured packing density with its K."""
-
-    beta: Annotated[float, Field(gt=0, lt=1)] | None = None
-    measured: Annotated[float, Field(gt=0, lt=1)] | None = None
-    K: Positive | None = None
-
-    @model_validator(mode="after")
-    def _either(self) -> PackingSpec:
-        if (self.beta is None) == (self.measured is None):
-            raise ValueError("give either beta or measured (with K)")
-        if self.measured is not None and self.K is None:
-            raise ValueError("a measured packing density needs the K of its test")
-        return self
-
-
-class MaterialSpec(_Strict):
-    name: str = Field(min_length=1)
-    density: Annotated[float, Field(gt=0.5, lt=25)]
-    role: Literal["cement", "inert"]
-    note: str = ""
-    packing: PackingSpec
-    psd: PSDSpec
-
-
-class MaterialFile(_Strict):
-    material: MaterialSpec
-
-
-class ComponentSpec(_Strict):
-    material: str
-    fraction: Fraction
-
-
-class MixSpec(_Strict):
-    name: str = "mix"
-    K: Positive = 9.0
-    classes_per_decade: Annotated[int, Field(ge=1, le=100)] = CLASSES_PER_DECADE
-    components: list[ComponentSpec] = Field(min_length=1)
-
-
-class MixFile(_Strict):
-    mix: MixSpec
-
-
-class OptimizeMaterialSpec(_Strict):
-    material: str
-    min: Fraction = 0.0
-    max: Fraction = 1.0
-    fixed: Fraction | None = None
-
-    @model_validator(mode="after")
-    def _order(self) -> OptimizeMaterialSpec:
-        if self.min > self.max:
-            raise ValueError(f"min {self.min:g} is above max {self.max:g}")
-        return self
-
-
-class OptimizeSpec(_Strict):
-    K: Positive = 9.0
-    step: Annotated[float, Field(gt=0, le=0.5)] = 0.02
-    top: Annotated[int, Field(ge=1)] = 10
-    refine: bool = False
-    classes_per_decade: Annotated[int, Field(ge=1, le=100)] = CLASSES_PER_DECADE
-    materials: list[OptimizeMaterialSpec] = Field(min_length=2)
-
-
-class OptimizeFile(_Strict):
-    optimize: OptimizeSpec
-
-
-def format_validation_error(exc: ValidationError, source: str) -> str:
-    """One sentence for the first error of a pydantic validation: file, field, value."""
-    errors = exc.errors()
-    # a misspelt key shows up as an unknown field plus a missing one: report the cause
-    err = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
-    loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
-    msg = err["msg"].removeprefix("Value error, ")
-    if err["type"] == "extra_forbidden":
-        missing = [str(e["loc"][-1]) for e in errors if e["type"] == "missing"]
-        close = difflib.get_close_matches(str(err["loc"][-1]), missing, n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        return f"{source}: unknown field {loc!r}{hint}"
-    if err["type"] == "missing":
-        return f"{source}: field {loc!r} is missing"
-    value = err.get("input")
-    shown = "" if isinstance(value, dict) else f" (got {value!r})"
-    return f"{source}: field {loc!r}: {msg}{shown}"
-
-
-def load_toml(path: str | Path) -> dict[str, Any]:
-    """Read a TOML file; errors name the file (and line for syntax errors)."""
-    p = Path(path)
-    try:
-        with p.open("rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(f"no such file: {str(p)!r}") from None
-    except OSError as exc:
-        raise ConfigError(f"cannot read {str(p)!r}: {exc.strerror}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not valid TOML: {exc}") from None
-
-
-def _validate(model: type[BaseModel], data: dict, source: str) -> Any:
-    try:
-        return model.model_validate(data)
-    except ValidationError as exc:
-        raise ConfigError(format_validation_error(exc, source)) from None
+    Returns
+    -------
+    PSD
+    """
+    if spec.model == "rrsb":
+        return from_rrsb(spec.x_prime, spec.n, spec.d_lo, spec.d_hi, spec.points, name=name)
+    if spec.model == "lognormal":
+        return from_lognormal(spec.d50, spec.sigma, spec.d_lo, spec.d_hi, spec.points, name)
+    if spec.file is not None:
+        opts = spec.model_dump(
+            include={
+                "size_col",
+                "passing_col",
+                "share_col",
+                "unit",
+                "share_bound",
+                "delimiter",
+                "decimal",
+                "size_unit",
+            }
+        )
+        return read_psd(base / spec.file, name=name, **opts)
+    sizes = np.asarray(spec.sizes, dtype=float)
+    passing = np.asarray(spec.passing, dtype=float)
+    if spec.size_unit == "mm":
+        sizes = sizes * 1000
+    unit = spec.unit
+    if unit == "auto":
+        unit = "percent" if passing.max() > 1 + 1e-9 else "fraction"
+    return PSD(sizes, passing / (100.0 if unit == "percent" else 1.0), name=name)
 
 
 def material_from_spec(spec: MaterialSpec, base: Path) -> Material:
     """Build a :class:`Material` from a validated spec."""
-    psd = spec.psd.build(base, spec.name)
+    psd = psd_from_spec(spec.psd, base, spec.name)
     return Material(
         name=spec.name,
         density=spec.density,
@@ -265,7 +111,7 @@ def material_from_spec(spec: MaterialSpec, base: Path) -> Material:
 def load_material(path: str | Path) -> Material:
     """Load a material TOML file (see the module docstring for the format)."""
     p = Path(path)
-    spec = _validate(MaterialFile, load_toml(p), str(p)).material
+    spec = validate(MaterialFile, load_toml(p), str(p)).material
     try:
         return material_from_spec(spec, p.parent)
     except CempackError as exc:
@@ -285,14 +131,14 @@ def resolve_material_path(ref: str, base: Path, field: str) -> Path:
 def load_mix(path: str | Path) -> tuple[Mix, float]:
     """Load a mix TOML file; returns the :class:`Mix` and its compaction index K."""
     p = Path(path)
-    spec = _validate(MixFile, load_toml(p), str(p)).mix
+    spec = validate(MixFile, load_toml(p), str(p)).mix
     return mix_from_spec(spec, p.parent, str(p)), spec.K
 
 
 def load_optimize(path: str | Path) -> tuple[OptimizeSpec, list[Material]]:
     """Load an optimisation TOML file: the spec and its materials (in order)."""
     p = Path(path)
-    spec = _validate(OptimizeFile, load_toml(p), str(p)).optimize
+    spec = validate(OptimizeFile, load_toml(p), str(p)).optimize
     mats = [
         load_material(
             resolve_material_path(m.material, p.parent, f"{p}: optimize.materials[{i}].material")
@@ -300,45 +146,6 @@ def load_optimize(path: str | Path) -> tuple[OptimizeSpec, list[Material]]:
         for i, m in enumerate(spec.materials)
     ]
     return spec, mats
-
-
-class PackSpec(_Strict):
-    """The ``[pack]`` table of a packing config."""
-
-    mix: str | None = None
-    packing_density: Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False)]
-    d_min: Positive = 6.0
-    d_max: Positive | None = None
-    box_edge: Positive | None = None
-    boundary: Literal["walls", "periodic"] = "walls"
-    resolution: Positive | None = None
-    diameters: Literal["representative", "continuous"] = "representative"
-    classes_per_decade: Annotated[int, Field(ge=1, le=100)] = 10
-    seed: Annotated[int, Field(ge=0)] = 0
-    on_jam: Literal["raise", "stop"] = "raise"
-    max_attempts: Annotated[int, Field(ge=1)] | None = None
-    algorithm: Literal["rsa", "dense", "auto"] = "rsa"
-    max_steps: Annotated[int, Field(ge=1)] | None = None
-
-
-class SpacingSpec(_Strict):
-    """The ``[spacing]`` table: k-NN PC spacing options."""
-
-    k: Annotated[int, Field(ge=1, le=10_000)] = 100
-    surface: bool = False
-    cross: bool = False
-
-
-class PackFile(_Strict):
-    pack: PackSpec
-    mix: MixSpec | None = None
-    spacing: SpacingSpec = SpacingSpec()
-
-    @model_validator(mode="after")
-    def _one_mix(self) -> PackFile:
-        if (self.pack.mix is None) == (self.mix is None):
-            raise ValueError("give the mix either as pack.mix = 'file.toml' or as a [mix] table")
-        return self
 
 
 def mix_from_spec(spec: MixSpec, base: Path, source: str) -> Mix:
@@ -368,7 +175,7 @@ def load_run_config(path: str | Path) -> tuple[PackFile, Mix, dict[str, Any]]:
     """Load a run config: all its tables (pack, spacing), the mix, and the raw TOML."""
     p = Path(path)
     raw = load_toml(p)
-    spec = _validate(PackFile, raw, str(p))
+    spec = validate(PackFile, raw, str(p))
     if spec.mix is not None:
         mix = mix_from_spec(spec.mix, p.parent, str(p))
     else:
@@ -417,12 +224,86 @@ def to_json(data: Any) -> str:
     return json.dumps(data, indent=2, default=_default, allow_nan=True)
 
 
-def write_json(path: str | Path, data: Any) -> Path:
-    """Write ``data`` as indented JSON (numpy values converted); returns the path."""
+def atomic_path(path: str | Path) -> Path:
+    """A temporary name beside ``path`` to write to before renaming it into place
+    (``os.replace``), so that a reader never sees a half-written file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The final file.
+
+    Returns
+    -------
+    Path
+    """
+    p = Path(path)
+    return p.with_name(f".{p.name}.{os.getpid()}.tmp{p.suffix}")
+
+
+def write_text(path: str | Path, text: str) -> Path:
+    """Write ``text`` to ``path`` atomically (a temporary file, then a rename).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file; its folder is created.
+    text : str
+        The content.
+
+    Returns
+    -------
+    Path
+    """
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    p.write_text(to_json(data) + "\n")
+    tmp = atomic_path(p)
+    tmp.write_text(text)
+    os.replace(tmp, p)
     return p
+
+
+def write_json(path: str | Path, data: Any) -> Path:
+    """Write ``data`` as indented JSON (numpy values converted) atomically; returns the path.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    data : object
+        JSON-friendly data (numpy arrays and scalars, paths allowed).
+
+    Returns
+    -------
+    Path
+    """
+    return write_text(path, to_json(data) + "\n")
+
+
+def write_toml(path: str | Path, data: dict[str, Any]) -> Path:
+    """Write ``data`` as TOML (tomli-w) atomically; None values are left out.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    data : dict
+        Tables and values.
+
+    Returns
+    -------
+    Path
+    """
+    import tomli_w
+
+    def drop_none(v: Any) -> Any:
+        if isinstance(v, dict):
+            return {k: drop_none(x) for k, x in v.items() if x is not None}
+        if isinstance(v, list):
+            return [drop_none(x) for x in v]
+        return v
+
+    return write_text(path, tomli_w.dumps(drop_none(data)))
 
 
 # ---------------------------------------------------------------------- particle files

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import cpm as _cpm
+from .cpm import DEFAULT_K
 from .errors import CempackError
 from .psd import PSD, blend, geometric_edges
 
@@ -241,13 +242,13 @@ class Mix:
             edges=edges,
         )
 
-    def cpm(self, K: float = 9.0) -> _cpm.CPMResult:
+    def cpm(self, K: float = DEFAULT_K) -> _cpm.CPMResult:
         """CPM of this mix (all classes from the materials' PSDs)."""
         c = self.classes()
         keep = c.y > 0
         return _cpm.cpm(c.diameter[keep], c.y[keep], c.beta[keep], K)
 
-    def packing_density(self, K: float = 9.0) -> float:
+    def packing_density(self, K: float = DEFAULT_K) -> float:
         """Actual CPM packing density of the dry mix for compaction index ``K``."""
         return self.cpm(K).phi
 

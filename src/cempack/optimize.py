@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .cpm import DEFAULT_K
 from .errors import CempackError
 from .materials import CLASSES_PER_DECADE, Material, Mix
 
@@ -178,46 +179,22 @@ class GridResult:
 
     def plot(self, ax: Any = None, free: Sequence[int] | None = None) -> Any:
         """Packing density over the grid: a line for one free material, a ternary map for
-        three (others fixed). Returns the axes."""
-        import matplotlib.pyplot as plt
+        three (:func:`cempack.plots.plot_grid`).
 
-        var = np.flatnonzero(np.ptp(self.fractions, axis=0) > 0) if free is None else free
-        var = list(var)
-        if ax is None:
-            _, ax = plt.subplots(figsize=(6, 5))
-        if len(var) == 2:
-            x = self.fractions[:, var[0]]
-            order = np.argsort(x)
-            ax.plot(x[order], self.phi[order], "-o", ms=3)
-            ax.set_xlabel(f"fraction of {self.names[var[0]]} [-]")
-            ax.set_ylabel(f"CPM packing density (K = {self.K:g})")
-            return ax
-        if len(var) != 3:
-            raise CempackError(
-                f"a packing-density map needs 2 or 3 variable materials, got {len(var)}"
-            )
-        f = self.fractions[:, var]
-        f = f / f.sum(axis=1, keepdims=True)
-        x = f[:, 1] + 0.5 * f[:, 2]
-        y = f[:, 2] * math.sqrt(3) / 2
-        tc = ax.tricontourf(x, y, self.phi, levels=20, cmap="viridis")
-        plt.colorbar(tc, ax=ax, label=f"CPM packing density (K = {self.K:g})")
-        best = int(np.argmax(self.phi))
-        ax.plot(x[best], y[best], "r*", ms=12, label=f"max {self.phi[best]:.4f}")
-        ax.plot([0, 1, 0.5, 0], [0, 0, math.sqrt(3) / 2, 0], "k-", lw=1)
-        for (px, py), k, ha in zip(
-            [(0, 0), (1, 0), (0.5, math.sqrt(3) / 2)],
-            var,
-            ["right", "left", "center"],
-            strict=True,
-        ):
-            ax.annotate(
-                self.names[k], (px, py), ha=ha, va="top" if py == 0 else "bottom", fontsize=8
-            )
-        ax.set_aspect("equal")
-        ax.axis("off")
-        ax.legend(loc="upper right", fontsize=8)
-        return ax
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Where to draw; a new figure if None.
+        free : sequence of int, optional
+            The materials that vary (default: those whose fraction varies on the grid).
+
+        Returns
+        -------
+        matplotlib Axes
+        """
+        from .plots import plot_grid
+
+        return plot_grid(self, ax=ax, free=free)
 
 
 def _mix(materials: Sequence[Material], classes_per_decade: int) -> Mix:
@@ -228,7 +205,7 @@ def _mix(materials: Sequence[Material], classes_per_decade: int) -> Mix:
 def combination_grid(
     materials: Sequence[Material],
     step: float = 0.02,
-    K: float = 9.0,
+    K: float = DEFAULT_K,
     *,
     lower: ArrayLike | None = None,
     upper: ArrayLike | None = None,
@@ -332,7 +309,7 @@ def _slsqp(
 
 def maximize_packing(
     materials: Sequence[Material],
-    K: float = 9.0,
+    K: float = DEFAULT_K,
     *,
     lower: ArrayLike | None = None,
     upper: ArrayLike | None = None,
@@ -392,7 +369,7 @@ def maximize_packing(
 def blend_for_target(
     materials: Sequence[Material],
     target_phi: float,
-    K: float = 9.0,
+    K: float = DEFAULT_K,
     *,
     fixed: dict[int, float],
     reference: ArrayLike | None = None,

@@ -13,9 +13,13 @@ import csv
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
+from .cpm import DEFAULT_K
 from .paste import Paste, paste_from_solids, paste_from_wc
-from .stats import LinearFit, linear_fit
+from .population import D_MIN, DEFAULT_CLASSES_PER_DECADE
+from .spacing import K_NEIGHBOURS
+from .strength import LinearFit, linear_fit
 
 __all__ = [
     "PaperPaste",
@@ -123,43 +127,59 @@ def load_paper_materials(materials_dir: str | Path | None = None):
     return [load_material(d / f"{stem}.toml") for stem in PAPER_MATERIAL_FILES]
 
 
-def paper_pack_spec(
+def paper_pack_options(
     p: PaperPaste,
     *,
     seed: int = 0,
     box_edge: float | None = None,
-    d_min: float = 6.0,
+    d_min: float = D_MIN,
     resolution: float | None = 1.0,
-):
-    """The paper's placement for one paste (section 7): PD from Table 4, d_min 6 um, a cube of
-    2 x d_max, walls, 1 um lattice, largest first; stops (and says so) if the random
-    placement jams. A smaller ``box_edge`` cuts the PSDs at ``box_edge / 2``, keeping the
-    paper's ratio of container to largest particle (the cut volume is reported)."""
-    from .io import PackSpec
+) -> dict[str, Any]:
+    """The paper's placement for one paste (section 7), as keyword arguments of
+    :func:`cempack.pipeline.run_pack`: PD from Table 4, d_min 6 um, a cube of 2 x d_max,
+    walls, 1 um lattice, largest first; stops (and says so) if the random placement jams.
 
-    return PackSpec(
-        packing_density=p.pd_exp,
-        d_min=d_min,
-        d_max=None if box_edge is None else box_edge / 2.0,
-        box_edge=box_edge,
-        boundary="walls",
-        resolution=resolution,
-        diameters="representative",
-        classes_per_decade=10,
-        seed=seed,
-        on_jam="stop",
-    )
+    Parameters
+    ----------
+    p : PaperPaste
+        The paste.
+    seed : int
+        Seed of the packing.
+    box_edge : float, optional
+        A smaller container (um) cuts the PSDs at ``box_edge / 2``, keeping the paper's
+        ratio of container to largest particle (the cut volume is reported).
+    d_min : float
+        PSD cut (um).
+    resolution : float, optional
+        Lattice of the centres (um).
+
+    Returns
+    -------
+    dict
+    """
+    return {
+        "packing_density": p.pd_exp,
+        "d_min": d_min,
+        "d_max": None if box_edge is None else box_edge / 2.0,
+        "box_edge": box_edge,
+        "boundary": "walls",
+        "resolution": resolution,
+        "diameters": "representative",
+        "classes_per_decade": DEFAULT_CLASSES_PER_DECADE,
+        "seed": seed,
+        "on_jam": "stop",
+    }
 
 
 def run_study(
     out_dir: str | Path,
     materials_dir: str | Path | None = None,
     *,
-    K: float = 9.0,
-    d_min: float = 6.0,
+    K: float = DEFAULT_K,
+    d_min: float = D_MIN,
     box_edge: float | None = None,
     seeds: int = 1,
-    k: int = 100,
+    k: int = K_NEIGHBOURS,
     simulate: bool = True,
     progress=None,
 ) -> dict:
@@ -178,8 +198,8 @@ def run_study(
     """
     import numpy as np
 
-    from . import __version__
-    from .io import write_json
+    from ._version import __version__
+    from .io import write_json, write_text
     from .optimize import maximize_packing
     from .paste import cement_spacing_factor_paper
     from .pipeline import pc_spacing, run_pack, versions
@@ -224,8 +244,8 @@ def run_study(
             for s in range(seeds):
                 if progress is not None:
                     progress(f"{p.mix}, seed {s}")
-                spec = paper_pack_spec(p, seed=s, box_edge=box_edge, d_min=d_min)
-                packed = run_pack(spec, mix)
+                opts = paper_pack_options(p, seed=s, box_edge=box_edge, d_min=d_min)
+                packed = run_pack(mix, **opts)
                 pk = packed.packing
                 entry = {
                     "seed": s,
@@ -286,7 +306,7 @@ def run_study(
     }
     sim_ok = simulate and all(r["simulation"]["complete"] for r in rows)
     if sim_ok:
-        from .stats import linear_fit
+        from .strength import linear_fit
 
         xs = np.array([r["simulation"]["mean_um"] for r in rows])
         cs = np.array([p.cs_mpa for p in pastes])
@@ -297,7 +317,7 @@ def run_study(
     from .report import write_paper_figures, write_paper_report
 
     figs = write_paper_figures(result, mats, pastes, fits, hist, out, d_min)
-    (out / "report.md").write_text(write_paper_report(result, figs))
+    write_text(out / "report.md", write_paper_report(result, figs))
     return result
 
 
@@ -314,7 +334,7 @@ def _seed_summary(runs: list[dict]) -> dict:
         "mean_um": float(means.mean()),
         "std_um": float(stds.mean()),
         "seed_to_seed_std_um": float(means.std(ddof=1)) if means.size > 1 else None,
-        "guarded_mean_um": float(np.mean([r["spacing"]["guarded"]["mean"] for r in done])),
+        "guarded_mean_um": float(np.mean([r["spacing"]["guarded"]["mean_um"] for r in done])),
         "poisson_baseline_um": float(np.mean([r["spacing"]["poisson_baseline_um"] for r in done])),
         "ratio_to_baseline": float(np.mean([r["spacing"]["ratio_to_baseline"] for r in done])),
     }
@@ -326,7 +346,7 @@ def _edges(mats):
     return Mix(mats, [1.0 / len(mats)] * len(mats)).edges()
 
 
-def paper_mix(p: PaperPaste, materials=None, K: float = 9.0, decimals: int = 3):
+def paper_mix(p: PaperPaste, materials=None, K: float = DEFAULT_K, decimals: int = 3):
     """The solid blend used for a paste: its PC fraction, and the filler blend of maximum CPM
     packing density at that PC fraction (the paper does not give its filler split).
 
@@ -348,35 +368,46 @@ def paper_mix(p: PaperPaste, materials=None, K: float = 9.0, decimals: int = 3):
 
 
 def paper_pack_toml(p: PaperPaste, mix, material_dir: str = "../materials") -> str:
-    """Text of ``examples/paper/<mix>.toml`` for one paste."""
+    """Text of ``examples/paper/<mix>.toml`` for one paste (TOML written by tomli-w).
+
+    Parameters
+    ----------
+    p : PaperPaste
+        The paste.
+    mix : Mix
+        Its solid blend (:func:`paper_mix`).
+    material_dir : str
+        Folder of the material files, relative to the config.
+
+    Returns
+    -------
+    str
+    """
+    import tomli_w
+
     stems = {name: stem for stem, name in load_paper_materials_by_stem().items()}
-    lines = [
+    header = [
         f"# Paste {p.mix} of the paper (series {p.series}): solid PC fraction {p.pc_fraction:g}",
         f"# (Tables 2-3), packing density {p.pd_exp:g} (Table 4, measured after Lowke et al.).",
         "# Filler blend: the densest by the CPM (K = 9) at this PC fraction among the example",
         "# materials (the paper does not give its split); made by cempack.paper.paper_mix.",
-        "# The container, d_min and placement are the paper's (section 7).",
-        "[pack]",
-        f"packing_density = {p.pd_exp:g}",
-        "d_min = 6.0                  # um, PSDs cut below",
-        'boundary = "walls"          # each centre at least its radius from every wall',
-        "resolution = 1.0             # um lattice for the centres",
-        'diameters = "representative"',
-        "classes_per_decade = 10",
-        "seed = 0",
-        'on_jam = "stop"              # report how far the random placement gets',
-        "",
-        "[mix]",
-        f'name = "{p.mix}"',
+        "# The container, d_min and placement are the paper's (section 7): walls, centres on",
+        "# a 1 um lattice, PSDs cut below 6 um; on_jam = 'stop' reports how far it gets.",
+        "# Keys: docs/configuration.md.",
     ]
-    for m, f in zip(mix.materials, mix.fractions, strict=True):
-        lines += [
-            "",
-            "[[mix.components]]",
-            f'material = "{material_dir}/{stems[m.name]}.toml"',
-            f"fraction = {f:g}",
-        ]
-    return "\n".join(lines) + "\n"
+    opts = paper_pack_options(p)
+    pack = {k: v for k, v in opts.items() if v is not None}
+    data = {
+        "pack": pack,
+        "mix": {
+            "name": p.mix,
+            "components": [
+                {"material": f"{material_dir}/{stems[m.name]}.toml", "fraction": float(f)}
+                for m, f in zip(mix.materials, mix.fractions, strict=True)
+            ],
+        },
+    }
+    return "\n".join(header) + "\n" + tomli_w.dumps(data)
 
 
 def load_paper_materials_by_stem() -> dict[str, str]:

@@ -17,16 +17,24 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ._version import __version__
 from .errors import CempackError, JammingError
-from .io import PackSpec, write_json, write_particles, write_particles_csv, write_vtu
+from .io import write_json, write_particles, write_particles_csv, write_vtu
 from .materials import Mix
 from .packing import Packing, pack_spheres
-from .population import Population, assign_labels, build_population
-from .spacing import SpacingResult, knn_cross_spacing, knn_spacing
+from .population import (
+    D_MIN,
+    DEFAULT_CLASSES_PER_DECADE,
+    Population,
+    assign_labels,
+    build_population,
+)
+from .spacing import K_NEIGHBOURS, SpacingResult, knn_cross_spacing, knn_spacing
 
 __all__ = [
     "PackRun",
     "run_pack",
+    "run_pack_config",
     "write_pack_outputs",
     "versions",
     "Result",
@@ -40,8 +48,6 @@ def versions() -> dict[str, str]:
     """Versions of cempack and the libraries a result depends on."""
     import numba
     import scipy
-
-    from . import __version__
 
     return {
         "cempack": __version__,
@@ -58,6 +64,10 @@ class PackRun:
 
     Attributes
     ----------
+    mix : Mix
+        The mix packed.
+    options : dict
+        The keyword arguments of :func:`run_pack` it was made with (the seed resolved).
     population : Population
         What was asked for.
     packing : Packing
@@ -71,7 +81,7 @@ class PackRun:
     """
 
     mix: Mix
-    spec: PackSpec
+    options: dict[str, Any]
     population: Population
     packing: Packing
     material: NDArray[np.int64]
@@ -102,7 +112,7 @@ class PackRun:
             "d_min_um": pop.d_min,
             "d_max_um": pop.d_max,
             "diameters": pop.diameters,
-            "seed": self.spec.seed,
+            "seed": self.options["seed"],
             "threads": pk.stats.get("threads"),
             "n_requested": pop.n,
             "n_placed": pk.n,
@@ -116,38 +126,96 @@ class PackRun:
             "attempts": pk.stats,
             "timings_s": self.timings,
             "versions": versions(),
-            "config": config if config is not None else self.spec.model_dump(),
+            "config": config if config is not None else {"pack": self.options},
         }
 
 
 def run_pack(
-    spec: PackSpec,
     mix: Mix,
+    packing_density: float,
     *,
-    seed: int | None = None,
+    d_min: float = D_MIN,
+    d_max: float | None = None,
+    box_edge: float | None = None,
+    boundary: str = "walls",
+    resolution: float | None = None,
+    diameters: str = "representative",
+    classes_per_decade: int = DEFAULT_CLASSES_PER_DECADE,
+    seed: int = 0,
+    on_jam: str = "raise",
+    algorithm: str = "rsa",
+    max_attempts: int | None = None,
+    max_steps: int | None = None,
     progress: Callable[[int, int], None] | None = None,
     threads: int | None = None,
 ) -> PackRun:
     """Population, placement and labels for one mix (what ``cempack pack`` runs).
 
-    ``seed`` overrides ``spec.seed``. The placement uses the seed's first stream, the
-    continuous diameters and the labels streams of their own, so changing one option does not
-    shift the others' random numbers. ``progress(n_done, n_total)`` follows the placement;
-    if it also has a ``dense(fraction, max_overlap)`` method, that follows the dense
-    algorithm (``algorithm = "dense"``/``"auto"``).
+    The keyword arguments are the keys of a config's ``[pack]`` table
+    (:class:`cempack.config.PackSpec`, docs/configuration.md).
+
+    Parameters
+    ----------
+    mix : Mix
+        The dry blend.
+    packing_density : float
+        Solid volume fraction of the paste to pack (0..1).
+    d_min, d_max : float
+        PSD cuts (um); ``d_max`` default: the PSDs' top.
+    box_edge : float, optional
+        Edge of the cube (um); default 2 x d_max (the paper).
+    boundary : {'walls', 'periodic'}
+        The container's boundary.
+    resolution : float, optional
+        Lattice spacing of the centres (um); continuous if None.
+    diameters : {'representative', 'continuous'}
+        Class diameters (the paper) or drawn within each class.
+    classes_per_decade : int
+        Particle size classes per decade of the population.
+    seed : int
+        Seed: the placement uses its first stream, the continuous diameters and the labels
+        streams of their own, so changing one option does not shift the others' numbers.
+    on_jam : {'raise', 'stop'}
+        What to do when not every particle fits.
+    algorithm : str
+        A registered packing algorithm (:func:`cempack.packing.pack_spheres`).
+    max_attempts, max_steps : int, optional
+        Options of the algorithm (None: its default).
+    progress : callable, optional
+        ``progress(n_done, n_total)`` during the placement; a ``dense(fraction,
+        max_overlap)`` method of it follows the dense algorithm.
+    threads : int, optional
+        numba threads of the placement (the packing does not depend on it).
+
+    Returns
+    -------
+    PackRun
     """
-    if seed is not None:
-        spec = spec.model_copy(update={"seed": int(seed)})
-    seeds = np.random.SeedSequence(spec.seed).spawn(3)
+    options = {
+        "packing_density": packing_density,
+        "d_min": d_min,
+        "d_max": d_max,
+        "box_edge": box_edge,
+        "boundary": boundary,
+        "resolution": resolution,
+        "diameters": diameters,
+        "classes_per_decade": classes_per_decade,
+        "seed": int(seed),
+        "on_jam": on_jam,
+        "algorithm": algorithm,
+        "max_attempts": max_attempts,
+        "max_steps": max_steps,
+    }
+    seeds = np.random.SeedSequence(int(seed)).spawn(3)
     t0 = time.perf_counter()
     pop = build_population(
         mix,
-        spec.packing_density,
-        box_edge=spec.box_edge,
-        d_min=spec.d_min,
-        d_max=spec.d_max,
-        classes_per_decade=spec.classes_per_decade,
-        diameters=spec.diameters,
+        packing_density,
+        box_edge=box_edge,
+        d_min=d_min,
+        d_max=d_max,
+        classes_per_decade=classes_per_decade,
+        diameters=diameters,
         seed=int(seeds[1].generate_state(1)[0]),
     )
     t1 = time.perf_counter()
@@ -155,19 +223,19 @@ def run_pack(
         pk = pack_spheres(
             pop.radii,
             pop.box_edge,
-            boundary=spec.boundary,
+            algorithm=algorithm,
+            boundary=boundary,
             seed=int(seeds[0].generate_state(1)[0]),
-            resolution=spec.resolution,
-            max_attempts=spec.max_attempts,
-            on_jam=spec.on_jam,
+            on_jam=on_jam,
             progress=progress,
             threads=threads,
-            algorithm=spec.algorithm,
-            max_steps=spec.max_steps,
+            resolution=resolution,
+            max_attempts=max_attempts,
+            max_steps=max_steps,
         )
     except JammingError as exc:
         raise JammingError(
-            f"mix {mix.name!r} at packing density {spec.packing_density:g}: {exc}"
+            f"mix {mix.name!r} at packing density {packing_density:g}: {exc}"
         ) from None
     t2 = time.perf_counter()
     cls = pop.class_index[pk.index]
@@ -175,13 +243,61 @@ def run_pack(
     t3 = time.perf_counter()
     return PackRun(
         mix=mix,
-        spec=spec,
+        options=options,
         population=pop,
         packing=pk,
         material=material,
         is_pc=pop.is_pc[material],
         timings={"population": t1 - t0, "placement": t2 - t1, "labels": t3 - t2, "total": t3 - t0},
     )
+
+
+def pack_options(spec: Any) -> dict[str, Any]:
+    """The keyword arguments of :func:`run_pack` from a validated ``[pack]`` table.
+
+    Parameters
+    ----------
+    spec : cempack.config.PackSpec
+        The table.
+
+    Returns
+    -------
+    dict
+    """
+    return spec.model_dump(exclude={"mix"})
+
+
+def run_pack_config(
+    config: str | Path,
+    *,
+    seed: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    threads: int | None = None,
+) -> PackRun:
+    """:func:`run_pack` for a packing config file (``[pack]`` and a mix).
+
+    Parameters
+    ----------
+    config : str or Path
+        The TOML file (docs/configuration.md).
+    seed : int, optional
+        Overrides the file's seed.
+    progress : callable, optional
+        As for :func:`run_pack`.
+    threads : int, optional
+        numba threads of the placement.
+
+    Returns
+    -------
+    PackRun
+    """
+    from .io import load_pack_config
+
+    spec, mix, _ = load_pack_config(config)
+    opts = pack_options(spec)
+    if seed is not None:
+        opts["seed"] = int(seed)
+    return run_pack(mix, **opts, progress=progress, threads=threads)
 
 
 def write_pack_outputs(
@@ -227,7 +343,7 @@ def pc_spacing(
     is_pc: NDArray,
     box_edge: float,
     boundary: str,
-    k: int = 100,
+    k: int = K_NEIGHBOURS,
     *,
     surface: bool = False,
     classes: NDArray | None = None,
@@ -313,7 +429,10 @@ def run(
 
     spec, mix, raw = load_run_config(config)
     sp = spec.spacing if k is None else spec.spacing.model_copy(update={"k": int(k)})
-    packed = run_pack(spec.pack, mix, seed=seed, progress=progress, threads=threads)
+    opts = pack_options(spec.pack)
+    if seed is not None:
+        opts["seed"] = int(seed)
+    packed = run_pack(mix, **opts, progress=progress, threads=threads)
     if packed.packing.jammed:
         raise JammingError(
             f"{mix.name}: the packing holds {packed.packing.n:,} of "
@@ -344,7 +463,7 @@ def run(
             periodic=pk.boundary == "periodic",
         )
     packed.timings["spacing"] = time.perf_counter() - t0
-    resolved = dict(raw, pack=packed.spec.model_dump(), spacing=sp.model_dump())
+    resolved = dict(raw, pack={**spec.pack.model_dump(), **packed.options}, spacing=sp.model_dump())
     summary = packed.summary(resolved)
     summary["spacing"] = spacing.to_dict()
     if cross is not None:
@@ -359,33 +478,30 @@ def run(
 
 
 def _run_figures(packed: PackRun, spacing: SpacingResult, out: Path) -> dict[str, Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from .spacing import plot_cross_section
+    from .plots import plot_cross_section, save_figure
 
     ax = spacing.plot(label=packed.mix.name)
     ax.axvline(spacing.baseline, color="0.4", ls=":", label="Poisson baseline")
     ax.legend(fontsize=7)
-    ax.figure.tight_layout()
-    ax.figure.savefig(out / "spacing_histogram.png", dpi=120)
-    plt.close(ax.figure)
     pk = packed.packing
-    ax = plot_cross_section(
-        pk.positions, pk.radii, packed.material, pk.box_edge, names=packed.population.materials
-    )
-    ax.figure.tight_layout()
-    ax.figure.savefig(out / "cross_section.png", dpi=120)
-    plt.close(ax.figure)
     return {
-        "spacing_histogram": out / "spacing_histogram.png",
-        "cross_section": out / "cross_section.png",
+        "spacing_histogram": save_figure(ax, out / "spacing_histogram.png"),
+        "cross_section": save_figure(
+            plot_cross_section(
+                pk.positions,
+                pk.radii,
+                packed.material,
+                pk.box_edge,
+                names=packed.population.materials,
+            ),
+            out / "cross_section.png",
+        ),
     }
 
 
-def spacing_of_files(folder: str | Path, k: int = 100, surface: bool = False) -> dict[str, Any]:
+def spacing_of_files(
+    folder: str | Path, k: int = K_NEIGHBOURS, surface: bool = False
+) -> dict[str, Any]:
     """PC spacing of a packing written by ``cempack pack``; updates its ``summary.json``."""
     import json
 

@@ -36,10 +36,18 @@ from .errors import CempackError
 from .materials import Mix
 from .psd import PSD, geometric_edges
 
-__all__ = ["Population", "build_population", "assign_labels", "DEFAULT_CLASSES_PER_DECADE"]
+__all__ = [
+    "Population",
+    "build_population",
+    "assign_labels",
+    "DEFAULT_CLASSES_PER_DECADE",
+    "D_MIN",
+]
 
 #: Size classes per decade for populations (ratio 10**(1/10) ~ 1.26 between class bounds).
 DEFAULT_CLASSES_PER_DECADE = 10
+#: Default PSD cut (um): the paper's "stored granulometry limited to 6 um" (section 7).
+D_MIN = 6.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -168,7 +176,7 @@ def build_population(
     packing_density: float,
     *,
     box_edge: float | None = None,
-    d_min: float = 6.0,
+    d_min: float = D_MIN,
     d_max: float | None = None,
     classes_per_decade: int = DEFAULT_CLASSES_PER_DECADE,
     diameters: Literal["representative", "continuous"] = "representative",

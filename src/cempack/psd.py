@@ -46,7 +46,6 @@ __all__ = [
     "from_lognormal",
     "fit_rrsb",
     "fit_lognormal",
-    "plot_grading",
 ]
 
 
@@ -264,6 +263,8 @@ class PSD:
 
     def plot(self, ax: Any = None, **kwargs: Any) -> Any:
         """Plot the grading curve (percent passing on a log size axis); returns the axes."""
+        from .plots import plot_grading
+
         return plot_grading([self], ax=ax, **kwargs)
 
     def to_dict(self) -> dict[str, Any]:
@@ -759,58 +760,3 @@ def fit_lognormal(psd: PSD) -> PSDFit:
     d16, d50, d84 = (float(v) for v in psd.quantile([0.16, 0.5, 0.84]))
     sigma0 = max(0.05, 0.5 * math.log(d84 / d16))
     return _fit(psd, _lognormal_cdf, (d50, sigma0), ("d50", "sigma"), "lognormal")
-
-
-# ---------------------------------------------------------------------- figure
-def plot_grading(
-    psds: Sequence[PSD],
-    ax: Any = None,
-    *,
-    d_min: float | None = None,
-    labels: Sequence[str] | None = None,
-    styles: Sequence[dict] | None = None,
-) -> Any:
-    """Grading curves: cumulative passing (%) against size on a log um axis.
-
-    Parameters
-    ----------
-    psds : sequence of PSD
-        Curves to draw (materials and blends).
-    ax : matplotlib Axes, optional
-        Axes to draw into; a new figure is made when omitted.
-    d_min : float, optional
-        Marks the lower cut of the packing simulation (paper: 6 um) with a vertical line.
-    labels : sequence of str, optional
-        Legend labels (default: the PSD names).
-
-    Returns
-    -------
-    matplotlib Axes
-    """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    if ax is None:
-        _, ax = plt.subplots(figsize=(7, 4.5))
-    for k, p in enumerate(psds):
-        style = dict(styles[k]) if styles else {}
-        label = labels[k] if labels else p.name
-        ax.semilogx(p.sizes, 100 * p.passing, label=label, **style)
-    if d_min is not None:
-        ax.axvline(d_min, color="0.3", ls=":", lw=1)
-        ax.annotate(
-            f"d_min = {d_min:g} um",
-            (d_min, 50),
-            rotation=90,
-            va="center",
-            ha="right",
-            fontsize=8,
-        )
-    ax.set_xlabel("particle size [um]")
-    ax.set_ylabel("cumulative passing by volume [%]")
-    ax.set_ylim(0, 100)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    return ax

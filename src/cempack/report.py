@@ -1,4 +1,7 @@
-"""Figures and the Markdown report of the paper's study (:func:`cempack.paper.run_study`)."""
+"""Figures and the Markdown report of the paper's study (:func:`cempack.paper.run_study`).
+
+The figures are drawn by :mod:`cempack.plots`; the report quotes only numbers it computed.
+"""
 
 from __future__ import annotations
 
@@ -9,13 +12,10 @@ from typing import Any
 def write_paper_figures(result, mats, pastes, fits, hist, out: Path, d_min: float) -> dict:
     """Grading curves, the Table 4 regressions and, with a simulation, figures like the
     paper's 6 (mean +- std per mix) and 7 (strength against simulated spacing)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .psd import blend, plot_grading
-    from .spacing import plot_histograms, plot_mean_std
+    from .plots import plot_grading, plot_histograms, plot_mean_std, save_figure
+    from .psd import blend
 
     files = {}
     ax = plot_grading([m.psd for m in mats], d_min=d_min)
@@ -24,9 +24,7 @@ def write_paper_figures(result, mats, pastes, fits, hist, out: Path, d_min: floa
     ax.semilogx(bl.sizes, 100 * bl.passing, "k--", lw=2, label=bl.name)
     ax.legend(fontsize=8)
     ax.set_title("Grading curves of the example materials (illustrative)")
-    ax.figure.tight_layout()
-    ax.figure.savefig(out / "grading_curves.png", dpi=120)
-    plt.close(ax.figure)
+    save_figure(ax, out / "grading_curves.png")
     files["grading"] = "grading_curves.png"
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
@@ -38,9 +36,7 @@ def write_paper_figures(result, mats, pastes, fits, hist, out: Path, d_min: floa
             f"{result['regressions'][key]['paper_r2']:.3f})",
             fontsize=9,
         )
-    fig.tight_layout()
-    fig.savefig(out / "regressions_table4.png", dpi=120)
-    plt.close(fig)
+    save_figure(fig, out / "regressions_table4.png")
     files["regressions_table4"] = "regressions_table4.png"
 
     if "simulated_nn_um" in fits:
@@ -54,9 +50,7 @@ def write_paper_figures(result, mats, pastes, fits, hist, out: Path, d_min: floa
             reference_label="paper (Table 4)",
         )
         ax.set_title("Mean +- std of the 100-NN PC distance (cf. paper Fig. 6)", fontsize=9)
-        ax.figure.tight_layout()
-        ax.figure.savefig(out / "fig6_spacing.png", dpi=120)
-        plt.close(ax.figure)
+        save_figure(ax, out / "fig6_spacing.png")
         files["fig6"] = "fig6_spacing.png"
 
         f = fits["simulated_nn_um"]
@@ -65,16 +59,12 @@ def write_paper_figures(result, mats, pastes, fits, hist, out: Path, d_min: floa
         ax.set_title(
             f"Strength vs simulated spacing (cf. paper Fig. 7): R² = {f.r2:.3f}", fontsize=9
         )
-        ax.figure.tight_layout()
-        ax.figure.savefig(out / "fig7_strength_vs_spacing.png", dpi=120)
-        plt.close(ax.figure)
+        save_figure(ax, out / "fig7_strength_vs_spacing.png")
         files["fig7"] = "fig7_strength_vs_spacing.png"
 
         ax = plot_histograms(list(hist.values()), list(hist.keys()))
         ax.set_title("Distances to the 100 nearest PC neighbours, seed 0", fontsize=9)
-        ax.figure.tight_layout()
-        ax.figure.savefig(out / "spacing_histograms.png", dpi=120)
-        plt.close(ax.figure)
+        save_figure(ax, out / "spacing_histograms.png")
         files["histograms"] = "spacing_histograms.png"
     return files
 
@@ -118,12 +108,13 @@ def write_paper_report(r: dict, figs: dict) -> str:
         "| PD measured (paper) |",
         "|---|---|---|---|---|---|---|",
     ]
+    cements = {m["name"] for m in r["materials"] if m["role"] == "cement"}
     for row in r["pastes"]:
         c = row["cpm"]
         blend_txt = ", ".join(
             f"{k} {v:.3f}"
             for k, v in c["densest_filler_blend"].items()
-            if v > 0.0005 and k != "CEM I 52.5 R"
+            if v > 0.0005 and k not in cements
         )
         lines.append(
             f"| {row['mix']} | {row['pc_fraction']:.2f} | {blend_txt} | {c['gamma']:.4f} "
@@ -185,10 +176,12 @@ def write_paper_report(r: dict, figs: dict) -> str:
             f"| {f['x_name']} ({src}) | {f['slope']:.3f} +- {f['slope_stderr']:.3f} "
             f"| {f['intercept']:.2f} | {f['r2']:.3f} | {f['paper_r2']:.3f} |"
         )
+    table4 = [r["regressions"][key] for key in ("nn100_um", "wc")]
     lines += [
         "",
         "The R2 values recomputed from the rounded Table 4 differ slightly from the printed "
-        "ones (0.674 and 0.358 against 0.677 and 0.360).",
+        f"ones ({table4[0]['r2']:.3f} and {table4[1]['r2']:.3f} against "
+        f"{table4[0]['paper_r2']:.3f} and {table4[1]['paper_r2']:.3f}).",
         "",
     ]
     if "simulated_nn_um" in r["regressions"]:

@@ -34,45 +34,21 @@ import socket
 import time
 import traceback
 from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Any
 
-from pydantic import Field
-
+from .config import SweepFile, SweepSpec, SweepTask, load_toml, validate
 from .errors import CempackError
-from .io import _Strict, _validate, load_toml, write_json
+from .io import write_json
 
 __all__ = ["SweepSpec", "load_sweep", "sweep_tasks", "run_task", "run_sweep", "SweepResult"]
-
-
-class SweepTask(_Strict):
-    config: str
-    packing_density: Annotated[float, Field(gt=0, lt=1)] | None = None
-    d_min: Annotated[float, Field(gt=0)] | None = None
-    box_edge: Annotated[float, Field(gt=0)] | None = None
-    seed: Annotated[int, Field(ge=0)] = 0
-
-
-class SweepSpec(_Strict):
-    configs: list[str] = Field(default_factory=list)
-    packing_density: list[Annotated[float, Field(gt=0, lt=1)]] | None = None
-    d_min: list[Annotated[float, Field(gt=0)]] | None = None
-    box_edge: list[Annotated[float, Field(gt=0)]] | None = None
-    seeds: list[Annotated[int, Field(ge=0)]] = Field(default_factory=lambda: [0])
-    tasks: list[SweepTask] = Field(default_factory=list)
-    k: Annotated[int, Field(ge=1)] = 100
-    write_particles: bool = False
-    threads_per_task: Annotated[int, Field(ge=1)] = 1
-
-
-class SweepFile(_Strict):
-    sweep: SweepSpec
 
 
 def load_sweep(path: str | Path) -> tuple[SweepSpec, Path]:
     """Load a sweep file; returns the spec and the folder its paths are relative to."""
     p = Path(path)
-    spec = _validate(SweepFile, load_toml(p), str(p)).sweep
+    spec = validate(SweepFile, load_toml(p), str(p)).sweep
     if not spec.configs and not spec.tasks:
         raise CempackError(f"{p}: sweep needs configs or tasks")
     for i, c in enumerate(spec.configs):
@@ -116,10 +92,8 @@ def run_task(task: dict[str, Any], particles_dir: str | None = None) -> dict[str
 
     Returns a flat row for ``results.parquet`` with ``status`` ``'ok'`` or ``'error'``.
     """
-    import numba
-
     from .io import load_run_config, write_particles
-    from .pipeline import pc_spacing, run_pack
+    from .pipeline import pack_options, pc_spacing, run_pack
 
     row: dict[str, Any] = {
         "task_id": task["task_id"],
@@ -132,22 +106,23 @@ def run_task(task: dict[str, Any], particles_dir: str | None = None) -> dict[str
     }
     t0 = time.perf_counter()
     try:
-        numba.set_num_threads(min(int(task["threads"]), numba.config.NUMBA_NUM_THREADS))
         spec, mix, _ = load_run_config(task["config"])
-        update = {
-            k: task[k] for k in ("packing_density", "d_min", "box_edge") if task[k] is not None
-        }
+        opts = pack_options(spec.pack)
+        opts.update(
+            {k: task[k] for k in ("packing_density", "d_min", "box_edge") if task[k] is not None}
+        )
         if task["box_edge"] is not None and spec.pack.d_max is None:
-            update["d_max"] = task["box_edge"] / 2.0  # keep the paper's box : d_max ratio
-        pack_spec = spec.pack.model_copy(update={**update, "seed": task["seed"], "on_jam": "stop"})
-        packed = run_pack(pack_spec, mix)
+            opts["d_max"] = task["box_edge"] / 2.0  # keep the paper's box : d_max ratio
+        opts.update(seed=task["seed"], on_jam="stop")
+        threads = min(int(task["threads"]), numba_threads_available())
+        packed = run_pack(mix, **opts, threads=threads)
         pk = packed.packing
         row.update(
             {
                 "mix": mix.name,
                 "pc_fraction": mix.pc_fraction,
-                "packing_density": pack_spec.packing_density,
-                "d_min_um": pack_spec.d_min,
+                "packing_density": opts["packing_density"],
+                "d_min_um": opts["d_min"],
                 "box_edge_um": pk.box_edge,
                 "n_requested": packed.population.n,
                 "n_placed": pk.n,
@@ -173,18 +148,8 @@ def run_task(task: dict[str, Any], particles_dir: str | None = None) -> dict[str
             task["k"],
             workers=int(task["threads"]),
         )
-        row.update(
-            {
-                "spacing_mean_um": sp.mean,
-                "spacing_std_um": sp.std,
-                "spacing_spread_um": sp.spread,
-                "spacing_guarded_mean_um": None if sp.guarded is None else sp.guarded["mean"],
-                "n_guarded": sp.n_guarded,
-                "poisson_baseline_um": sp.baseline,
-                "ratio_to_baseline": sp.ratio_to_baseline,
-                "seconds_spacing": time.perf_counter() - t1,
-            }
-        )
+        row.update(sp.row("spacing_"))
+        row["seconds_spacing"] = time.perf_counter() - t1
         if task["write_particles"] and particles_dir is not None:
             path = Path(particles_dir) / f"{task['task_id']}.parquet"
             write_particles(
@@ -205,8 +170,42 @@ def run_task(task: dict[str, Any], particles_dir: str | None = None) -> dict[str
     return row
 
 
-class SweepResult(dict):
-    """Summary of a sweep: counts, the rows, and where they were written."""
+def numba_threads_available() -> int:
+    """The most numba threads this process can use (``NUMBA_NUM_THREADS``)."""
+    import numba
+
+    return int(numba.config.NUMBA_NUM_THREADS)
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """What a sweep did.
+
+    Attributes
+    ----------
+    n_tasks, n_skipped, n_run, n_ok, n_failed : int
+        Tasks in all, already done before, run now, ok, failed.
+    failed, missing : list of str
+        Ids of the failed tasks and of those with no result (run again to resume).
+    interrupted : bool
+        Stopped by Ctrl-C or SIGTERM.
+    results : str
+        Path of results.parquet.
+    """
+
+    n_tasks: int
+    n_skipped: int
+    n_run: int
+    n_ok: int
+    n_failed: int
+    failed: list[str] = field(default_factory=list)
+    missing: list[str] = field(default_factory=list)
+    interrupted: bool = False
+    results: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-friendly dict."""
+        return asdict(self)
 
 
 def _collect(out: Path, tasks: list[dict]) -> list[dict]:

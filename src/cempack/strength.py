@@ -52,30 +52,24 @@ class LinearFit:
         return asdict(self)
 
     def plot(self, x: ArrayLike, y: ArrayLike, ax: Any = None, labels: Any = None) -> Any:
-        """Scatter of the data with the fitted line and R2; returns the axes."""
-        import matplotlib.pyplot as plt
+        """Scatter of the data with the fitted line and R2 (:func:`cempack.plots.plot_fit`).
 
-        x = np.asarray(x, dtype=float)
-        y = np.asarray(y, dtype=float)
-        if ax is None:
-            _, ax = plt.subplots(figsize=(5, 3.8))
-        ax.plot(x, y, "o")
-        if labels is not None:
-            for xi, yi, lab in zip(x, y, labels, strict=True):
-                ax.annotate(
-                    str(lab), (xi, yi), fontsize=7, xytext=(3, 3), textcoords="offset points"
-                )
-        xs = np.linspace(x.min(), x.max(), 50)
-        ax.plot(
-            xs,
-            self.predict(xs),
-            "-",
-            label=f"y = {self.intercept:.4g} + {self.slope:.4g} x,  R² = {self.r2:.3f}",
-        )
-        ax.set_xlabel(self.x_name)
-        ax.set_ylabel(self.y_name)
-        ax.legend(fontsize=8)
-        return ax
+        Parameters
+        ----------
+        x, y : array_like
+            The data the fit was made on.
+        ax : matplotlib Axes, optional
+            Where to draw; a new figure if None.
+        labels : sequence of str, optional
+            A label per point.
+
+        Returns
+        -------
+        matplotlib Axes
+        """
+        from .plots import plot_fit
+
+        return plot_fit(self, x, y, ax=ax, labels=labels)
 
 
 def linear_fit(x: ArrayLike, y: ArrayLike, x_name: str = "x", y_name: str = "y") -> LinearFit:

@@ -29,41 +29,61 @@ the mean over the first *k* neighbours is
 which for *k* = 100 is :math:`2.1643\, n^{-1/3}`. The mean spacing is therefore set mostly
 by the PC number density; hard spheres come out about 1 % above it, and the ratio
 simulated/baseline is reported with every mean.
+
+Definitions and why: docs/spacing.md. **Adding a statistic** is one entry in
+:data:`STATISTICS` (a name with its unit, a description and a function of the per-particle
+neighbourhoods) plus its test: every consumer (CLI, summary.json, sweep rows, paper.json, the
+report, the optimiser) writes :meth:`SpacingResult.to_dict` or :meth:`SpacingResult.row`.
 """
 
 from __future__ import annotations
 
 import math
-import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial import cKDTree
 from scipy.special import gammaln
 
-from .errors import CempackError
+from ..errors import CempackError
+from .neighbours import NeighbourQuery
 
 __all__ = [
     "SpacingResult",
+    "Neighbourhoods",
+    "Statistic",
+    "STATISTICS",
     "knn_spacing",
     "knn_cross_spacing",
     "poisson_mean_knn_distance",
-    "plot_histograms",
-    "plot_mean_std",
-    "plot_cross_section",
+    "K_NEIGHBOURS",
 ]
 
+#: Neighbours per PC particle in the paper (section 7).
+K_NEIGHBOURS = 100
 #: Histogram bins from 0 to the box diagonal (about 0.09 um wide in a 1000 um box).
 N_BINS = 20_000
 
 
-def poisson_mean_knn_distance(number_density: float, k: int = 100) -> float:
-    r"""Mean distance to the first *k* neighbours of Poisson points of density ``n`` (um^-3).
+def poisson_mean_knn_distance(number_density: float, k: int = K_NEIGHBOURS) -> float:
+    r"""Mean distance to the first *k* neighbours of Poisson points of density ``n``.
 
-    :math:`\Gamma(k + 4/3) / (\tfrac43 k \Gamma(k)) \, (3/(4\pi n))^{1/3}`; for k = 100 this is
-    2.1643 n^(-1/3).
+    :math:`\Gamma(k + 4/3) / (\tfrac43 k \Gamma(k)) \, (3/(4\pi n))^{1/3}`
+    (docs/spacing.md, "Baseline"); for k = 100 this is 2.1643 n^(-1/3).
+
+    Parameters
+    ----------
+    number_density : float
+        Points per um3.
+    k : int
+        Neighbours averaged over.
+
+    Returns
+    -------
+    float
+        Distance (um).
 
     Examples
     --------
@@ -78,6 +98,25 @@ def poisson_mean_knn_distance(number_density: float, k: int = 100) -> float:
     return c * (3.0 / (4.0 * math.pi * number_density)) ** (1.0 / 3.0)
 
 
+@dataclass(frozen=True)
+class Neighbourhoods:
+    """What every statistic is computed from, for one set of particles.
+
+    Attributes
+    ----------
+    mean_i, var_i : ndarray (N,)
+        Mean and variance of each particle's k distances (um, um2).
+    histogram : ndarray
+        Counts of all N x k distances pooled, in the bins ``bin_edges`` (um).
+    bin_edges : ndarray
+    """
+
+    mean_i: NDArray[np.float64]
+    var_i: NDArray[np.float64]
+    histogram: NDArray[np.int64]
+    bin_edges: NDArray[np.float64]
+
+
 def _pooled(mean_i: NDArray, var_i: NDArray) -> tuple[float, float]:
     """Mean and std of all values pooled, from per-particle means and variances (equal k)."""
     if mean_i.size == 0:
@@ -87,9 +126,9 @@ def _pooled(mean_i: NDArray, var_i: NDArray) -> tuple[float, float]:
     return m, math.sqrt(max(v, 0.0))
 
 
-def _stats(mean_i: NDArray, var_i: NDArray, hist: NDArray, edges: NDArray) -> dict[str, Any]:
-    m, s = _pooled(mean_i, var_i)
-    cum = np.cumsum(hist)
+def _percentiles(nb: Neighbourhoods) -> dict[str, float]:
+    cum = np.cumsum(nb.histogram)
+    edges = nb.bin_edges
     pct = {}
     for q in (5, 25, 50, 75, 95):
         if cum.size and cum[-1] > 0:
@@ -97,13 +136,46 @@ def _stats(mean_i: NDArray, var_i: NDArray, hist: NDArray, edges: NDArray) -> di
             pct[f"p{q}"] = float(0.5 * (edges[kq] + edges[kq + 1]))
         else:
             pct[f"p{q}"] = math.nan
-    return {
-        "n_particles": int(mean_i.size),
-        "mean": m,
-        "std": s,
-        "spread": float(mean_i.std()) if mean_i.size else math.nan,
-        "percentiles": pct,
-    }
+    return pct
+
+
+@dataclass(frozen=True)
+class Statistic:
+    """One spacing statistic: its key in :meth:`SpacingResult.to_dict` (unit included), what
+    it means, and how it is computed from the :class:`Neighbourhoods`."""
+
+    name: str
+    description: str
+    compute: Callable[[Neighbourhoods], Any]
+
+
+#: The spacing statistics, computed for all particles, for the guard zone and per size class.
+STATISTICS: tuple[Statistic, ...] = (
+    Statistic(
+        "mean_um",
+        "mean of all N x k neighbour distances pooled (the paper's figure)",
+        lambda nb: _pooled(nb.mean_i, nb.var_i)[0],
+    ),
+    Statistic(
+        "std_um",
+        "standard deviation of all N x k neighbour distances pooled (the paper's figure)",
+        lambda nb: _pooled(nb.mean_i, nb.var_i)[1],
+    ),
+    Statistic(
+        "spread_um",
+        "standard deviation of the per-particle mean distances",
+        lambda nb: float(nb.mean_i.std()) if nb.mean_i.size else math.nan,
+    ),
+    Statistic(
+        "percentiles_um",
+        "p5, p25, p50, p75, p95 of the pooled distances (to one histogram bin)",
+        _percentiles,
+    ),
+)
+
+
+def _statistics(nb: Neighbourhoods) -> dict[str, Any]:
+    return {"n_particles": int(nb.mean_i.size), **{s.name: s.compute(nb) for s in STATISTICS}}
 
 
 @dataclass(frozen=True, eq=False)
@@ -114,42 +186,38 @@ class SpacingResult:
     ----------
     k : int
         Neighbours per particle.
-    mean, std : float
-        The paper's figures: mean and standard deviation of all N x k distances pooled (um).
-    spread : float
-        Standard deviation of the per-particle mean distances (um).
+    n : int
+        Particles.
+    statistics : dict
+        :data:`STATISTICS` over all particles (``mean_um``, ``std_um``, ...).
     per_particle_mean, per_particle_std, kth_distance : ndarray (N,)
-        Per particle: mean and std of its k distances, distance to its k-th neighbour.
+        Per particle: mean and std of its k distances, distance to its k-th neighbour (um).
     histogram, bin_edges : ndarray
-        Histogram of all pooled distances.
-    percentiles : dict
-        p5..p95 of the pooled distances (from the histogram, to about one bin, 0.09 um in a
-        1000 um box).
-    guarded : dict or None
-        The same statistics over the particles whose k-neighbourhood lies inside the walls.
-    n_guarded : int or None
-        Particles the guard-zone estimator kept.
+        Histogram of all pooled distances (bins in um).
+    number_density : float
+        Particles per um3 of the box (or of their bounding box without one).
     baseline : float
-        Poisson mean of the first k neighbour distances at the same number density.
-    ratio_to_baseline : float
-        ``mean / baseline``.
-    per_class : list of dict
-        Statistics per size class (when classes were given).
+        Poisson mean of the first k neighbour distances at the same number density (um).
+    boundary : str
+        ``walls``, ``periodic`` or ``none`` (no box given).
     kind : str
         ``'centre'`` (centre-to-centre) or ``'surface'`` (gaps d - r_i - r_j).
+    guarded : dict or None
+        :data:`STATISTICS` over the particles whose k-neighbourhood lies inside the walls.
+    n_guarded : int or None
+        Particles the guard-zone estimator kept.
+    per_class : list of dict
+        Statistics per size class (when classes were given).
     """
 
     k: int
     n: int
-    mean: float
-    std: float
-    spread: float
+    statistics: dict[str, Any]
     per_particle_mean: NDArray[np.float64]
     per_particle_std: NDArray[np.float64]
     kth_distance: NDArray[np.float64]
     histogram: NDArray[np.int64]
     bin_edges: NDArray[np.float64]
-    percentiles: dict[str, float]
     number_density: float
     baseline: float
     boundary: str
@@ -159,21 +227,39 @@ class SpacingResult:
     per_class: list[dict[str, Any]] = field(default_factory=list)
 
     @property
+    def mean(self) -> float:
+        """The paper's mean: all N x k distances pooled (um)."""
+        return self.statistics["mean_um"]
+
+    @property
+    def std(self) -> float:
+        """The paper's standard deviation of all N x k distances pooled (um)."""
+        return self.statistics["std_um"]
+
+    @property
+    def spread(self) -> float:
+        """Standard deviation of the per-particle mean distances (um)."""
+        return self.statistics["spread_um"]
+
+    @property
+    def percentiles(self) -> dict[str, float]:
+        """p5..p95 of the pooled distances (um)."""
+        return self.statistics["percentiles_um"]
+
+    @property
     def ratio_to_baseline(self) -> float:
         """Simulated mean over the Poisson baseline at the same number density."""
         return self.mean / self.baseline
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-friendly summary (no per-particle arrays)."""
+        """The one JSON-friendly record of the result (no per-particle arrays), written by
+        every consumer: the CLI, summary.json, paper.json, the report, the optimiser."""
         return {
             "k": self.k,
             "n_particles": self.n,
             "kind": self.kind,
             "boundary": self.boundary,
-            "mean_um": self.mean,
-            "std_um": self.std,
-            "spread_um": self.spread,
-            "percentiles_um": self.percentiles,
+            **self.statistics,
             "number_density_per_um3": self.number_density,
             "poisson_baseline_um": self.baseline,
             "ratio_to_baseline": self.ratio_to_baseline,
@@ -181,26 +267,64 @@ class SpacingResult:
             "n_guarded": self.n_guarded,
             "per_class": self.per_class,
             "definitions": {
-                "mean_um, std_um": "all N x k neighbour distances pooled (the paper's figures)",
-                "spread_um": "standard deviation of the per-particle mean distances",
-                "guarded": "only particles farther from every wall than their k-th neighbour",
+                **{s.name: s.description for s in STATISTICS},
+                "guarded": "the same over the particles farther from every wall than their "
+                "k-th neighbour",
+                "poisson_baseline_um": "mean of the first k neighbour distances of Poisson "
+                "points at the same number density",
             },
         }
 
+    def row(self, prefix: str = "spacing_") -> dict[str, Any]:
+        """:meth:`to_dict` flattened to one table row (sweeps' results.parquet): scalars as
+        ``prefix + key``, nested dicts joined with ``_`` (``spacing_guarded_mean_um``,
+        ``spacing_percentiles_um_p50``); per-class rows and definitions left out.
+
+        Parameters
+        ----------
+        prefix : str
+            Prefix of every column name.
+
+        Returns
+        -------
+        dict
+        """
+        out: dict[str, Any] = {}
+
+        def walk(d: dict[str, Any], pre: str) -> None:
+            for key, v in d.items():
+                if key in ("per_class", "definitions"):
+                    continue
+                if isinstance(v, dict):
+                    walk(v, f"{pre}{key}_")
+                else:
+                    out[f"{pre}{key}"] = v
+
+        walk(self.to_dict(), prefix)
+        return out
+
     def plot(self, ax: Any = None, label: str | None = None) -> Any:
-        """Histogram of the pooled distances; returns the axes."""
+        """Histogram of the pooled distances (:func:`cempack.plots.plot_histograms`).
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Where to draw; a new figure if None.
+        label : str, optional
+            Legend label.
+
+        Returns
+        -------
+        matplotlib Axes
+        """
+        from ..plots import plot_histograms
+
         return plot_histograms([self], [label or f"k = {self.k}"], ax=ax)
-
-
-def _query_chunks(tree, pts, k, chunk, workers):
-    for s in range(0, pts.shape[0], chunk):
-        d, idx = tree.query(pts[s : s + chunk], k=k, workers=workers)
-        yield s, np.atleast_2d(d), np.atleast_2d(idx)
 
 
 def knn_spacing(
     positions: ArrayLike,
-    k: int = 100,
+    k: int = K_NEIGHBOURS,
     *,
     box_edge: float | None = None,
     periodic: bool = False,
@@ -211,7 +335,8 @@ def knn_spacing(
     chunk: int = 20_000,
     workers: int | None = None,
 ) -> SpacingResult:
-    """Distances from each particle to its ``k`` nearest neighbours among the same particles.
+    """Distances from each particle to its ``k`` nearest neighbours among the same particles
+    (paper, section 7; docs/spacing.md).
 
     Parameters
     ----------
@@ -224,11 +349,13 @@ def knn_spacing(
     periodic : bool
         Minimum-image distances in a periodic box of edge ``box_edge``.
     radii : array_like (N,), optional
-        Radii, needed for ``surface``.
+        Radii (um), needed for ``surface``.
     surface : bool
         Report surface-to-surface gaps d_ij - r_i - r_j of the k nearest (by centre).
     classes : array_like (N,), optional
         Size class of each particle, for per-class statistics.
+    class_labels : list of str, optional
+        A label per class index, written into the per-class rows.
     chunk : int
         Particles per query, bounding memory (chunk x (k + 1) distances at a time).
     workers : int, optional
@@ -252,15 +379,11 @@ def knn_spacing(
         raise CempackError(f"k must be >= 1, got {k}")
     if n < k + 1:
         raise CempackError(f"k = {k} neighbours need at least {k + 1} particles, got {n}")
-    if periodic and box_edge is None:
-        raise CempackError("a periodic spacing needs box_edge")
     if surface and radii is None:
         raise CempackError("surface gaps need the radii")
     r = None if radii is None else np.asarray(radii, dtype=float).ravel()
     L = None if box_edge is None else float(box_edge)
-    workers = workers if workers is not None else (os.cpu_count() or 1)
-    pts = np.mod(x, L) if periodic else x
-    tree = cKDTree(pts, boxsize=L if periodic else None)
+    query = NeighbourQuery(x, L, periodic, workers)
 
     mean_i = np.empty(n)
     var_i = np.empty(n)
@@ -274,8 +397,7 @@ def knn_spacing(
     guard_keep = np.zeros(n, dtype=bool)
     hist_g = np.zeros(N_BINS, dtype=np.int64)
     use_guard = L is not None and not periodic
-    for s, d, idx in _query_chunks(tree, pts, k + 1, chunk, workers):
-        d, idx = d[:, 1:], idx[:, 1:]  # drop the particle itself
+    for s, d, idx in query.chunks(k, chunk=chunk, exclude_self=True):
         rows = slice(s, s + d.shape[0])
         dk_centre = d[:, -1].copy()
         if surface:
@@ -292,44 +414,37 @@ def knn_spacing(
             if keep.any():
                 hist_g += np.histogram(d[keep].ravel(), bins=edges)[0]
 
-    stats = _stats(mean_i, var_i, hist, edges)
+    stats = _statistics(Neighbourhoods(mean_i, var_i, hist, edges))
     guarded = None
     n_guarded = None
     if use_guard:
         n_guarded = int(guard_keep.sum())
-        guarded = _stats(mean_i[guard_keep], var_i[guard_keep], hist_g, edges)
+        guarded = _statistics(Neighbourhoods(mean_i[guard_keep], var_i[guard_keep], hist_g, edges))
     per_class = []
     if classes is not None:
         cls = np.asarray(classes).ravel()
+        no_hist = np.zeros(0, dtype=np.int64)
         for c in np.unique(cls):
             sel = cls == c
-            m, sd = _pooled(mean_i[sel], var_i[sel])
-            row = {
-                "class": c.item() if hasattr(c, "item") else c,
-                "n_particles": int(sel.sum()),
-                "mean": m,
-                "std": sd,
-                "spread": float(mean_i[sel].std()),
-            }
+            row = {"class": c.item() if hasattr(c, "item") else c}
             if class_labels is not None:
                 row["label"] = class_labels[int(c)]
+            st = _statistics(Neighbourhoods(mean_i[sel], var_i[sel], no_hist, edges))
+            row.update({key: v for key, v in st.items() if key != "percentiles_um"})
             if use_guard:
                 g = sel & guard_keep
-                row["guarded_mean"], row["guarded_std"] = _pooled(mean_i[g], var_i[g])
-                row["n_guarded"] = int(g.sum())
+                gst = _statistics(Neighbourhoods(mean_i[g], var_i[g], no_hist, edges))
+                row["guarded"] = {key: v for key, v in gst.items() if key != "percentiles_um"}
             per_class.append(row)
     return SpacingResult(
         k=k,
         n=n,
-        mean=stats["mean"],
-        std=stats["std"],
-        spread=stats["spread"],
+        statistics={key: v for key, v in stats.items() if key != "n_particles"},
         per_particle_mean=mean_i,
         per_particle_std=np.sqrt(var_i),
         kth_distance=kth,
         histogram=hist,
         bin_edges=edges,
-        percentiles=stats["percentiles"],
         number_density=float(dens),
         baseline=poisson_mean_knn_distance(dens, k),
         boundary="periodic" if periodic else ("walls" if L is not None else "none"),
@@ -343,26 +458,40 @@ def knn_spacing(
 def knn_cross_spacing(
     sources: ArrayLike,
     targets: ArrayLike,
-    k: int = 100,
+    k: int = K_NEIGHBOURS,
     *,
     box_edge: float | None = None,
     periodic: bool = False,
     workers: int | None = None,
 ) -> dict[str, float]:
     """Mean and std of the distances from each source (e.g. PC) to its k nearest targets
-    (e.g. filler particles), pooled over all sources."""
+    (e.g. filler particles), pooled over all sources.
+
+    Parameters
+    ----------
+    sources, targets : array_like (N, 3), (M, 3)
+        Centres (um).
+    k : int
+        Target neighbours per source.
+    box_edge : float, optional
+        Edge of the cube (um), needed for ``periodic``.
+    periodic : bool
+        Minimum-image distances.
+    workers : int, optional
+        Threads of the queries (default: all cores).
+
+    Returns
+    -------
+    dict
+        ``k``, ``n_sources``, ``mean_um``, ``std_um``.
+    """
     s = np.asarray(sources, dtype=float).reshape(-1, 3)
     t = np.asarray(targets, dtype=float).reshape(-1, 3)
     if t.shape[0] < k:
         raise CempackError(f"k = {k} cross neighbours need at least {k} targets, got {t.shape[0]}")
-    L = None if box_edge is None else float(box_edge)
-    if periodic and L is None:
-        raise CempackError("a periodic spacing needs box_edge")
-    tree = cKDTree(np.mod(t, L) if periodic else t, boxsize=L if periodic else None)
+    query = NeighbourQuery(t, box_edge, periodic, workers)
     total, total2, cnt = 0.0, 0.0, 0
-    for _, d, _ in _query_chunks(
-        tree, np.mod(s, L) if periodic else s, k, 20_000, workers or os.cpu_count() or 1
-    ):
+    for _, d, _ in query.chunks(k, queries=s):
         total += float(d.sum())
         total2 += float(np.sum(d * d))
         cnt += d.size
@@ -373,99 +502,3 @@ def knn_cross_spacing(
         "mean_um": m,
         "std_um": math.sqrt(max(total2 / cnt - m * m, 0.0)),
     }
-
-
-# ---------------------------------------------------------------------- figures
-def _axes(ax, size=(6, 4)):
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    if ax is None:
-        _, ax = plt.subplots(figsize=size)
-    return ax
-
-
-def plot_histograms(results: list[SpacingResult], labels: list[str], ax: Any = None) -> Any:
-    """Distance histograms (probability density) of several spacing results."""
-    ax = _axes(ax)
-    for res, lab in zip(results, labels, strict=True):
-        h, e = res.histogram, res.bin_edges
-        cum = np.cumsum(h) / max(h.sum(), 1)
-        i0 = int(np.searchsorted(cum, 0.0005))
-        i1 = int(np.searchsorted(cum, 0.9995)) + 1
-        f = max(1, (i1 - i0) // 80)  # about 80 display bins over the populated range
-        i1 = i0 + f * max(1, (i1 - i0 + f - 1) // f)
-        hh = h[i0:i1].reshape(-1, f).sum(axis=1) if i1 <= h.size else h[i0:i1]
-        ee = e[i0 : i1 + 1 : f] if i1 <= h.size else e[i0 : i1 + 1]
-        dens = hh / max(h.sum(), 1) / np.diff(ee)
-        ax.plot(0.5 * (ee[:-1] + ee[1:]), dens, label=f"{lab} (mean {res.mean:.2f} um)")
-    ax.set_xlabel(f"distance to the k = {results[0].k} nearest PC neighbours [um]")
-    ax.set_ylabel("probability density [1/um]")
-    ax.legend(fontsize=7)
-    return ax
-
-
-def plot_mean_std(
-    names: list[str],
-    means: ArrayLike,
-    stds: ArrayLike,
-    ax: Any = None,
-    reference: ArrayLike | None = None,
-    reference_label: str = "paper",
-) -> Any:
-    """Mean +- std of the k-NN PC distance per mix, as the paper's Figure 6."""
-    ax = _axes(ax, (7, 4))
-    xs = np.arange(len(names))
-    ax.bar(xs, means, yerr=stds, capsize=3, color="0.7", label="simulated mean +- std")
-    if reference is not None:
-        ax.plot(xs, reference, "r_", ms=20, mew=2, label=reference_label)
-    ax.set_xticks(xs, names, rotation=30, ha="right", fontsize=8)
-    ax.set_ylabel("100-NN PC distance [um]")
-    ax.legend(fontsize=8)
-    return ax
-
-
-def plot_cross_section(
-    positions: ArrayLike,
-    radii: ArrayLike,
-    material: ArrayLike,
-    box_edge: float,
-    z: float | None = None,
-    ax: Any = None,
-    names: list[str] | None = None,
-) -> Any:
-    """2D cross-section of a packing at height ``z``: circles coloured by material."""
-    import matplotlib.pyplot as plt
-    from matplotlib.collections import PatchCollection
-    from matplotlib.patches import Circle
-
-    ax = _axes(ax, (6, 6))
-    x = np.asarray(positions, dtype=float)
-    r = np.asarray(radii, dtype=float)
-    mat = np.asarray(material)
-    z = 0.5 * box_edge if z is None else z
-    dz = x[:, 2] - z
-    hit = np.abs(dz) < r
-    rc = np.sqrt(r[hit] ** 2 - dz[hit] ** 2)
-    cmap = plt.get_cmap("tab10")
-    codes = np.unique(mat)
-    for k, m in enumerate(codes):
-        sel = mat[hit] == m
-        patches = [Circle((a, b), c) for (a, b), c in zip(x[hit][sel, :2], rc[sel], strict=True)]
-        label = (
-            names[int(m)] if names is not None and np.issubdtype(type(m), np.integer) else str(m)
-        )
-        ax.add_collection(
-            PatchCollection(patches, facecolor=cmap(k % 10), edgecolor="none", label=label)
-        )
-        ax.plot([], [], "o", color=cmap(k % 10), label=label)
-    ax.set_xlim(0, box_edge)
-    ax.set_ylim(0, box_edge)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [um]")
-    ax.set_ylabel("y [um]")
-    ax.set_title(f"cross-section at z = {z:g} um")
-    ax.legend(fontsize=7, loc="upper right")
-    return ax

@@ -1,0 +1,531 @@
+"""Every TOML schema of cempack in one place, each field described.
+
+Files are validated with pydantic models that forbid unknown keys, so a typo is an error, and
+every error becomes one sentence naming the file, the field, what the field is and the value
+(:class:`cempack.errors.ConfigError`). The descriptions are the reference of the file
+formats too: docs/configuration.md is generated from them (:func:`reference_markdown`) and a
+test keeps the two equal. Defaults are the library's own constants, never repeated here as
+literals. Relative paths in a file are relative to that file.
+
+Tables: a material file ``[material]`` (:class:`MaterialSpec`), a mix file ``[mix]``
+(:class:`MixSpec`), an optimisation ``[optimize]`` (:class:`OptimizeSpec`), a packing or run
+config ``[pack]`` + a mix + ``[spacing]`` (:class:`PackFile`), a sweep ``[sweep]``
+(:class:`SweepSpec`) and a least-PC search ``[optimize_pc]`` (:class:`OptimizePCSpec`).
+"""
+
+from __future__ import annotations
+
+import difflib
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .cpm import DEFAULT_K
+from .errors import ConfigError
+from .materials import CLASSES_PER_DECADE as CPM_CLASSES_PER_DECADE
+from .population import D_MIN, DEFAULT_CLASSES_PER_DECADE
+from .spacing import K_NEIGHBOURS
+
+__all__ = [
+    "Strict",
+    "PSDSpec",
+    "PackingSpec",
+    "MaterialSpec",
+    "MaterialFile",
+    "ComponentSpec",
+    "MixSpec",
+    "MixFile",
+    "OptimizeMaterialSpec",
+    "OptimizeSpec",
+    "OptimizeFile",
+    "PackSpec",
+    "SpacingSpec",
+    "PackFile",
+    "SweepTask",
+    "SweepSpec",
+    "SweepFile",
+    "OptimizePCSpec",
+    "OptimizePCFile",
+    "load_toml",
+    "validate",
+    "format_validation_error",
+    "reference_markdown",
+    "FILES",
+]
+
+
+class Strict(BaseModel):
+    """Base of every schema: unknown keys are errors, validated values are frozen."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
+
+
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+Fraction = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
+OpenFraction = Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False)]
+
+
+def _d(text: str, default: Any = ..., **kw: Any) -> Any:
+    """A field with its description."""
+    return Field(default, description=text, **kw)
+
+
+# ---------------------------------------------------------------------- materials and mixes
+class PSDSpec(Strict):
+    """``[material.psd]``: where a material's PSD comes from (a model, a file, or inline)."""
+
+    model: Literal["rrsb", "lognormal"] | None = _d(
+        "a model curve: 'rrsb' (x_prime, n) or 'lognormal' (d50, sigma), over d_lo..d_hi", None
+    )
+    x_prime: Positive | None = _d("RRSB position parameter x' (um), 63.2 % passing", None)
+    n: Positive | None = _d("RRSB uniformity exponent n", None)
+    d50: Positive | None = _d("log-normal median diameter (um)", None)
+    sigma: Positive | None = _d("log-normal geometric standard deviation of ln d", None)
+    d_lo: Positive | None = _d("smallest size of a model curve (um)", None)
+    d_hi: Positive | None = _d("largest size of a model curve (um), 100 % passing", None)
+    points: Annotated[int, Field(ge=3, le=10000)] = _d("points of a model curve", 60)
+    file: str | None = _d("a PSD file (CSV/TSV), relative to this file", None)
+    size_col: int | str = _d("size column of the file: index from 0 or header name", 0)
+    passing_col: int | str | None = _d("cumulative passing column (index or name)", None)
+    share_col: int | str | None = _d("per-class volume share column (index or name)", None)
+    unit: Literal["auto", "percent", "fraction"] = _d("unit of the passing or share values", "auto")
+    share_bound: Literal["upper", "lower"] = _d("which class bound a share row's size is", "upper")
+    delimiter: str | None = _d("column separator of the file (detected if not given)", None)
+    decimal: Literal[".", ","] = _d("decimal mark of the file", ".")
+    size_unit: Literal["um", "mm"] = _d("unit of the sizes (file or inline)", "um")
+    sizes: list[float] | None = _d("inline sizes (um, or size_unit)", None)
+    passing: list[float] | None = _d("inline cumulative passing, one per size", None)
+
+    @model_validator(mode="after")
+    def _one_source(self) -> PSDSpec:
+        sources = [self.model is not None, self.file is not None, self.sizes is not None]
+        if sum(sources) != 1:
+            raise ValueError("give exactly one of model, file or sizes/passing")
+        if self.model == "rrsb" and (self.x_prime is None or self.n is None):
+            raise ValueError("model 'rrsb' needs x_prime and n")
+        if self.model == "lognormal" and (self.d50 is None or self.sigma is None):
+            raise ValueError("model 'lognormal' needs d50 and sigma")
+        if self.model and (self.d_lo is None or self.d_hi is None):
+            raise ValueError("a model PSD needs its range d_lo and d_hi (um)")
+        if self.sizes is not None and (
+            self.passing is None or len(self.passing) != len(self.sizes)
+        ):
+            raise ValueError("inline sizes need a passing list of the same length")
+        return self
+
+
+class PackingSpec(Strict):
+    """``[material.packing]``: the CPM's beta, or a measured packing density and its K."""
+
+    beta: OpenFraction | None = _d("residual packing density beta of the CPM (0..1)", None)
+    measured: OpenFraction | None = _d(
+        "measured packing density of the material alone (0..1), with the K of its test", None
+    )
+    K: Positive | None = _d("compaction index of the test that measured the density", None)
+
+    @model_validator(mode="after")
+    def _either(self) -> PackingSpec:
+        if (self.beta is None) == (self.measured is None):
+            raise ValueError("give either beta or measured (with K)")
+        if self.measured is not None and self.K is None:
+            raise ValueError("a measured packing density needs the K of its test")
+        return self
+
+
+class MaterialSpec(Strict):
+    """``[material]``: one granular raw material."""
+
+    name: str = _d("name of the material", min_length=1)
+    density: Annotated[float, Field(gt=0.5, lt=25)] = _d("particle density (g/cm3)")
+    role: Literal["cement", "inert"] = _d(
+        "'cement' (Portland cement, counted in the PC spacing) or 'inert' filler"
+    )
+    note: str = _d("free text kept with the material", "")
+    packing: PackingSpec = _d("packing data: [material.packing]")
+    psd: PSDSpec = _d("particle size distribution: [material.psd]")
+
+
+class MaterialFile(Strict):
+    """A material file."""
+
+    material: MaterialSpec = _d("the material")
+
+
+class ComponentSpec(Strict):
+    """``[[mix.components]]``: one material of a mix."""
+
+    material: str = _d("material file, relative to this file ('.toml' may be left out)")
+    fraction: Fraction = _d("solid volume fraction of the material in the mix (0..1)")
+
+
+class MixSpec(Strict):
+    """``[mix]``: a dry blend of materials."""
+
+    name: str = _d("name of the mix", "mix")
+    K: Positive = _d("compaction index of the CPM (9: vibration + compression)", DEFAULT_K)
+    classes_per_decade: Annotated[int, Field(ge=1, le=100)] = _d(
+        "CPM size classes per decade of size", CPM_CLASSES_PER_DECADE
+    )
+    components: list[ComponentSpec] = _d("the materials and their fractions", min_length=1)
+
+
+class MixFile(Strict):
+    """A mix file."""
+
+    mix: MixSpec = _d("the mix")
+
+
+class OptimizeMaterialSpec(Strict):
+    """``[[optimize.materials]]``: a material of a blend search and its bounds."""
+
+    material: str = _d("material file, relative to this file")
+    min: Fraction = _d("smallest fraction allowed (0..1)", 0.0)
+    max: Fraction = _d("largest fraction allowed (0..1)", 1.0)
+    fixed: Fraction | None = _d("a fixed fraction (e.g. the PC share)", None)
+
+    @model_validator(mode="after")
+    def _order(self) -> OptimizeMaterialSpec:
+        if self.min > self.max:
+            raise ValueError(f"min {self.min:g} is above max {self.max:g}")
+        return self
+
+
+class OptimizeSpec(Strict):
+    """``[optimize]``: every blend on a simplex grid, ranked by CPM packing density."""
+
+    K: Positive = _d("compaction index of the CPM", DEFAULT_K)
+    step: Annotated[float, Field(gt=0, le=0.5)] = _d("grid step of the fractions", 0.02)
+    top: Annotated[int, Field(ge=1)] = _d("blends to list", 10)
+    refine: bool = _d("refine the best blend by SLSQP off the grid", False)
+    classes_per_decade: Annotated[int, Field(ge=1, le=100)] = _d(
+        "CPM size classes per decade of size", CPM_CLASSES_PER_DECADE
+    )
+    materials: list[OptimizeMaterialSpec] = _d("the materials of the blend", min_length=2)
+
+
+class OptimizeFile(Strict):
+    """An optimisation file."""
+
+    optimize: OptimizeSpec = _d("the search")
+
+
+# ---------------------------------------------------------------------- packing and spacing
+class PackSpec(Strict):
+    """``[pack]``: a packing of a mix (population, placement, labels)."""
+
+    mix: str | None = _d("a mix file, relative to this file (or give a [mix] table)", None)
+    packing_density: OpenFraction = _d("solid volume fraction of the paste to pack (0..1)")
+    d_min: Positive = _d("PSDs cut below this size (um)", D_MIN)
+    d_max: Positive | None = _d("PSDs cut above this size (um); default: their top", None)
+    box_edge: Positive | None = _d("edge of the cubic container (um); default 2 x d_max", None)
+    boundary: Literal["walls", "periodic"] = _d("'walls' (the paper) or 'periodic'", "walls")
+    resolution: Positive | None = _d(
+        "lattice spacing of the centres (um; the paper: 1); continuous if not given", None
+    )
+    diameters: Literal["representative", "continuous"] = _d(
+        "class diameters ('representative', the paper) or drawn within each class",
+        "representative",
+    )
+    classes_per_decade: Annotated[int, Field(ge=1, le=100)] = _d(
+        "particle size classes per decade of the population", DEFAULT_CLASSES_PER_DECADE
+    )
+    seed: Annotated[int, Field(ge=0, lt=2**63)] = _d("seed of every random stream", 0)
+    on_jam: Literal["raise", "stop"] = _d(
+        "when not every particle fits: 'raise' an error, or 'stop' and keep what fits", "raise"
+    )
+    algorithm: str = _d(
+        "packing algorithm: 'rsa' (the paper), 'dense', 'auto', or a registered one", "rsa"
+    )
+    max_attempts: Annotated[int, Field(ge=1)] | None = _d(
+        "candidates for one sphere (rsa, auto); default: the algorithm's", None
+    )
+    max_steps: Annotated[int, Field(ge=1)] | None = _d(
+        "FIRE steps allowed (dense, auto); default: the algorithm's", None
+    )
+
+    @field_validator("algorithm")
+    @classmethod
+    def _registered(cls, v: str) -> str:
+        from .packing import algorithms
+
+        if v not in algorithms():
+            raise ValueError(f"must be one of {', '.join(repr(k) for k in algorithms())}")
+        return v
+
+
+class SpacingSpec(Strict):
+    """``[spacing]``: the k-NN PC spacing of a run."""
+
+    k: Annotated[int, Field(ge=1, le=10_000)] = _d("PC neighbours per PC particle", K_NEIGHBOURS)
+    surface: bool = _d("surface gaps d - r_i - r_j instead of centre distances", False)
+    cross: bool = _d("also the PC-to-filler distances", False)
+
+
+class PackFile(Strict):
+    """A packing or run config: ``[pack]``, a mix, and optionally ``[spacing]``."""
+
+    pack: PackSpec = _d("the packing")
+    mix: MixSpec | None = _d("the mix, unless pack.mix names a mix file", None)
+    spacing: SpacingSpec = _d("spacing options", SpacingSpec())
+
+    @model_validator(mode="after")
+    def _one_mix(self) -> PackFile:
+        if (self.pack.mix is None) == (self.mix is None):
+            raise ValueError("give the mix either as pack.mix = 'file.toml' or as a [mix] table")
+        return self
+
+
+# ---------------------------------------------------------------------- sweeps
+class SweepTask(Strict):
+    """``[[sweep.tasks]]``: one packing of a sweep, listed explicitly."""
+
+    config: str = _d("run config, relative to the sweep file")
+    packing_density: OpenFraction | None = _d("overrides pack.packing_density", None)
+    d_min: Positive | None = _d("overrides pack.d_min (um)", None)
+    box_edge: Positive | None = _d("overrides pack.box_edge (um), d_max = box_edge / 2", None)
+    seed: Annotated[int, Field(ge=0, lt=2**63)] = _d("seed of the packing", 0)
+
+
+class SweepSpec(Strict):
+    """``[sweep]``: many packings, the cartesian product of configs and values."""
+
+    configs: list[str] = _d("run configs, relative to the sweep file", default_factory=list)
+    packing_density: list[OpenFraction] | None = _d("packing densities to vary", None)
+    d_min: list[Positive] | None = _d("d_min values to vary (um)", None)
+    box_edge: list[Positive] | None = _d("box edges to vary (um)", None)
+    seeds: list[Annotated[int, Field(ge=0, lt=2**63)]] = _d(
+        "seeds of each packing", default_factory=lambda: [0]
+    )
+    tasks: list[SweepTask] = _d("packings listed one by one", default_factory=list)
+    k: Annotated[int, Field(ge=1)] = _d("PC neighbours per PC particle", K_NEIGHBOURS)
+    write_particles: bool = _d("keep each packing's particles.parquet", False)
+    threads_per_task: Annotated[int, Field(ge=1)] = _d("numba threads of each task", 1)
+
+
+class SweepFile(Strict):
+    """A sweep file."""
+
+    sweep: SweepSpec = _d("the sweep")
+
+
+# ---------------------------------------------------------------------- least PC
+class OptimizePCSpec(Strict):
+    """``[optimize_pc]``: the blend with the least PC that meets a strength or spacing target."""
+
+    K: Positive = _d("compaction index of the CPM", DEFAULT_K)
+    step: Annotated[float, Field(gt=0, le=0.5)] = _d("grid step of the fractions", 0.02)
+    packing_density: Literal["cpm"] | OpenFraction = _d(
+        "'cpm' (each blend's CPM packing density) or a fixed paste packing density", "cpm"
+    )
+    d_min: Positive = _d("PSDs cut below this size (um)", D_MIN)
+    k: Annotated[int, Field(ge=1)] = _d("PC neighbours per PC particle", K_NEIGHBOURS)
+    target_strength_mpa: Positive | None = _d("compressive strength to reach (MPa)", None)
+    max_spacing_um: Positive | None = _d("largest mean k-NN PC spacing allowed (um)", None)
+    strength_intercept: float | None = _d("a strength relation's intercept (MPa)", None)
+    strength_slope: float | None = _d("a strength relation's slope (MPa/um)", None)
+    ratio_to_baseline: Positive = _d("simulated / Poisson spacing ratio of the screen", 1.0)
+    verify: Annotated[int, Field(ge=0)] = _d("best candidates verified by simulation", 2)
+    verify_box_edge: Positive = _d("container of the verification packings (um)", 300.0)
+    verify_seeds: Annotated[int, Field(ge=1)] = _d("seeds per verified candidate", 2)
+    materials: list[OptimizeMaterialSpec] = _d("the materials of the blend", min_length=2)
+
+    @model_validator(mode="after")
+    def _target(self) -> OptimizePCSpec:
+        if (self.target_strength_mpa is None) == (self.max_spacing_um is None):
+            raise ValueError("give one target: target_strength_mpa or max_spacing_um")
+        if (self.strength_intercept is None) != (self.strength_slope is None):
+            raise ValueError("give both strength_intercept and strength_slope, or neither")
+        return self
+
+
+class OptimizePCFile(Strict):
+    """A least-PC search file."""
+
+    optimize_pc: OptimizePCSpec = _d("the search")
+
+
+#: Each file kind with its schema, for the reference (:func:`reference_markdown`).
+FILES: dict[str, type[Strict]] = {
+    "material file": MaterialFile,
+    "mix file": MixFile,
+    "optimisation file (cempack optimize)": OptimizeFile,
+    "packing or run config (cempack pack, cempack run)": PackFile,
+    "sweep file (cempack sweep)": SweepFile,
+    "least-PC search (cempack optimize-pc)": OptimizePCFile,
+}
+
+
+# ---------------------------------------------------------------------- loading
+def _field_description(model: type[BaseModel], loc: tuple) -> str | None:
+    """The description of the field at ``loc`` (a pydantic error location) in ``model``."""
+    cur: Any = model
+    desc = None
+    for part in loc:
+        if isinstance(part, int) or cur is None:
+            continue
+        fields = getattr(cur, "model_fields", None)
+        if not fields or part not in fields:
+            return desc
+        info = fields[part]
+        desc = info.description
+        cur = _model_of(info.annotation)
+    return desc
+
+
+def _model_of(annotation: Any) -> Any:
+    """The Strict model inside an annotation (X, X | None, list[X]), if any."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    for arg in getattr(annotation, "__args__", ()) or ():
+        m = _model_of(arg)
+        if m is not None:
+            return m
+    return None
+
+
+def format_validation_error(
+    exc: ValidationError, source: str, model: type[BaseModel] | None = None
+) -> str:
+    """One sentence for the first error of a pydantic validation: file, field, what the field
+    is, value.
+
+    Parameters
+    ----------
+    exc : pydantic.ValidationError
+        The error.
+    source : str
+        The file (or other source) for the message.
+    model : type, optional
+        The schema validated, for the field's description.
+
+    Returns
+    -------
+    str
+    """
+    errors = exc.errors()
+    # a misspelt key shows up as an unknown field plus a missing one: report the cause
+    err = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
+    loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
+    msg = err["msg"].removeprefix("Value error, ")
+    if err["type"] == "extra_forbidden":
+        missing = [str(e["loc"][-1]) for e in errors if e["type"] == "missing"]
+        close = difflib.get_close_matches(str(err["loc"][-1]), missing, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        return f"{source}: unknown field {loc!r}{hint}"
+    desc = _field_description(model, tuple(err["loc"])) if model is not None else None
+    what = f" ({desc})" if desc else ""
+    if err["type"] == "missing":
+        return f"{source}: field {loc!r}{what} is missing"
+    value = err.get("input")
+    shown = "" if isinstance(value, dict) else f" (got {value!r})"
+    return f"{source}: field {loc!r}{what}: {msg}{shown}"
+
+
+def load_toml(path: str | Path) -> dict[str, Any]:
+    """Read a TOML file; errors name the file (and the line for syntax errors).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    dict
+    """
+    p = Path(path)
+    try:
+        with p.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"no such file: {str(p)!r}") from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read {str(p)!r}: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{p}: not a text (UTF-8) TOML file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+
+
+def validate(model: type[Strict], data: dict[str, Any], source: str) -> Any:
+    """``model`` validated from ``data``, or a :class:`ConfigError` of one sentence.
+
+    Parameters
+    ----------
+    model : type
+        One of the schemas of this module.
+    data : dict
+        The parsed TOML.
+    source : str
+        The file, for the message.
+
+    Returns
+    -------
+    model instance
+    """
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(exc, source, model)) from None
+
+
+def _type_text(annotation: Any) -> str:
+    text = getattr(annotation, "__name__", None) or str(annotation)
+    text = str(annotation) if "[" in str(annotation) else text
+    for junk in ("typing.", "Annotated[", "cempack.config."):
+        text = text.replace(junk, "")
+    return text
+
+
+def reference_markdown() -> str:
+    """The reference of every file format, key by key, from the schemas' descriptions
+    (docs/configuration.md).
+
+    Returns
+    -------
+    str
+        Markdown.
+    """
+    lines = [
+        "# Configuration files",
+        "",
+        "Generated from `cempack.config` (`python -m cempack.config > docs/configuration.md`);",
+        "a test keeps it equal to the schemas. Unknown keys are errors. Lengths in um,",
+        "densities in g/cm3, fractions 0..1. Relative paths are relative to the file.",
+        "",
+    ]
+    seen: set[type] = set()
+
+    def table(model: type[BaseModel], prefix: str) -> None:
+        if model in seen and prefix:
+            return
+        seen.add(model)
+        lines.extend([f"### `{prefix or '(top level)'}`", "", (model.__doc__ or "").strip(), ""])
+        lines.extend(["| key | default | meaning |", "|---|---|---|"])
+        subs = []
+        for name, info in model.model_fields.items():
+            if info.is_required():
+                default = "required"
+            elif info.default_factory is not None:
+                default = f"`{info.default_factory()!r}`"
+            else:
+                default = f"`{info.default!r}`"
+            sub = _model_of(info.annotation)
+            if sub is not None:
+                default = "table" if info.is_required() else "optional table"
+                subs.append((sub, f"{prefix}.{name}" if prefix else name))
+            lines.append(f"| `{name}` | {default} | {info.description} |")
+        lines.append("")
+        for sub, path in subs:
+            table(sub, path)
+
+    for title, model in FILES.items():
+        lines.extend([f"## {title[0].upper()}{title[1:]}", ""])
+        table(model, "")
+    return "\n".join(lines).rstrip() + "\n"
+
+
+if __name__ == "__main__":  # pragma: no cover
+    print(reference_markdown(), end="")

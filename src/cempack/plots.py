@@ -1,0 +1,319 @@
+"""Every figure of cempack: matplotlib is imported when a plot is made, and the library never
+chooses a backend (the command line does, for files).
+
+Each function draws into ``ax`` when given one (a new figure otherwise) and returns the axes;
+result objects have a ``plot(ax=None)`` method that calls the function here (freud style):
+:meth:`cempack.psd.PSD.plot`, :meth:`cempack.spacing.SpacingResult.plot`,
+:meth:`cempack.strength.LinearFit.plot`, :meth:`cempack.compaction.CompactionFit.plot`,
+:meth:`cempack.optimize.CombinationGrid.plot`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .errors import CempackError
+
+__all__ = [
+    "plot_grading",
+    "plot_histograms",
+    "plot_mean_std",
+    "plot_cross_section",
+    "plot_fit",
+    "plot_compaction",
+    "plot_grid",
+    "save_figure",
+]
+
+
+def _axes(ax: Any, size: tuple[float, float] = (6, 4)) -> Any:
+    """``ax``, or the axes of a new figure of ``size`` inches."""
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=size)
+    return ax
+
+
+def plot_histograms(results: list[Any], labels: list[str], ax: Any = None) -> Any:
+    """Distance histograms (probability density) of several spacing results."""
+    ax = _axes(ax)
+    for res, lab in zip(results, labels, strict=True):
+        h, e = res.histogram, res.bin_edges
+        cum = np.cumsum(h) / max(h.sum(), 1)
+        i0 = int(np.searchsorted(cum, 0.0005))
+        i1 = int(np.searchsorted(cum, 0.9995)) + 1
+        f = max(1, (i1 - i0) // 80)  # about 80 display bins over the populated range
+        i1 = i0 + f * max(1, (i1 - i0 + f - 1) // f)
+        hh = h[i0:i1].reshape(-1, f).sum(axis=1) if i1 <= h.size else h[i0:i1]
+        ee = e[i0 : i1 + 1 : f] if i1 <= h.size else e[i0 : i1 + 1]
+        dens = hh / max(h.sum(), 1) / np.diff(ee)
+        ax.plot(0.5 * (ee[:-1] + ee[1:]), dens, label=f"{lab} (mean {res.mean:.2f} um)")
+    ax.set_xlabel(f"distance to the k = {results[0].k} nearest PC neighbours [um]")
+    ax.set_ylabel("probability density [1/um]")
+    ax.legend(fontsize=7)
+    return ax
+
+
+def plot_mean_std(
+    names: list[str],
+    means: ArrayLike,
+    stds: ArrayLike,
+    ax: Any = None,
+    reference: ArrayLike | None = None,
+    reference_label: str = "paper",
+) -> Any:
+    """Mean +- std of the k-NN PC distance per mix, as the paper's Figure 6."""
+    ax = _axes(ax, (7, 4))
+    xs = np.arange(len(names))
+    ax.bar(xs, means, yerr=stds, capsize=3, color="0.7", label="simulated mean +- std")
+    if reference is not None:
+        ax.plot(xs, reference, "r_", ms=20, mew=2, label=reference_label)
+    ax.set_xticks(xs, names, rotation=30, ha="right", fontsize=8)
+    ax.set_ylabel("100-NN PC distance [um]")
+    ax.legend(fontsize=8)
+    return ax
+
+
+def plot_cross_section(
+    positions: ArrayLike,
+    radii: ArrayLike,
+    material: ArrayLike,
+    box_edge: float,
+    z: float | None = None,
+    ax: Any = None,
+    names: list[str] | None = None,
+) -> Any:
+    """2D cross-section of a packing at height ``z``: circles coloured by material."""
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Circle
+
+    ax = _axes(ax, (6, 6))
+    x = np.asarray(positions, dtype=float)
+    r = np.asarray(radii, dtype=float)
+    mat = np.asarray(material)
+    z = 0.5 * box_edge if z is None else z
+    dz = x[:, 2] - z
+    hit = np.abs(dz) < r
+    rc = np.sqrt(r[hit] ** 2 - dz[hit] ** 2)
+    cmap = plt.get_cmap("tab10")
+    codes = np.unique(mat)
+    for k, m in enumerate(codes):
+        sel = mat[hit] == m
+        patches = [Circle((a, b), c) for (a, b), c in zip(x[hit][sel, :2], rc[sel], strict=True)]
+        label = (
+            names[int(m)] if names is not None and np.issubdtype(type(m), np.integer) else str(m)
+        )
+        ax.add_collection(
+            PatchCollection(patches, facecolor=cmap(k % 10), edgecolor="none", label=label)
+        )
+        ax.plot([], [], "o", color=cmap(k % 10), label=label)
+    ax.set_xlim(0, box_edge)
+    ax.set_ylim(0, box_edge)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [um]")
+    ax.set_ylabel("y [um]")
+    ax.set_title(f"cross-section at z = {z:g} um")
+    ax.legend(fontsize=7, loc="upper right")
+    return ax
+
+
+def plot_grading(
+    psds: Sequence[Any],
+    ax: Any = None,
+    *,
+    d_min: float | None = None,
+    labels: Sequence[str] | None = None,
+    styles: Sequence[dict] | None = None,
+) -> Any:
+    """Grading curves: cumulative passing (%) against size on a log um axis.
+
+    Parameters
+    ----------
+    psds : sequence of PSD
+        Curves to draw (materials and blends).
+    ax : matplotlib Axes, optional
+        Axes to draw into; a new figure is made when omitted.
+    d_min : float, optional
+        Marks the lower cut of the packing simulation (paper: 6 um) with a vertical line.
+    labels : sequence of str, optional
+        Legend labels (default: the PSD names).
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    ax = _axes(ax, (7, 4.5))
+    for k, p in enumerate(psds):
+        style = dict(styles[k]) if styles else {}
+        label = labels[k] if labels else p.name
+        ax.semilogx(p.sizes, 100 * p.passing, label=label, **style)
+    if d_min is not None:
+        ax.axvline(d_min, color="0.3", ls=":", lw=1)
+        ax.annotate(
+            f"d_min = {d_min:g} um",
+            (d_min, 50),
+            rotation=90,
+            va="center",
+            ha="right",
+            fontsize=8,
+        )
+    ax.set_xlabel("particle size [um]")
+    ax.set_ylabel("cumulative passing by volume [%]")
+    ax.set_ylim(0, 100)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    return ax
+
+
+def plot_fit(fit: Any, x: ArrayLike, y: ArrayLike, ax: Any = None, labels: Any = None) -> Any:
+    """Scatter of the data with a :class:`cempack.strength.LinearFit`'s line and R2.
+
+    Parameters
+    ----------
+    fit : LinearFit
+        The fit.
+    x, y : array_like
+        The data.
+    ax : matplotlib Axes, optional
+        Where to draw; a new figure if None.
+    labels : sequence of str, optional
+        A label per point.
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    ax = _axes(ax, (5, 3.8))
+    ax.plot(x, y, "o")
+    if labels is not None:
+        for xi, yi, lab in zip(x, y, labels, strict=True):
+            ax.annotate(str(lab), (xi, yi), fontsize=7, xytext=(3, 3), textcoords="offset points")
+    xs = np.linspace(x.min(), x.max(), 50)
+    ax.plot(
+        xs,
+        fit.predict(xs),
+        "-",
+        label=f"y = {fit.intercept:.4g} + {fit.slope:.4g} x,  R² = {fit.r2:.3f}",
+    )
+    ax.set_xlabel(fit.x_name)
+    ax.set_ylabel(fit.y_name)
+    ax.legend(fontsize=8)
+    return ax
+
+
+def plot_compaction(fit: Any, ax: Any = None) -> Any:
+    """Packing density against pressure of a compaction test with the fitted parabola
+    (:class:`cempack.compaction.CompactionFit`).
+
+    Parameters
+    ----------
+    fit : CompactionFit
+        The fit.
+    ax : matplotlib Axes, optional
+        Where to draw; a new figure if None.
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    ax = _axes(ax, (5, 3.5))
+    p = np.linspace(0, fit.pressure_mpa.max() * 1.05, 200)
+    c0, c1, c2 = fit.coefficients
+    ax.plot(fit.pressure_mpa, fit.packing_density, "o", label="measured")
+    ax.plot(p, c0 + c1 * p + c2 * p**2, "-", label=f"quadratic, PD(0) = {c0:.3f}")
+    ax.set_xlabel("pressure [MPa]")
+    ax.set_ylabel("packing density [-]")
+    ax.legend()
+    return ax
+
+
+def plot_grid(grid: Any, ax: Any = None, free: Sequence[int] | None = None) -> Any:
+    """CPM packing density over a combination grid (:class:`cempack.optimize.CombinationGrid`):
+    a line for one free material, a ternary map for three (the others fixed).
+
+    Parameters
+    ----------
+    grid : CombinationGrid
+        The evaluated grid.
+    ax : matplotlib Axes, optional
+        Where to draw; a new figure if None.
+    free : sequence of int, optional
+        The materials that vary (default: those whose fraction varies on the grid).
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    import matplotlib.pyplot as plt
+
+    var = np.flatnonzero(np.ptp(grid.fractions, axis=0) > 0) if free is None else free
+    var = list(var)
+    ax = _axes(ax, (6, 5))
+    if len(var) == 2:
+        x = grid.fractions[:, var[0]]
+        order = np.argsort(x)
+        ax.plot(x[order], grid.phi[order], "-o", ms=3)
+        ax.set_xlabel(f"fraction of {grid.names[var[0]]} [-]")
+        ax.set_ylabel(f"CPM packing density (K = {grid.K:g})")
+        return ax
+    if len(var) != 3:
+        raise CempackError(f"a packing-density map needs 2 or 3 variable materials, got {len(var)}")
+    f = grid.fractions[:, var]
+    f = f / f.sum(axis=1, keepdims=True)
+    x = f[:, 1] + 0.5 * f[:, 2]
+    y = f[:, 2] * math.sqrt(3) / 2
+    tc = ax.tricontourf(x, y, grid.phi, levels=20, cmap="viridis")
+    plt.colorbar(tc, ax=ax, label=f"CPM packing density (K = {grid.K:g})")
+    best = int(np.argmax(grid.phi))
+    ax.plot(x[best], y[best], "r*", ms=12, label=f"max {grid.phi[best]:.4f}")
+    ax.plot([0, 1, 0.5, 0], [0, 0, math.sqrt(3) / 2, 0], "k-", lw=1)
+    for (px, py), k, ha in zip(
+        [(0, 0), (1, 0), (0.5, math.sqrt(3) / 2)],
+        var,
+        ["right", "left", "center"],
+        strict=True,
+    ):
+        ax.annotate(grid.names[k], (px, py), ha=ha, va="top" if py == 0 else "bottom", fontsize=8)
+    ax.set_aspect("equal")
+    ax.axis("off")
+    ax.legend(loc="upper right", fontsize=8)
+    return ax
+
+
+def save_figure(ax: Any, path: str | Path, dpi: int = 120) -> Path:
+    """Save the figure of ``ax`` to ``path`` (written to a temporary name, then renamed into
+    place) and close it.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes or Figure
+        What to save.
+    path : str or Path
+        The image file; its suffix gives the format (.png, .svg, .pdf).
+    dpi : int
+        Resolution of raster formats.
+
+    Returns
+    -------
+    Path
+    """
+    import matplotlib.pyplot as plt
+
+    fig = getattr(ax, "figure", ax)
+    p = Path(path)
+    tmp = p.with_name(f".{p.name}.tmp{p.suffix}")
+    fig.tight_layout()
+    fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
+    plt.close(fig)
+    tmp.replace(p)
+    return p
