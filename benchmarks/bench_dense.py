@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 from cempack.io import load_pack_config  # noqa: E402
 from cempack.packing import pack_spheres, verify_packing  # noqa: E402
-from cempack.pipeline import run_pack  # noqa: E402
+from cempack.pipeline import pack_options, run_pack  # noqa: E402
 
 PASTES = [
     "M_C28_0.60",
@@ -48,8 +48,10 @@ def paper_scale(names: list[str], algorithms: list[str], d_min: float | None) ->
         if d_min is not None:
             upd["d_min"] = d_min
         for alg in algorithms:
-            s = spec.model_copy(update={**upd, "algorithm": alg})
-            run = run_pack(s, mix)
+            opts = {**pack_options(spec), **upd, "algorithm": alg}
+            if alg == "dense":
+                opts["resolution"] = None  # dense positions are continuous
+            run = run_pack(mix, **opts)
             pk = run.packing
             chk = verify_packing(pk.positions, pk.radii, pk.box_edge, pk.boundary)
             st = pk.stats
@@ -57,7 +59,7 @@ def paper_scale(names: list[str], algorithms: list[str], d_min: float | None) ->
                 "mix": name,
                 "algorithm": alg,
                 "algorithm_used": st.get("algorithm", "rsa"),
-                "d_min_um": s.d_min,
+                "d_min_um": opts["d_min"],
                 "n_requested": run.population.n,
                 "n_placed": pk.n,
                 "requested_solid_fraction": run.population.target_fraction,

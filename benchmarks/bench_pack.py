@@ -24,7 +24,7 @@ sys.path.insert(0, str(ROOT))
 
 from cempack.io import load_pack_config  # noqa: E402
 from cempack.packing import pack_spheres, verify_packing  # noqa: E402
-from cempack.pipeline import run_pack  # noqa: E402
+from cempack.pipeline import pack_options, run_pack  # noqa: E402
 from tests.naive import naive_pack  # noqa: E402
 
 PASTES = [
@@ -44,7 +44,7 @@ def paper_scale(names: list[str], d_min: float | None = None) -> list[dict]:
         spec, mix, _ = load_pack_config(ROOT / "examples" / "paper" / f"{name}.toml")
         if d_min is not None:  # finer cut: more particles, placed fraction closer to PD
             spec = spec.model_copy(update={"d_min": d_min})
-        run = run_pack(spec, mix)
+        run = run_pack(mix, **pack_options(spec))
         pk = run.packing
         chk = verify_packing(pk.positions, pk.radii, pk.box_edge, pk.boundary)
         t = run.timings

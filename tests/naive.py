@@ -14,9 +14,9 @@ import random
 from scipy.optimize import brentq
 
 
-# ---------------------------------------------------------------------- CPM (cpm.md)
+# ---------------------------------------------------------------------- CPM (docs/cpm.md)
 def naive_gamma_i(d, y, beta):
-    """gamma_i for every class, classes sorted coarse to fine as in cpm.md (j < i coarser)."""
+    """gamma_i for every class, classes sorted coarse to fine as in docs/cpm.md (j < i coarser)."""
     n = len(d)
     order = sorted(range(n), key=lambda k: -d[k])
     ds = [d[k] for k in order]

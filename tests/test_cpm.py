@@ -1,4 +1,4 @@
-"""CPM: identities of cpm.md, coefficients, and the fast code against tests/naive.py."""
+"""CPM: identities of docs/cpm.md, coefficients, and the fast code against tests/naive.py."""
 
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ def random_blend(rng, n):
     return d, y, beta
 
 
-# -- identity 1: single class, Phi = beta / (1 + 1/K); values from cpm.md
+# -- identity 1: single class, Phi = beta / (1 + 1/K); values from docs/cpm.md
 @pytest.mark.parametrize(("K", "expected"), [(4.1, 0.5145), (9.0, 0.5760)])
 def test_single_class_closed_form(K, expected):
     phi = cpm.packing_density([42.0], [1.0], [0.64], K=K)
@@ -53,7 +53,8 @@ def test_furnas_limit():
     ys = np.linspace(0.5, 0.95, 4501)
     g = [cpm.virtual_packing_density(d, [y1, 1 - y1], [beta, beta]) for y1 in ys]
     k = int(np.argmax(g))
-    # cpm.md: gamma_max = beta1 + (1 - beta1) beta2 = 0.8704 at y1 = beta1/(beta1 + beta2(1-beta1))
+    # docs/cpm.md: gamma_max = beta1 + (1 - beta1) beta2 = 0.8704
+    # at y1 = beta1 / (beta1 + beta2 (1 - beta1))
     assert g[k] == pytest.approx(beta + (1 - beta) * beta, abs=2e-4)
     assert round(g[k], 4) == 0.8704
     assert ys[k] == pytest.approx(0.7353, abs=1e-3)
@@ -70,7 +71,7 @@ def test_continuity_when_diameters_merge():
 
 
 def test_coefficients_at_several_ratios():
-    # independent closed forms from cpm.md, evaluated with math here
+    # independent closed forms from docs/cpm.md, evaluated with math here
     for r in (0.01, 0.1, 0.25, 0.5, 0.75, 0.9, 0.999):
         a = cpm.loosening_coefficient(1.0, r)
         b = cpm.wall_effect_coefficient(r, 1.0)
@@ -155,7 +156,7 @@ def test_blend_evaluator_matches_naive():
 
 
 def test_calibrate_beta_single_class_closed_form():
-    # cpm.md: for one monosized class beta = C (1 + 1/K)
+    # docs/cpm.md: for one monosized class beta = C (1 + 1/K)
     assert cpm.calibrate_beta([10.0], [1.0], 0.55, 6.7) == pytest.approx(0.55 * (1 + 1 / 6.7))
 
 

@@ -50,7 +50,8 @@ def test_surface_gaps():
 
 
 def test_poisson_closed_form():
-    # design.md: for k = 100 the mean of the first 100 neighbour distances is 2.1643 n^(-1/3)
+    # docs/spacing.md (closed form): for k = 100 the mean of the first 100 neighbour
+    # distances is 2.1643 n^(-1/3)
     assert poisson_mean_knn_distance(1.0, 100) == pytest.approx(2.1643, abs=5e-5)
     assert poisson_mean_knn_distance(8.0, 100) == pytest.approx(2.1643 / 2, abs=5e-5)
     # k = 1: the nearest-neighbour distance of Poisson points, Gamma(4/3) (3/(4 pi n))^(1/3)

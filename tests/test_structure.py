@@ -199,3 +199,24 @@ def test_an_option_an_algorithm_cannot_honour_is_an_error(algorithm, option, val
 def test_an_unknown_algorithm_lists_the_registered_ones():
     with pytest.raises(CempackError, match="'rsa', 'dense', 'auto'"):
         pack_spheres([1.0], 9.0, algorithm="magic")
+
+
+def test_the_configuration_reference_is_generated_from_the_schemas():
+    from cempack.config import FILES, reference_markdown
+
+    text = (ROOT / "docs" / "configuration.md").read_text()
+    assert text == reference_markdown(), "run: python -m cempack.config > docs/configuration.md"
+    for model in FILES.values():
+        for name, info in model.model_fields.items():
+            assert info.description, f"{model.__name__}.{name} has no description"
+            assert f"| `{name}` |" in text
+
+
+def test_a_config_error_quotes_the_fields_description(tmp_path):
+    from cempack.errors import ConfigError
+    from cempack.io import load_pack_config
+
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text('[pack]\npacking_density = 1.5\nmix = "m.toml"\n')
+    with pytest.raises(ConfigError, match=r"pack\.packing_density' \(solid volume fraction"):
+        load_pack_config(cfg)

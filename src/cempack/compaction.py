@@ -142,6 +142,11 @@ def read_compaction(path: str | Path) -> CompactionFit:
 
     The file has a header with the columns ``pressure_mpa``, ``volume_solids`` and
     ``volume_water`` (one row per test; replicates allowed).
+
+    Parameters
+    ----------
+    path : str or Path
+        CSV with columns pressure_mpa, volume_solids, volume_water.
     """
     path = Path(path)
     try:

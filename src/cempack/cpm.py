@@ -2,8 +2,8 @@ r"""Compressible Packing Model (CPM) of de Larrard: virtual and actual packing d
 
 Implements the CPM as given by de Larrard (1999), *Concrete Mixture Proportioning: a
 scientific approach*, chapter 1, which the paper (section 3) uses with K = 9. The paper prints
-Eq. (1), (3) and (4) with typos; the forms below are de Larrard's (see ``shared/reference``'s
-``cpm.md`` and the README). In particular the paper's wall-effect coefficient
+Eq. (1), (3) and (4) with typos; the forms below are de Larrard's (docs/cpm.md in the
+repository, and the README). In particular the paper's wall-effect coefficient
 :math:`b_{ij} = 1 - (d_i/d_j)^{1.5}` is a typo for :math:`1 - (1 - d_i/d_j)^{1.5}`, and its
 Eq. (4) sums over the wrong index.
 
@@ -58,7 +58,7 @@ __all__ = [
     "BlendEvaluator",
 ]
 
-#: Compaction index K per placing process (de Larrard 1999, table 1.2; cpm.md).
+#: Compaction index K per placing process (de Larrard 1999, table 1.2; docs/cpm.md).
 COMPACTION_INDEX = {
     "pouring": 4.1,
     "rodding": 4.5,
@@ -73,7 +73,15 @@ DEFAULT_K = COMPACTION_INDEX["vibration+compression"]
 def loosening_coefficient(d_coarse: ArrayLike, d_fine: ArrayLike) -> NDArray[np.float64]:
     r"""Loosening effect :math:`a_{ij} = \sqrt{1 - (1 - d_j/d_i)^{1.02}}` of fine class *j*
     on a dominant coarse class *i* (``d_fine <= d_coarse``). 0 for very different sizes, 1 for
-    equal sizes."""
+    equal sizes.
+
+    Parameters
+    ----------
+    d_coarse : array_like
+        Diameter of the dominant coarse class (um).
+    d_fine : array_like
+        Diameter of the fine class (um), <= d_coarse.
+    """
     r = np.asarray(d_fine, dtype=float) / np.asarray(d_coarse, dtype=float)
     return np.sqrt(1.0 - (1.0 - r) ** 1.02)
 
@@ -81,7 +89,15 @@ def loosening_coefficient(d_coarse: ArrayLike, d_fine: ArrayLike) -> NDArray[np.
 def wall_effect_coefficient(d_fine: ArrayLike, d_coarse: ArrayLike) -> NDArray[np.float64]:
     r"""Wall effect :math:`b_{ij} = 1 - (1 - d_i/d_j)^{1.50}` of coarse class *j* on a
     dominant fine class *i* (``d_fine <= d_coarse``). 0 for very different sizes, 1 for equal
-    sizes. (The paper's Eq. (3) drops the inner ``1 -``; that is a typo.)"""
+    sizes. (The paper's Eq. (3) drops the inner ``1 -``; that is a typo.)
+
+    Parameters
+    ----------
+    d_fine : array_like
+        Diameter of the dominant fine class (um).
+    d_coarse : array_like
+        Diameter of the coarse class (um), >= d_fine.
+    """
     r = np.asarray(d_fine, dtype=float) / np.asarray(d_coarse, dtype=float)
     return 1.0 - (1.0 - r) ** 1.5
 
@@ -122,6 +138,13 @@ def interaction_matrix(d: ArrayLike, beta: ArrayLike) -> NDArray[np.float64]:
     :math:`M_{ij} = 1 - \beta_i + b_{ij}\beta_i(1 - 1/\beta_j)` for :math:`d_j \ge d_i`,
     :math:`M_{ij} = 1 - a_{ij}\beta_i/\beta_j` for :math:`d_j < d_i`, :math:`M_{ii} = 0`.
     It does not depend on the fractions, which makes blends cheap to evaluate.
+
+    Parameters
+    ----------
+    d : array_like
+        Class diameters (um), coarse to fine.
+    beta : array_like
+        Residual packing densities of the classes.
     """
     d = np.asarray(d, dtype=float)
     beta = np.broadcast_to(np.asarray(beta, dtype=float), d.shape)
@@ -180,6 +203,17 @@ def packing_density(d: ArrayLike, y: ArrayLike, beta: ArrayLike, K: float = DEFA
     1.36). ``K = 9`` (vibration plus 10 kPa compression) is the paper's choice; see
     :data:`COMPACTION_INDEX` for others. Arguments as for :func:`virtual_packing_density`.
 
+    Parameters
+    ----------
+    d : array_like
+        Class diameters (um).
+    y : array_like
+        Solid volume fractions of the classes (sum 1).
+    beta : array_like
+        Residual packing densities of the classes (0..1).
+    K : float
+        Compaction index (docs/cpm.md; 9 in the paper).
+
     Examples
     --------
     A single class: :math:`\\Phi = \\beta/(1 + 1/K)`.
@@ -191,7 +225,19 @@ def packing_density(d: ArrayLike, y: ArrayLike, beta: ArrayLike, K: float = DEFA
 
 
 def compaction_index(d: ArrayLike, y: ArrayLike, beta: ArrayLike, phi: float) -> float:
-    """Compaction index K of a packing of density ``phi`` (the forward form of the CPM)."""
+    """Compaction index K of a packing of density ``phi`` (the forward form of the CPM).
+
+    Parameters
+    ----------
+    d : array_like
+        Class diameters (um).
+    y : array_like
+        Solid volume fractions of the classes (sum 1).
+    beta : array_like
+        Residual packing densities of the classes.
+    phi : float
+        Actual packing density.
+    """
     d, y, beta = _validate(d, y, beta)
     g = _gamma_i(d, y, beta)
     keep = y > 0
@@ -246,6 +292,17 @@ def cpm(d: ArrayLike, y: ArrayLike, beta: ArrayLike, K: float = DEFAULT_K) -> CP
     """Virtual packing densities per class, dominant class and actual packing density.
 
     Arguments as for :func:`packing_density`; returns a :class:`CPMResult`.
+
+    Parameters
+    ----------
+    d : array_like
+        Class diameters (um).
+    y : array_like
+        Solid volume fractions of the classes (sum 1).
+    beta : array_like
+        Residual packing densities of the classes (0..1).
+    K : float
+        Compaction index (docs/cpm.md; 9 in the paper).
     """
     d, y, beta = _validate(d, y, beta)
     K = _validate_K(K)
@@ -275,7 +332,7 @@ def calibrate_beta(d: ArrayLike, y: ArrayLike, measured: float, K: float) -> flo
     """Residual packing density of a material from its measured packing density.
 
     Assumes one beta for all classes of the material and solves
-    :math:`\\Phi_{CPM}(\\beta; d, y, K) = C` for beta (cpm.md, "beta from a measured packing
+    :math:`\\Phi_{CPM}(\\beta; d, y, K) = C` for beta (docs/cpm.md, "beta from a measured packing
     density"). For a single class this is :math:`\\beta = C(1 + 1/K)`.
 
     Parameters
@@ -357,6 +414,13 @@ class BlendEvaluator:
         """Virtual (gamma) and actual (phi) packing density for each row of ``fractions``.
 
         ``fractions`` has shape (n_blends, n_materials); each row sums to 1.
+
+        Parameters
+        ----------
+        fractions : array_like (M, n_materials)
+            Solid volume fractions of each blend (rows sum to 1).
+        K : float
+            Compaction index.
         """
         f = np.ascontiguousarray(np.atleast_2d(np.asarray(fractions, dtype=float)))
         if f.shape[1] != self.n_materials:

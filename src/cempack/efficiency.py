@@ -60,7 +60,13 @@ __all__ = [
 
 
 def load_optimize_pc(path: str | Path) -> tuple[OptimizePCSpec, list[Material], list[Path]]:
-    """Load an ``[optimize_pc]`` file: spec, materials and their files (in order)."""
+    """Load an ``[optimize_pc]`` file: spec, materials and their files (in order).
+
+    Parameters
+    ----------
+    path : str or Path
+        TOML file with an [optimize_pc] table (docs/configuration.md).
+    """
     p = Path(path)
     spec = validate(OptimizePCFile, load_toml(p), str(p)).optimize_pc
     files = [
@@ -80,7 +86,19 @@ def pc_number_per_volume(
     classes_per_decade: int = DEFAULT_CLASSES_PER_DECADE,
 ) -> float:
     """PC particles at or above ``d_min`` per um3 of PC solid, with the population's classes
-    (representative diameters, as :func:`cempack.population.build_population`)."""
+    (representative diameters, as :func:`cempack.population.build_population`).
+
+    Parameters
+    ----------
+    pc : Material
+        The cement.
+    d_min : float
+        PSD cut (um).
+    d_max : float, optional
+        Upper cut (um); default the PSD's top.
+    classes_per_decade : int
+        Size classes per decade, as the population's.
+    """
     hi = pc.psd.d_max if d_max is None else d_max
     if not hi > d_min:
         raise CempackError(f"the cement PSD ends at {hi:g} um, below d_min = {d_min:g} um")
@@ -93,7 +111,19 @@ def pc_number_per_volume(
 def predicted_spacing(
     pd_times_pc: np.ndarray | float, pc_per_volume: float, k: int = K_NEIGHBOURS, ratio: float = 1.0
 ) -> np.ndarray:
-    """Predicted mean k-NN PC distance (um) for PD x f_pc (the Poisson baseline x ratio)."""
+    """Predicted mean k-NN PC distance (um) for PD x f_pc (the Poisson baseline x ratio).
+
+    Parameters
+    ----------
+    pd_times_pc : array_like or float
+        Paste packing density times the solid PC fraction.
+    pc_per_volume : float
+        PC particles per um3 of PC solid (:func:`pc_number_per_volume`).
+    k : int
+        PC neighbours.
+    ratio : float
+        Simulated / Poisson spacing ratio.
+    """
     x = np.asarray(pd_times_pc, dtype=float)
     n = x * pc_per_volume
     base1 = poisson_mean_knn_distance(1.0, k)  # n^(-1/3) scaling
@@ -105,7 +135,19 @@ def strength_relation(
 ) -> LinearFit:
     """Strength vs predicted spacing, fitted to the paper's seven pastes (Table 4 strengths,
     their measured PD and PC fraction, this cement's PSD). ``ratio`` scales the predicted
-    spacings as for the candidates, so relation and candidates share one definition."""
+    spacings as for the candidates, so relation and candidates share one definition.
+
+    Parameters
+    ----------
+    pc : Material
+        The cement whose PSD sets the PC number density.
+    d_min : float
+        PSD cut (um).
+    k : int
+        PC neighbours.
+    ratio : float
+        Simulated / Poisson spacing ratio applied to the predictions.
+    """
     from .paper import paper_pastes
 
     pastes = paper_pastes()
@@ -149,7 +191,15 @@ class PCOptimum:
 
 def optimize_pc(spec: OptimizePCSpec, mats: list[Material]) -> PCOptimum:
     """The blend with the least PC meeting the target, by the analytic screen (no
-    simulation; see :func:`verify_candidates`)."""
+    simulation; see :func:`verify_candidates`).
+
+    Parameters
+    ----------
+    spec : cempack.config.OptimizePCSpec
+        The search: target, bounds, grid step, K, d_min.
+    mats : list of Material
+        The materials, in the order of spec.materials.
+    """
     ipc = next(i for i, m in enumerate(mats) if m.is_cement)
     lower = [m.min for m in spec.materials]
     upper = [m.max for m in spec.materials]

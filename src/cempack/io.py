@@ -109,7 +109,13 @@ def material_from_spec(spec: MaterialSpec, base: Path) -> Material:
 
 
 def load_material(path: str | Path) -> Material:
-    """Load a material TOML file (see the module docstring for the format)."""
+    """Load a material TOML file (see the module docstring for the format).
+
+    Parameters
+    ----------
+    path : str or Path
+        Material TOML file (docs/configuration.md).
+    """
     p = Path(path)
     spec = validate(MaterialFile, load_toml(p), str(p)).material
     try:
@@ -129,14 +135,26 @@ def resolve_material_path(ref: str, base: Path, field: str) -> Path:
 
 
 def load_mix(path: str | Path) -> tuple[Mix, float]:
-    """Load a mix TOML file; returns the :class:`Mix` and its compaction index K."""
+    """Load a mix TOML file; returns the :class:`Mix` and its compaction index K.
+
+    Parameters
+    ----------
+    path : str or Path
+        Mix TOML file (docs/configuration.md).
+    """
     p = Path(path)
     spec = validate(MixFile, load_toml(p), str(p)).mix
     return mix_from_spec(spec, p.parent, str(p)), spec.K
 
 
 def load_optimize(path: str | Path) -> tuple[OptimizeSpec, list[Material]]:
-    """Load an optimisation TOML file: the spec and its materials (in order)."""
+    """Load an optimisation TOML file: the spec and its materials (in order).
+
+    Parameters
+    ----------
+    path : str or Path
+        Optimisation TOML file (docs/configuration.md).
+    """
     p = Path(path)
     spec = validate(OptimizeFile, load_toml(p), str(p)).optimize
     mats = [
@@ -166,13 +184,25 @@ def mix_from_spec(spec: MixSpec, base: Path, source: str) -> Mix:
 
 
 def load_pack_config(path: str | Path) -> tuple[PackSpec, Mix, dict[str, Any]]:
-    """Load a packing config: the ``[pack]`` spec, the mix, and the raw TOML (for records)."""
+    """Load a packing config: the ``[pack]`` spec, the mix, and the raw TOML (for records).
+
+    Parameters
+    ----------
+    path : str or Path
+        Packing config ([pack] and a mix).
+    """
     spec, mix, raw = load_run_config(path)
     return spec.pack, mix, raw
 
 
 def load_run_config(path: str | Path) -> tuple[PackFile, Mix, dict[str, Any]]:
-    """Load a run config: all its tables (pack, spacing), the mix, and the raw TOML."""
+    """Load a run config: all its tables (pack, spacing), the mix, and the raw TOML.
+
+    Parameters
+    ----------
+    path : str or Path
+        Run config ([pack], a mix, optionally [spacing]).
+    """
     p = Path(path)
     raw = load_toml(p)
     spec = validate(PackFile, raw, str(p))
@@ -184,7 +214,13 @@ def load_run_config(path: str | Path) -> tuple[PackFile, Mix, dict[str, Any]]:
 
 
 def read_table(path: str | Path) -> dict[str, list[str]]:
-    """Read a CSV file with a header (``#`` lines skipped) into columns of strings."""
+    """Read a CSV file with a header (``#`` lines skipped) into columns of strings.
+
+    Parameters
+    ----------
+    path : str or Path
+        CSV file with a header row.
+    """
     p = Path(path)
     try:
         with p.open(newline="", encoding="utf-8-sig") as fh:

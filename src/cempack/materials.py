@@ -107,6 +107,11 @@ class Material:
 
         The calibration uses the same classes as the blend, so the material alone reproduces
         its measured packing density exactly in the discretised CPM.
+
+        Parameters
+        ----------
+        edges : array_like
+            Class bounds (um), coarse to fine.
         """
         if self.beta is not None:
             return float(self.beta)
@@ -214,7 +219,13 @@ class Mix:
         return geometric_edges(lo, hi, self.classes_per_decade)
 
     def classes(self, edges: NDArray[np.float64] | None = None) -> MixClasses:
-        """CPM classes: one per (material, size class) holding volume."""
+        """CPM classes: one per (material, size class) holding volume.
+
+        Parameters
+        ----------
+        edges : array_like, optional
+            Class bounds (um); default the mix's own grid.
+        """
         edges = self.edges() if edges is None else np.asarray(edges, dtype=float)
         ds, ys, bs, ms, vs = [], [], [], [], []
         for k, (m, f) in enumerate(zip(self.materials, self.fractions, strict=False)):
@@ -243,13 +254,25 @@ class Mix:
         )
 
     def cpm(self, K: float = DEFAULT_K) -> _cpm.CPMResult:
-        """CPM of this mix (all classes from the materials' PSDs)."""
+        """CPM of this mix (all classes from the materials' PSDs).
+
+        Parameters
+        ----------
+        K : float
+            Compaction index.
+        """
         c = self.classes()
         keep = c.y > 0
         return _cpm.cpm(c.diameter[keep], c.y[keep], c.beta[keep], K)
 
     def packing_density(self, K: float = DEFAULT_K) -> float:
-        """Actual CPM packing density of the dry mix for compaction index ``K``."""
+        """Actual CPM packing density of the dry mix for compaction index ``K``.
+
+        Parameters
+        ----------
+        K : float
+            Compaction index.
+        """
         return self.cpm(K).phi
 
     def evaluator(self) -> _cpm.BlendEvaluator:
@@ -258,7 +281,15 @@ class Mix:
         return _cpm.BlendEvaluator(c.diameter, c.share, c.beta, c.material)
 
     def with_fractions(self, fractions: Sequence[float], name: str | None = None) -> Mix:
-        """The same materials with other fractions."""
+        """The same materials with other fractions.
+
+        Parameters
+        ----------
+        fractions : array_like
+            New solid volume fractions, one per material (sum 1).
+        name : str, optional
+            Name of the new mix.
+        """
         return Mix(self.materials, fractions, name or self.name, self.classes_per_decade)
 
     def to_dict(self) -> dict:

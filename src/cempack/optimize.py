@@ -169,7 +169,13 @@ class GridResult:
     K: float
 
     def table(self, top: int = 10) -> list[dict[str, Any]]:
-        """The ``top`` densest blends as rows of dicts."""
+        """The ``top`` densest blends as rows of dicts.
+
+        Parameters
+        ----------
+        top : int
+            Rows, densest first.
+        """
         rows = []
         for r in range(min(top, self.phi.size)):
             row = {name: float(self.fractions[r, k]) for k, name in enumerate(self.names)}
@@ -223,6 +229,8 @@ def combination_grid(
         Compaction index (paper: 9).
     lower, upper, fixed
         Bounds and fixed fractions, as for :func:`simplex_grid`.
+    classes_per_decade : int
+        CPM size classes per decade.
 
     Returns
     -------
@@ -322,6 +330,21 @@ def maximize_packing(
     ``fixed`` holds e.g. the PC fraction: ``{0: 0.28}``. A coarse grid of the free fractions
     (multiples of ``start_step`` of what the fixed ones leave) gives the starting point, so
     the result is never worse than that grid's best blend.
+
+    Parameters
+    ----------
+    materials : list of Material
+        The materials.
+    K : float
+        Compaction index.
+    lower, upper : sequence of float, optional
+        Bounds of each fraction.
+    fixed : dict, optional
+        {material index: fixed fraction}.
+    start_step : float
+        Step of the grid that gives the starting blend.
+    classes_per_decade : int
+        CPM size classes per decade.
     """
     n = len(materials)
     lo, hi = _bounds(n, lower, upper)
@@ -382,6 +405,23 @@ def blend_for_target(
     For the paper's series 2: hold the PC fraction (``fixed={pc_index: 0.22}``) and find the
     filler blend that keeps the CPM packing density at the target, changing the fillers as
     little as possible from ``reference`` (default: the densest blend at that PC fraction).
+
+    Parameters
+    ----------
+    materials : list of Material
+        The materials.
+    target_phi : float
+        Packing density to keep.
+    K : float
+        Compaction index.
+    fixed : dict, optional
+        {material index: fixed fraction} (e.g. the PC share).
+    reference : array_like, optional
+        A blend to stay close to.
+    lower, upper : sequence of float, optional
+        Bounds of each fraction.
+    classes_per_decade : int
+        CPM size classes per decade.
 
     Raises
     ------

@@ -92,6 +92,13 @@ def reproduce_paste(p: PaperPaste, reference: PaperPaste | None = None) -> Paste
     Series 1 (and M_C28_0.60) from PC fraction, w/c and 1.5 % air; series 2 with the solid
     volume and water of the series' reference paste (M_C28_0.60, the first of
     :func:`paper_pastes`) held fixed.
+
+    Parameters
+    ----------
+    p : PaperPaste
+        The paste.
+    reference : PaperPaste, optional
+        The series' reference paste (default M_C28_0.60).
     """
     if 1 in p.in_series:
         return paste_from_wc(p.pc_fraction, p.wc, PAPER_AIR, PAPER_PC_DENSITY)
@@ -103,7 +110,13 @@ def reproduce_paste(p: PaperPaste, reference: PaperPaste | None = None) -> Paste
 
 
 def strength_regressions(pastes: list[PaperPaste] | None = None) -> dict[str, LinearFit]:
-    """Regressions of compressive strength on the 100NN PC distance and on w/c (Table 4)."""
+    """Regressions of compressive strength on the 100NN PC distance and on w/c (Table 4).
+
+    Parameters
+    ----------
+    pastes : list of PaperPaste, optional
+        Default: the paper's seven.
+    """
     pastes = pastes or paper_pastes()
     cs = [p.cs_mpa for p in pastes]
     return {

@@ -1,6 +1,6 @@
 r"""Paste design: absolute volumes and masses per m3 of paste (paper, section 6).
 
-The bookkeeping (cpm.md, "paste bookkeeping"), with volumes in dm3 per m3 of paste:
+The bookkeeping (docs/cpm.md, "paste bookkeeping"), with volumes in dm3 per m3 of paste:
 
 .. math::
 
@@ -168,6 +168,23 @@ def paste_from_solids(
     The air volume is what is left of 1000 dm3. If ``air`` is given too, it must agree with
     that remainder within ``tolerance_dm3`` (default 1 dm3, 0.1 %), else this is an error
     naming both values.
+
+    Parameters
+    ----------
+    pc_fraction : float
+        Solid PC fraction by volume (0..1).
+    solids_volume_dm3 : float
+        Solid volume per m3 (dm3).
+    water_kg : float
+        Water per m3 (kg).
+    air : float, optional
+        Air content (fraction); default the rest of the 1000 dm3.
+    pc_density : float
+        Cement density (g/cm3).
+    fillers : dict, optional
+        {name: (solid fraction, density g/cm3)} of the fillers.
+    tolerance_dm3 : float
+        Allowed excess of the volumes over 1000 dm3.
 
     Examples
     --------

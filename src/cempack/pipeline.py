@@ -89,7 +89,13 @@ class PackRun:
     timings: dict[str, float] = field(default_factory=dict)
 
     def summary(self, config: dict[str, Any] | None = None) -> dict[str, Any]:
-        """Requested vs realised N and packing fraction per material, and the run's record."""
+        """Requested vs realised N and packing fraction per material, and the run's record.
+
+        Parameters
+        ----------
+        config : dict, optional
+            The resolved config to record (default: the run's options).
+        """
         pop, pk = self.population, self.packing
         vol = 4.0 / 3.0 * np.pi * pk.radii**3
         per = []
@@ -309,7 +315,21 @@ def write_pack_outputs(
     config: dict | None = None,
 ) -> dict[str, Path]:
     """Write ``particles.parquet``, ``summary.json``, optionally ``particles.vtu`` and
-    ``particles.csv``."""
+    ``particles.csv``.
+
+    Parameters
+    ----------
+    run : PackRun
+        The packed mix.
+    out_dir : str or Path
+        Output folder (created).
+    vtu : bool
+        Also particles.vtu (ParaView).
+    csv : bool
+        Also particles.csv.
+    config : dict, optional
+        The resolved config recorded in summary.json.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     summary = run.summary(config)
@@ -353,6 +373,29 @@ def pc_spacing(
     """k-NN spacing among the PC particles of a packing (paper, section 7).
 
     ``workers``: threads for the neighbour queries (default: all cores).
+
+    Parameters
+    ----------
+    positions : ndarray (N, 3)
+        Centres of all particles (um).
+    radii : ndarray (N,)
+        Their radii (um).
+    is_pc : ndarray (N,)
+        True for PC particles.
+    box_edge : float
+        Edge of the cube (um).
+    boundary : {'walls', 'periodic'}
+        The container's boundary.
+    k : int
+        PC neighbours per PC particle.
+    surface : bool
+        Surface gaps instead of centre distances.
+    classes : ndarray (N,), optional
+        Size class of each particle.
+    class_labels : list of str, optional
+        A label per class.
+    workers : int, optional
+        Threads of the queries.
     """
     sel = np.asarray(is_pc, dtype=bool)
     return knn_spacing(
@@ -420,6 +463,14 @@ def run(
         without it.
     seed, k : int, optional
         Override the config's seed and number of neighbours.
+    progress : callable, optional
+        progress(n_done, n_total) during the placement.
+    figures : bool
+        Write the figures into out.
+    vtu : bool
+        Also particles.vtu.
+    threads : int, optional
+        numba threads of the placement.
 
     Returns
     -------
@@ -502,7 +553,17 @@ def _run_figures(packed: PackRun, spacing: SpacingResult, out: Path) -> dict[str
 def spacing_of_files(
     folder: str | Path, k: int = K_NEIGHBOURS, surface: bool = False
 ) -> dict[str, Any]:
-    """PC spacing of a packing written by ``cempack pack``; updates its ``summary.json``."""
+    """PC spacing of a packing written by ``cempack pack``; updates its ``summary.json``.
+
+    Parameters
+    ----------
+    folder : str or Path
+        Folder written by cempack pack.
+    k : int
+        PC neighbours per PC particle.
+    surface : bool
+        Surface gaps instead of centre distances.
+    """
     import json
 
     from .io import read_particles

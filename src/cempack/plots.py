@@ -42,7 +42,17 @@ def _axes(ax: Any, size: tuple[float, float] = (6, 4)) -> Any:
 
 
 def plot_histograms(results: list[Any], labels: list[str], ax: Any = None) -> Any:
-    """Distance histograms (probability density) of several spacing results."""
+    """Distance histograms (probability density) of several spacing results.
+
+    Parameters
+    ----------
+    results : list of SpacingResult
+        Spacing results.
+    labels : list of str
+        A legend label each.
+    ax : matplotlib Axes, optional
+        Where to draw; a new figure if None.
+    """
     ax = _axes(ax)
     for res, lab in zip(results, labels, strict=True):
         h, e = res.histogram, res.bin_edges
@@ -69,7 +79,21 @@ def plot_mean_std(
     reference: ArrayLike | None = None,
     reference_label: str = "paper",
 ) -> Any:
-    """Mean +- std of the k-NN PC distance per mix, as the paper's Figure 6."""
+    """Mean +- std of the k-NN PC distance per mix, as the paper's Figure 6.
+
+    Parameters
+    ----------
+    names : list of str
+        Mix names.
+    means, stds : array_like
+        Mean and std of the k-NN PC distance per mix (um).
+    ax : matplotlib Axes, optional
+        Where to draw; a new figure if None.
+    reference : array_like, optional
+        Reference means (um), e.g. the paper's.
+    reference_label : str
+        Legend label of the reference.
+    """
     ax = _axes(ax, (7, 4))
     xs = np.arange(len(names))
     ax.bar(xs, means, yerr=stds, capsize=3, color="0.7", label="simulated mean +- std")
@@ -90,7 +114,25 @@ def plot_cross_section(
     ax: Any = None,
     names: list[str] | None = None,
 ) -> Any:
-    """2D cross-section of a packing at height ``z``: circles coloured by material."""
+    """2D cross-section of a packing at height ``z``: circles coloured by material.
+
+    Parameters
+    ----------
+    positions : array_like (N, 3)
+        Centres (um).
+    radii : array_like (N,)
+        Radii (um).
+    material : array_like (N,)
+        Material index of each particle.
+    box_edge : float
+        Edge of the cube (um).
+    z : float, optional
+        Height of the section (um); default the middle.
+    ax : matplotlib Axes, optional
+        Where to draw; a new figure if None.
+    names : list of str, optional
+        Material names for the legend.
+    """
     import matplotlib.pyplot as plt
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Circle
@@ -145,6 +187,8 @@ def plot_grading(
         Marks the lower cut of the packing simulation (paper: 6 um) with a vertical line.
     labels : sequence of str, optional
         Legend labels (default: the PSD names).
+    styles : sequence of dict, optional
+        Matplotlib line styles, one per curve.
 
     Returns
     -------

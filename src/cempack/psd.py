@@ -134,7 +134,13 @@ class PSD:
 
     # ------------------------------------------------------------------ evaluation
     def passing_at(self, d: ArrayLike) -> NDArray[np.float64]:
-        """Cumulative volume fraction finer than ``d`` (um), log-linear interpolation."""
+        """Cumulative volume fraction finer than ``d`` (um), log-linear interpolation.
+
+        Parameters
+        ----------
+        d : array_like
+            Sizes (um).
+        """
         d = np.asarray(d, dtype=float)
         if np.any(d <= 0):
             raise PSDError(f"size must be > 0 um, got {d[d <= 0].ravel()[0]:g}")
@@ -144,6 +150,11 @@ class PSD:
         """Size (um) below which the volume fraction ``q`` lies (``q`` in [0, 1]).
 
         The inverse of :meth:`passing_at`; ``quantile(0.5)`` is d50.
+
+        Parameters
+        ----------
+        q : float
+            Passing fraction (0..1), e.g. 0.5 for d50.
         """
         q = np.asarray(q, dtype=float)
         if np.any((q < 0) | (q > 1)) or not np.all(np.isfinite(q)):
@@ -217,6 +228,11 @@ class PSD:
         Each class's diameter is the geometric mean of its bounds and its fraction is the
         volume of the curve between them. Volume outside the edges is reported in
         :attr:`SizeClasses.below` and :attr:`SizeClasses.above`, not folded into classes.
+
+        Parameters
+        ----------
+        edges : array_like
+            Class bounds (um), coarse to fine.
         """
         edges = np.asarray(edges, dtype=float)
         if edges.ndim != 1 or edges.size < 2 or np.any(np.diff(edges) <= 0) or edges[0] <= 0:
@@ -237,6 +253,13 @@ class PSD:
         Returns the kept part as a new PSD (normalised to the kept volume) with the volume
         fractions removed below ``d_min`` and above ``d_max`` (fractions of the original).
         This is the paper's "the stored granulometry needs to be limited" (section 7).
+
+        Parameters
+        ----------
+        d_min : float, optional
+            Lower cut (um).
+        d_max : float, optional
+            Upper cut (um).
         """
         lo = self.sizes[0] if d_min is None else float(d_min)
         hi = self.sizes[-1] if d_max is None else float(d_max)
@@ -262,7 +285,15 @@ class PSD:
         )
 
     def plot(self, ax: Any = None, **kwargs: Any) -> Any:
-        """Plot the grading curve (percent passing on a log size axis); returns the axes."""
+        """Plot the grading curve (percent passing on a log size axis); returns the axes.
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Where to draw; a new figure if None.
+        **kwargs
+            Passed to :func:`cempack.plots.plot_grading`.
+        """
         from .plots import plot_grading
 
         return plot_grading([self], ax=ax, **kwargs)
@@ -302,7 +333,7 @@ class SizeClasses:
 
     @property
     def diameter(self) -> NDArray[np.float64]:
-        """Class diameter: the geometric mean of the bounds (cpm.md, notation)."""
+        """Class diameter: the geometric mean of the bounds (docs/cpm.md, notation)."""
         return np.sqrt(self.lower * self.upper)
 
     def number_fractions(self) -> NDArray[np.float64]:
@@ -331,6 +362,13 @@ def geometric_edges(d_lo: float, d_hi: float, per_decade: int = 10) -> NDArray[n
 
     The last class ends exactly at ``d_hi``; the number of classes is rounded up.
 
+    Parameters
+    ----------
+    d_lo, d_hi : float
+        Size range (um).
+    per_decade : int
+        Classes per decade.
+
     Examples
     --------
     >>> geometric_edges(1, 100, per_decade=2).round(3).tolist()
@@ -348,6 +386,15 @@ def blend(psds: Sequence[PSD], fractions: Sequence[float], name: str = "blend") 
     r"""Volume-weighted blend of several PSDs: :math:`Q_3(d) = \sum_m f_m Q_{3,m}(d)`.
 
     ``fractions`` are volume fractions of the solids and must sum to 1 (no renormalisation).
+
+    Parameters
+    ----------
+    psds : sequence of PSD
+        The materials' PSDs.
+    fractions : sequence of float
+        Their solid volume fractions (sum 1).
+    name : str
+        Name of the blend.
     """
     fr = np.asarray(fractions, dtype=float)
     if len(psds) == 0 or fr.shape != (len(psds),):
@@ -417,6 +464,27 @@ def parse_psd_table(
     Lines before the first row whose size column is a number form the header block; the last
     of them, if any, names the columns. Lines starting with ``#`` and blank lines are skipped.
     Every row after the header must parse: a bad value is an error naming the line.
+
+    Parameters
+    ----------
+    text : str
+        The file's text.
+    size_col, passing_col, share_col : int or str
+        Columns (index from 0 or header name) of sizes, cumulative passing, per-class shares.
+    unit : {'auto', 'percent', 'fraction'}
+        Unit of the values.
+    share_bound : {'upper', 'lower'}
+        Which class bound a share row's size is.
+    delimiter : str, optional
+        Column separator (detected if None).
+    decimal : {'.', ','}
+        Decimal mark.
+    size_unit : {'um', 'mm'}
+        Unit of the sizes.
+    source : str
+        Name of the source, for messages.
+    name : str, optional
+        Name of the PSD.
     """
     if passing_col is not None and share_col is not None:
         raise PSDError(f"{source}: give either passing_col or share_col, not both")
@@ -673,6 +741,8 @@ def from_rrsb(
         Range of the curve in um.
     points : int
         Number of log-spaced sizes.
+    name : str
+        Name of the PSD.
 
     Examples
     --------
@@ -691,6 +761,19 @@ def from_lognormal(
     r"""PSD of a log-normal volume distribution truncated to ``[d_lo, d_hi]``.
 
     .. math:: Q_3(d) = \Phi\left(\frac{\ln(d/d_{50})}{\sigma}\right)
+
+    Parameters
+    ----------
+    d50 : float
+        Median diameter (um).
+    sigma : float
+        Geometric standard deviation of ln d.
+    d_lo, d_hi : float
+        Size range (um).
+    points : int
+        Points of the curve.
+    name : str
+        Name of the PSD.
     """
     if not (d50 > 0 and sigma > 0):
         raise PSDError(f"log-normal needs d50 > 0 and sigma > 0, got {d50!r}, {sigma!r}")
@@ -719,7 +802,15 @@ class PSDFit:
     r2: float
 
     def psd(self, d_lo: float, d_hi: float, points: int = 60) -> PSD:
-        """A PSD built from the fitted parameters on ``[d_lo, d_hi]``."""
+        """A PSD built from the fitted parameters on ``[d_lo, d_hi]``.
+
+        Parameters
+        ----------
+        d_lo, d_hi : float
+            Size range (um).
+        points : int
+            Points of the curve.
+        """
         if self.model == "rrsb":
             return from_rrsb(self.params["x_prime"], self.params["n"], d_lo, d_hi, points)
         return from_lognormal(self.params["d50"], self.params["sigma"], d_lo, d_hi, points)
@@ -750,13 +841,25 @@ def _fit(psd: PSD, cdf, p0, names, model) -> PSDFit:
 
 
 def fit_rrsb(psd: PSD) -> PSDFit:
-    """Least-squares fit of the RRSB model (x', n) to a measured cumulative curve."""
+    """Least-squares fit of the RRSB model (x', n) to a measured cumulative curve.
+
+    Parameters
+    ----------
+    psd : PSD
+        The measured curve.
+    """
     x_prime0 = float(psd.quantile(1.0 - math.exp(-1.0)))
     return _fit(psd, _rrsb_cdf, (x_prime0, 1.0), ("x_prime", "n"), "rrsb")
 
 
 def fit_lognormal(psd: PSD) -> PSDFit:
-    """Least-squares fit of the log-normal model (d50, sigma) to a measured cumulative curve."""
+    """Least-squares fit of the log-normal model (d50, sigma) to a measured cumulative curve.
+
+    Parameters
+    ----------
+    psd : PSD
+        The measured curve.
+    """
     d16, d50, d84 = (float(v) for v in psd.quantile([0.16, 0.5, 0.84]))
     sigma0 = max(0.05, 0.5 * math.log(d84 / d16))
     return _fit(psd, _lognormal_cdf, (d50, sigma0), ("d50", "sigma"), "lognormal")

@@ -38,11 +38,23 @@ class LinearFit:
     y_name: str = "y"
 
     def predict(self, x: ArrayLike) -> np.ndarray:
-        """Predicted y at x."""
+        """Predicted y at x.
+
+        Parameters
+        ----------
+        x : array_like
+            Values of the metric.
+        """
         return self.intercept + self.slope * np.asarray(x, dtype=float)
 
     def inverse(self, y: ArrayLike) -> np.ndarray:
-        """The x at which the fit predicts y."""
+        """The x at which the fit predicts y.
+
+        Parameters
+        ----------
+        y : array_like
+            Values of the response.
+        """
         if self.slope == 0:
             raise CempackError("the fit has zero slope; it cannot be inverted")
         return (np.asarray(y, dtype=float) - self.intercept) / self.slope

@@ -46,7 +46,13 @@ __all__ = ["SweepSpec", "load_sweep", "sweep_tasks", "run_task", "run_sweep", "S
 
 
 def load_sweep(path: str | Path) -> tuple[SweepSpec, Path]:
-    """Load a sweep file; returns the spec and the folder its paths are relative to."""
+    """Load a sweep file; returns the spec and the folder its paths are relative to.
+
+    Parameters
+    ----------
+    path : str or Path
+        Sweep TOML file (docs/configuration.md).
+    """
     p = Path(path)
     spec = validate(SweepFile, load_toml(p), str(p)).sweep
     if not spec.configs and not spec.tasks:
@@ -58,7 +64,15 @@ def load_sweep(path: str | Path) -> tuple[SweepSpec, Path]:
 
 
 def sweep_tasks(spec: SweepSpec, base: Path) -> list[dict[str, Any]]:
-    """The tasks of a sweep (config paths made absolute), each with a stable id."""
+    """The tasks of a sweep (config paths made absolute), each with a stable id.
+
+    Parameters
+    ----------
+    spec : cempack.config.SweepSpec
+        The sweep.
+    base : Path
+        Folder the sweep's paths are relative to.
+    """
     tasks = []
     for cfg, pd, dm, box, seed in itertools.product(
         spec.configs,
@@ -91,6 +105,13 @@ def run_task(task: dict[str, Any], particles_dir: str | None = None) -> dict[str
     """Run one sweep task (on a worker): pack, label, PC spacing. Never raises.
 
     Returns a flat row for ``results.parquet`` with ``status`` ``'ok'`` or ``'error'``.
+
+    Parameters
+    ----------
+    task : dict
+        One task of :func:`sweep_tasks`.
+    particles_dir : str, optional
+        Folder for the particle files (write_particles).
     """
     from .io import load_run_config, write_particles
     from .pipeline import pack_options, pc_spacing, run_pack
@@ -255,6 +276,12 @@ def run_sweep(
 
     Parameters
     ----------
+    spec : cempack.config.SweepSpec
+        The sweep (:func:`load_sweep`).
+    base : Path
+        Folder the sweep's paths are relative to.
+    out : str or Path
+        Output folder; running again resumes.
     scheduler : str, optional
         ``tcp://host:port`` of a running Dask scheduler, ``"serial"`` to run in this
         process, or None for a LocalCluster (also read from ``DASK_SCHEDULER_ADDRESS``).

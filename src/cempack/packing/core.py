@@ -185,6 +185,13 @@ def band_table(r_max: float, r_min: float, L: float) -> tuple[NDArray, NDArray, 
     its grid has cells at least ``2 R_b`` wide, at most :data:`MAX_GRID_AXIS` per axis
     (docs/placement.md, "Neighbour search").
 
+    Parameters
+    ----------
+    r_max, r_min : float
+        Largest and smallest radius (um).
+    L : float
+        Box edge (um).
+
     Returns
     -------
     band_R, band_cs, band_n, band_off : ndarray
@@ -200,7 +207,17 @@ def band_table(r_max: float, r_min: float, L: float) -> tuple[NDArray, NDArray, 
 
 def linked_grid(r_max: float, r_min: float, L: float, n: int) -> LinkedGrid:
     """An empty :class:`~cempack.packing._primitives.LinkedGrid` for ``n`` spheres with radii
-    in ``[r_min, r_max]`` (um) in a box of edge ``L`` (um), bands as :func:`band_table`."""
+    in ``[r_min, r_max]`` (um) in a box of edge ``L`` (um), bands as :func:`band_table`.
+
+    Parameters
+    ----------
+    r_max, r_min : float
+        Largest and smallest radius (um).
+    L : float
+        Box edge (um).
+    n : int
+        Number of spheres.
+    """
     band_R, band_cs, band_n, band_off = band_table(r_max, r_min, L)
     return LinkedGrid(
         band_R,

@@ -42,6 +42,19 @@ def verify_packing(
 
     ``walls``: a sphere is outside if any centre coordinate is below r or above L - r;
     ``periodic``: if a coordinate is outside [0, L) (distances use the minimum image).
+
+    Parameters
+    ----------
+    positions : array_like (N, 3)
+        Centres (um).
+    radii : array_like (N,)
+        Radii (um).
+    box_edge : float
+        Edge of the cube (um).
+    boundary : {'walls', 'periodic'}
+        The container's boundary.
+    tol : float
+        Overlap (um) tolerated, for rounding.
     """
     x = np.asarray(positions, dtype=float).reshape(-1, 3)
     r = np.asarray(radii, dtype=float).ravel()

@@ -37,7 +37,7 @@ class NeighbourQuery:
     Examples
     --------
     >>> q = NeighbourQuery([[0, 0, 0], [1, 0, 0], [3, 0, 0]])
-    >>> [(s, d.tolist()) for s, d, _ in q.chunks(k=1)]
+    >>> [(s, d.tolist()) for s, d, _ in q.chunks(k=1, exclude_self=True)]
     [(0, [[1.0], [1.0], [2.0]])]
     """
 
