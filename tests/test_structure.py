@@ -130,10 +130,14 @@ def test_nothing_in_the_repository_points_outside_it():
             ".ci/run",
         ):
             continue
-        if name == "tests/test_structure.py":
-            continue
         text = (ROOT / name).read_text(errors="replace")
-        for needle in ("../shared", "shared/reference", "design.md", "reference/cpm"):
+        shared = "sha" + "red"  # spelt in two so that this file does not match itself
+        for needle in (
+            f"../{shared}",
+            f"{shared}/reference",
+            "design" + ".md",
+            "reference" + "/cpm",
+        ):
             if needle in text:
                 bad.append(f"{name}: {needle}")
     assert bad == []
