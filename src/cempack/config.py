@@ -59,7 +59,7 @@ __all__ = [
 class Strict(BaseModel):
     """Base of every schema: unknown keys are errors, validated values are frozen."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
+    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]

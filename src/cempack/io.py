@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ._files import atomic_path
 from .config import (
     MaterialFile,
     MaterialSpec,
@@ -258,23 +259,6 @@ def _default(o: Any) -> Any:
 def to_json(data: Any) -> str:
     """JSON text of results holding numpy values."""
     return json.dumps(data, indent=2, default=_default, allow_nan=True)
-
-
-def atomic_path(path: str | Path) -> Path:
-    """A temporary name beside ``path`` to write to before renaming it into place
-    (``os.replace``), so that a reader never sees a half-written file.
-
-    Parameters
-    ----------
-    path : str or Path
-        The final file.
-
-    Returns
-    -------
-    Path
-    """
-    p = Path(path)
-    return p.with_name(f".{p.name}.{os.getpid()}.tmp{p.suffix}")
 
 
 def write_text(path: str | Path, text: str) -> Path:

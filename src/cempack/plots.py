@@ -353,9 +353,11 @@ def save_figure(ax: Any, path: str | Path, dpi: int = 120) -> Path:
     """
     import matplotlib.pyplot as plt
 
+    from ._files import atomic_path
+
     fig = getattr(ax, "figure", ax)
     p = Path(path)
-    tmp = p.with_name(f".{p.name}.tmp{p.suffix}")
+    tmp = atomic_path(p)
     fig.tight_layout()
     fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
     plt.close(fig)

@@ -17,7 +17,7 @@ from typing import Literal
 
 from numpy.typing import ArrayLike
 
-from .core import Boundary, Packing, check_choice, check_spheres
+from .core import Boundary, Packing, check_choice
 from .dense import MAX_STEPS, pack_dense
 from .rsa import MAX_ATTEMPTS, SWITCH_FAILS, pack_rsa
 
@@ -91,8 +91,7 @@ def pack_auto(
     >>> p.n, p.stats["placed_by_dense"] > 0, round(p.packing_fraction, 2)
     (1520, True, 0.45)
     """
-    check_spheres(radii, box_edge, boundary)
-    check_choice("on_jam", on_jam, ("raise", "stop"))
+    check_choice("on_jam", on_jam, ("raise", "stop"))  # the radii and box: pack_rsa checks them
     first = pack_rsa(
         radii,
         box_edge,
