@@ -276,3 +276,84 @@ def naive_morton_order(positions, box_edge):
         return sum(((cell[a] >> b) & 1) << (3 * b + a) for b in range(k) for a in range(3))
 
     return sorted(range(n), key=lambda i: (code(positions[i]), i))
+
+
+# ---------------------------------------------------------------------- saturation proof
+def naive_cell_has_room(lo, hi, centres, radii):
+    """Does the box [lo, hi] hold a point outside every open ball (centres[j], radii[j])?
+
+    Enumerates, with numpy and itertools, every point where three of the boundary surfaces
+    (the six faces, the spheres) meet and tests it against the other balls; docs/placement.md
+    ("Proof of saturation") explains why these points suffice.
+    """
+    import numpy as np
+
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    c = np.asarray(centres, float).reshape(-1, 3)
+    R = np.asarray(radii, float)
+    faces = [("plane", a, v) for a in range(3) for v in (lo[a], hi[a])]
+    balls = [("ball", j) for j in range(len(R))]
+
+    def free(v, used):
+        if np.any(v < lo - 1e-9 * (1 + hi - lo)) or np.any(v > hi + 1e-9 * (1 + hi - lo)):
+            return False
+        for j in range(len(R)):
+            if j not in used and np.linalg.norm(v - c[j]) < R[j] * (1 - 1e-9):
+                return False
+        return True
+
+    for trio in itertools.combinations(faces + balls, 3):
+        used = {t[1] for t in trio if t[0] == "ball"}
+        ball_list = [t[1] for t in trio if t[0] == "ball"]
+        rows, rhs = [], []
+        for t in trio:
+            if t[0] == "plane":
+                e = np.zeros(3)
+                e[t[1]] = 1.0
+                rows.append(e)
+                rhs.append(t[2])
+        if not ball_list:  # three faces: a corner (or none, if two are parallel)
+            A = np.array(rows)
+            if abs(np.linalg.det(A)) < 0.5:
+                continue
+            if free(np.linalg.solve(A, rhs), used):
+                return True
+            continue
+        j0 = ball_list[0]
+        for k in ball_list[1:]:  # |x - c_k|^2 = R_k^2 minus |x - c_j0|^2 = R_j0^2
+            rows.append(2 * (c[k] - c[j0]))
+            rhs.append(R[j0] ** 2 - R[k] ** 2 + c[k] @ c[k] - c[j0] @ c[j0])
+        A, b = np.array(rows), np.array(rhs)
+        d = np.cross(A[0], A[1])
+        if np.linalg.norm(d) < 1e-14 * (1 + np.linalg.norm(A[0]) * np.linalg.norm(A[1])):
+            continue
+        p = np.linalg.lstsq(A, b, rcond=None)[0]  # a point of the line A x = b
+        # |p + t d - c|^2 = R^2
+        o = p - c[j0]
+        qa, qb, qc = d @ d, 2 * (o @ d), o @ o - R[j0] ** 2
+        disc = qb * qb - 4 * qa * qc
+        if disc < 0:
+            continue
+        for t in ((-qb - math.sqrt(disc)) / (2 * qa), (-qb + math.sqrt(disc)) / (2 * qa)):
+            if free(p + t * d, used):
+                return True
+    return False
+
+
+def free_voronoi_vertices(positions, radius, box_edge):
+    """Voronoi vertices of equal spheres in a periodic box where one more sphere still fits.
+
+    The point of space farthest from every centre is a Voronoi vertex, so an empty answer
+    proves saturation; scipy's Qhull and a cKDTree, nothing of cempack's.
+    """
+    import numpy as np
+    from scipy.spatial import Voronoi, cKDTree
+
+    pos, L = np.asarray(positions, float), float(box_edge)
+    shifts = np.array(list(itertools.product((-1, 0, 1), repeat=3)), float) * L
+    pts = (pos[None] + shifts[:, None]).reshape(-1, 3)
+    pts = pts[np.all((pts > -0.3 * L) & (pts < 1.3 * L), axis=1)]
+    v = Voronoi(pts).vertices
+    v = v[np.all((v >= 0) & (v < L), axis=1)]
+    d, _ = cKDTree(pos, boxsize=L).query(np.mod(v, L))
+    return v[d >= 2 * radius]

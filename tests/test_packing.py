@@ -6,9 +6,12 @@ import numpy as np
 import pytest
 
 from cempack.errors import CempackError, JammingError
+from cempack.packing import _rsa_kernels as K
 from cempack.packing import pack_spheres, verify_packing
 
 from .naive import (
+    free_voronoi_vertices,
+    naive_cell_has_room,
     naive_nearest_neighbour_distances,
     naive_overlapping_pairs,
     naive_pack,
@@ -92,15 +95,57 @@ def test_distribution_matches_the_papers_algorithm(boundary):
 
 
 def test_rsa_saturation_of_equal_spheres():
-    # Random sequential addition of equal spheres saturates at a packing fraction of 0.3841
-    # (Torquato, Uche & Stillinger 2006, PRE 74, 061308). Periodic box of 16 diameters.
+    # Random sequential addition of equal spheres saturates at a packing fraction of 0.38413
+    # (Zhang & Torquato 2013, PRE 88, 053312). Periodic box of 22 diameters (about 7,800
+    # spheres), 8 seeds: the mean must be within 0.0006 of it, and an independent check at
+    # the Voronoi vertices of the centres must find no place where another sphere fits.
     fractions = []
-    for seed in range(2):
-        p = pack_spheres(np.full(5000, 0.5), 16.0, boundary="periodic", seed=seed, on_jam="stop")
-        assert p.jammed and p.jam["criterion"] == "no_room"
-        assert verify_packing(p.positions, p.radii, 16.0, "periodic").ok
+    for seed in range(8):
+        p = pack_spheres(np.full(9000, 0.5), 22.0, boundary="periodic", seed=seed, on_jam="stop")
+        assert p.jammed and p.jam["criterion"] == "no_room" and p.jam["proven"]
+        assert p.stats["unresolved_volume_um3"] == 0.0
+        assert verify_packing(p.positions, p.radii, 22.0, "periodic").ok
+        assert len(free_voronoi_vertices(p.positions, 0.5, 22.0)) == 0
         fractions.append(p.packing_fraction)
-    assert np.mean(fractions) == pytest.approx(0.3841, abs=0.006)
+    assert np.mean(fractions) == pytest.approx(0.38413, abs=0.0006)
+
+
+def _random_cell_case(rng):
+    lo = rng.uniform(-1, 0, 3)
+    hi = lo + rng.uniform(0.05, 1.0, 3)
+    n = int(rng.integers(0, 9))
+    centres = rng.uniform(lo - 1.0, hi + 1.0, (n, 3))
+    radii = rng.uniform(0.3, 1.6, n)
+    return lo, hi, centres, radii
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_exact_cell_test_matches_the_enumeration_twin_and_dense_sampling(seed):
+    rng = np.random.default_rng(seed)
+    verdicts = []
+    for _ in range(60):
+        lo, hi, c, R = _random_cell_case(rng)
+        room = bool(K.cell_has_room(lo, hi, c.reshape(-1, 3), R))
+        assert room == naive_cell_has_room(lo, hi, c, R)
+        pts = rng.uniform(lo, hi, (4000, 3))
+        free = np.ones(len(pts), bool)
+        for j in range(len(R)):
+            free &= np.linalg.norm(pts - c[j], axis=1) >= R[j]
+        if free.any():  # a sampled free point: the test must see room
+            assert room
+        verdicts.append(room)
+    assert 5 < sum(verdicts) < 55  # both answers occur
+
+
+def test_exact_cell_test_proves_a_cover_no_single_ball_gives():
+    # unit cell between two balls centred on opposite faces: with radius 1 each covers the
+    # cell up to x = 0.707 at the corners (r_perp^2 = 0.5), so together they cover it though
+    # neither does alone; with radius 0.8 they leave 0.374 < x < 0.626 free at the corners
+    lo, hi = np.zeros(3), np.ones(3)
+    c = np.array([[0.0, 0.5, 0.5], [1.0, 0.5, 0.5]])
+    assert K.cell_has_room(lo, hi, c, np.array([1.0, 1.0])) == 0
+    assert K.cell_has_room(lo, hi, c[:1], np.array([1.0])) == 1
+    assert K.cell_has_room(lo, hi, c, np.array([0.8, 0.8])) == 1
 
 
 def test_jam_raises_with_a_clear_message_or_stops():

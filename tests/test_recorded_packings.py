@@ -4,6 +4,13 @@ The hashes were recorded on main at 04bd3e7, before the restructuring of ``cempa
 (issue 12), from the positions, radii and input indices of each packing (and the labels of
 the paper paste). A change of one of them means the placement itself changed: only a change
 of algorithm may do that, and it must then re-record them with a reason in the commit.
+
+Re-recorded since: ``periodic_continuous_saturated`` and ``periodic_continuous_jammed``
+(issue 13), because free-region entries are now dropped only when an exact test proves them
+covered (before, the finest ones were dropped after a few failed draws and the placement
+stopped with room left), and covered entries are dropped before they are split, which
+changes the lists candidates are drawn from (the distribution stays uniform over the free
+region; the lattice and dense cases are unchanged).
 """
 
 from __future__ import annotations
@@ -18,10 +25,10 @@ from cempack.packing import pack_spheres
 RECORDED = {
     "walls_lattice": "ea5221c60c5226f72571f10737ee87a21035e7d9ce2d1ce392bb8f8c538ff185",
     "periodic_continuous_saturated": (
-        "f06154c9f56b87dc376291815502897a4ff79f207e987cf9e9864048620bd1af"
+        "3e9bc75da97f7c6536af0f76c0e0a0894c2eba216d7bfa7d5f909292108cfaeb"
     ),
     "periodic_continuous_jammed": (
-        "4a59c556bbb4de43614462a71e187d2157d23f02dbf676e411c5dccbc45d1a66"
+        "5970ccc205f43d824cc7753be15cba229f8e23d517511f62bcd3e6b6c71f6a21"
     ),
     "walls_lattice_saturated": "57d5706038380927e20a812c08222ab0002b9873853025daa3c5ac1dc8c81e07",
     "dense_periodic": "fae61138b494f7aedf3d2d7537c8c6a30aac5292142c8cdcb5221ad7558fd5f4",

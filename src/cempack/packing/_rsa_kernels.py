@@ -53,10 +53,18 @@ ST_TRACKED_ENTRIES = 2  # voxels listed when entering free-region sampling (summ
 ST_SPLITS = 3
 ST_UNRESOLVED_VOLUME = 4  # volume of leaf cells dropped without proof of exclusion (um3)
 ST_TRACKED_STARTS = 5
-N_STATS = 6
+ST_EXACT_TESTS = 6  # exact coverage tests of free-region entries (cell_has_room)
+N_STATS = 7
 
-#: Levels of free-region splitting below a voxel for continuous positions.
-MAX_DEPTH_CONTINUOUS = 6
+#: Levels of free-region splitting below a voxel for continuous positions (at most; the
+#: entry codes hold 21 bits per axis).
+MAX_DEPTH_CONTINUOUS = 18
+#: From this level on, an entry that keeps failing is tested exactly (:func:`cell_has_room`)
+#: before it is split or dropped: covered entries go, the others are split.
+EXACT_FROM = 2
+#: A leaf with room at a vertex is tested again every ``split_after`` failed draws; after
+#: this many tests without a fitting draw it is dropped and counted as unresolved.
+LEAF_RETESTS = 256
 
 
 #: Voxel slabs from which :func:`update_voxels` spreads over threads (a coarse sphere covers
@@ -188,6 +196,213 @@ def _inside_allowed(o, ext, r_lo, L, periodic):
     if periodic:
         return o < L
     return o + ext >= r_lo and o <= L - r_lo
+
+
+#: Relative tolerance of the exact cell test (:func:`cell_has_room`): a vertex counts as
+#: covered only if it lies deeper than this (times the exclusion radius) inside a ball.
+ROOM_TOL = 1e-9
+
+
+@nb.njit(cache=True, inline="always")
+def _line_ball_roots(p, d, c, R, out, n_out):
+    """Points p + t d on the sphere |x - c| = R appended to ``out`` (0, 1 or 2 of them)."""
+    ox, oy, oz = p[0] - c[0], p[1] - c[1], p[2] - c[2]
+    a = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+    if a == 0.0:
+        return n_out
+    b = ox * d[0] + oy * d[1] + oz * d[2]
+    q = ox * ox + oy * oy + oz * oz - R * R
+    disc = b * b - a * q
+    if disc < 0.0:
+        return n_out
+    s = np.sqrt(disc)
+    for t in ((-b - s) / a, (-b + s) / a):
+        out[n_out, 0] = p[0] + t * d[0]
+        out[n_out, 1] = p[1] + t * d[1]
+        out[n_out, 2] = p[2] + t * d[2]
+        n_out += 1
+    return n_out
+
+
+@nb.njit(cache=True)
+def cell_has_room(lo, hi, cen, R):
+    """Exact test: does the box [lo, hi] hold a point outside every open ball (cen[j], R[j])?
+
+    Returns 1 if it does (up to :data:`ROOM_TOL`), 0 if the box is proven covered by the
+    union of the balls. If the box minus the balls is not empty, a generic linear function
+    takes its minimum over it at a point where three of its boundary surfaces meet (at a point
+    on fewer, the first-order conditions with curved ball surfaces cannot hold), so it is
+    enough to test every such *vertex*: corners, edge-sphere, face-sphere-sphere and
+    sphere-sphere-sphere intersections, each against the balls that do not define it
+    (docs/placement.md, "Proof of saturation").
+    """
+    n = R.size
+    pts = np.empty((2, 3))
+    p = np.empty(3)
+    d = np.empty(3)
+    c0 = np.empty(3)
+    # linear constraints: planes n.x = h (6 faces) and radical planes of ball pairs
+    for cz in range(2):
+        for cy in range(2):
+            for cx in range(2):
+                p[0] = hi[0] if cx else lo[0]
+                p[1] = hi[1] if cy else lo[1]
+                p[2] = hi[2] if cz else lo[2]
+                if _vertex_free(p, lo, hi, cen, R, -1, -1, -1):
+                    return 1
+    # edges (two faces) with one ball
+    for ax in range(3):
+        a1, a2 = (ax + 1) % 3, (ax + 2) % 3
+        for s1 in range(2):
+            for s2 in range(2):
+                p[ax] = 0.0
+                p[a1] = hi[a1] if s1 else lo[a1]
+                p[a2] = hi[a2] if s2 else lo[a2]
+                d[ax], d[a1], d[a2] = 1.0, 0.0, 0.0
+                for j in range(n):
+                    m = _line_ball_roots(p, d, cen[j], R[j], pts, 0)
+                    for q in range(m):
+                        if _vertex_free(pts[q], lo, hi, cen, R, j, -1, -1):
+                            return 1
+    # a face with two balls: the face plane and the radical plane of the pair
+    for ax in range(3):
+        for side in range(2):
+            hv = hi[ax] if side else lo[ax]
+            for j in range(n):
+                for k in range(j + 1, n):
+                    # radical plane 2 (c_k - c_j).x = R_j^2 - R_k^2 + |c_k|^2 - |c_j|^2
+                    nx = 2.0 * (cen[k, 0] - cen[j, 0])
+                    ny = 2.0 * (cen[k, 1] - cen[j, 1])
+                    nz = 2.0 * (cen[k, 2] - cen[j, 2])
+                    rhs = (
+                        R[j] * R[j]
+                        - R[k] * R[k]
+                        + (cen[k, 0] ** 2 + cen[k, 1] ** 2 + cen[k, 2] ** 2)
+                        - (cen[j, 0] ** 2 + cen[j, 1] ** 2 + cen[j, 2] ** 2)
+                    )
+                    if not _two_planes(ax, hv, nx, ny, nz, rhs, p, d):
+                        continue
+                    m = _line_ball_roots(p, d, cen[j], R[j], pts, 0)
+                    for q in range(m):
+                        if _vertex_free(pts[q], lo, hi, cen, R, j, k, -1):
+                            return 1
+    # three balls: two radical planes and the first ball
+    for j in range(n):
+        c0[0], c0[1], c0[2] = cen[j, 0], cen[j, 1], cen[j, 2]
+        for k in range(j + 1, n):
+            ux = cen[k, 0] - c0[0]
+            uy = cen[k, 1] - c0[1]
+            uz = cen[k, 2] - c0[2]
+            # in coordinates centred on ball j: 2 u.x = R_j^2 - R_k^2 + |u|^2
+            hu = 0.5 * (R[j] * R[j] - R[k] * R[k] + ux * ux + uy * uy + uz * uz)
+            for m_ in range(k + 1, n):
+                vx = cen[m_, 0] - c0[0]
+                vy = cen[m_, 1] - c0[1]
+                vz = cen[m_, 2] - c0[2]
+                hv = 0.5 * (R[j] * R[j] - R[m_] * R[m_] + vx * vx + vy * vy + vz * vz)
+                # line of the planes u.x = hu, v.x = hv
+                dx = uy * vz - uz * vy
+                dy = uz * vx - ux * vz
+                dz = ux * vy - uy * vx
+                dd = dx * dx + dy * dy + dz * dz
+                uu = ux * ux + uy * uy + uz * uz
+                vv = vx * vx + vy * vy + vz * vz
+                uv = ux * vx + uy * vy + uz * vz
+                det = uu * vv - uv * uv
+                if dd == 0.0 or det <= 0.0:
+                    continue
+                a = (hu * vv - hv * uv) / det
+                b = (hv * uu - hu * uv) / det
+                p[0] = c0[0] + a * ux + b * vx
+                p[1] = c0[1] + a * uy + b * vy
+                p[2] = c0[2] + a * uz + b * vz
+                d[0], d[1], d[2] = dx, dy, dz
+                mm = _line_ball_roots(p, d, c0, R[j], pts, 0)
+                for q in range(mm):
+                    if _vertex_free(pts[q], lo, hi, cen, R, j, k, m_):
+                        return 1
+    return 0
+
+
+@nb.njit(cache=True, inline="always")
+def _two_planes(ax, hv, nx, ny, nz, rhs, p, d):
+    """Line of the planes x[ax] = hv and (nx, ny, nz).x = rhs into (p, d); False if parallel."""
+    nvec = (nx, ny, nz)
+    a1, a2 = (ax + 1) % 3, (ax + 2) % 3
+    n1, n2 = nvec[a1], nvec[a2]
+    w = n1 * n1 + n2 * n2
+    if w == 0.0:
+        return False
+    # a point: x[ax] = hv, then the in-plane part along (n1, n2)
+    t = (rhs - nvec[ax] * hv) / w
+    p[ax] = hv
+    p[a1] = t * n1
+    p[a2] = t * n2
+    d[ax] = 0.0
+    d[a1] = -n2
+    d[a2] = n1
+    return True
+
+
+@nb.njit(cache=True, inline="always")
+def _vertex_free(v, lo, hi, cen, R, j0, j1, j2):
+    """Is v in the box and outside every ball other than j0, j1, j2 (which define it)?"""
+    for a in range(3):
+        tol = ROOM_TOL * (1.0 + hi[a] - lo[a] + abs(lo[a]))
+        if v[a] < lo[a] - tol or v[a] > hi[a] + tol:
+            return False
+    for j in range(R.size):
+        if j == j0 or j == j1 or j == j2:
+            continue
+        dx = v[0] - cen[j, 0]
+        dy = v[1] - cen[j, 1]
+        dz = v[2] - cen[j, 2]
+        lim = R[j] * (1.0 - ROOM_TOL)
+        if dx * dx + dy * dy + dz * dz < lim * lim:
+            return False
+    return True
+
+
+@nb.njit(cache=True)
+def leaf_has_room(o, size, r_lo, buf, pos, rad, grid, L, periodic):
+    """:func:`cell_has_room` for the cell [o, o + size] and a sphere of radius ``r_lo``: the
+    placed spheres near it as balls of radius r_lo + r_j, in coordinates centred on the cell
+    (minimum image), the cell clipped to the allowed centres [r_lo, L - r_lo] with walls.
+
+    Returns (room, buffer); the buffer of neighbour indices grows when full.
+    """
+    half = 0.5 * size
+    c = np.empty(3)
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for a in range(3):
+        c[a] = o[a] + half
+        lo[a] = -half
+        hi[a] = half
+        if not periodic:
+            lo[a] = max(lo[a], r_lo - c[a])
+            hi[a] = min(hi[a], L - r_lo - c[a])
+            if lo[a] > hi[a]:
+                return 0, buf
+    buf, nbuf = gather(c[0], c[1], c[2], r_lo + half, buf, pos, grid, L, periodic)
+    cen = np.empty((nbuf, 3))
+    R = np.empty(nbuf)
+    m = 0
+    for t in range(nbuf):
+        j = buf[t]
+        dx = delta(pos[j, 0], c[0], L, periodic)
+        dy = delta(pos[j, 1], c[1], L, periodic)
+        dz = delta(pos[j, 2], c[2], L, periodic)
+        Rj = r_lo + rad[j]
+        # keep only balls that reach the cell
+        ex = max(abs(dx) - half, 0.0)
+        ey = max(abs(dy) - half, 0.0)
+        ez = max(abs(dz) - half, 0.0)
+        if ex * ex + ey * ey + ez * ez < Rj * Rj:
+            cen[m, 0], cen[m, 1], cen[m, 2] = dx, dy, dz
+            R[m] = Rj
+            m += 1
+    return cell_has_room(lo, hi, cen[:m], R[:m]), buf
 
 
 @nb.njit(cache=True)
@@ -416,6 +631,7 @@ def place_group_tracked(pos, rad, start, stop, r_lo, box, grid, vox, depth, stat
     act_code = np.empty(2 * batch_max, dtype=np.int64)
     act_split = np.empty(2 * batch_max, dtype=np.bool_)
     buf = np.empty(256, dtype=np.int64)
+    o3 = np.empty(3)
     i = start
     attempts_i = 0
     rate = 0.05
@@ -513,11 +729,21 @@ def place_group_tracked(pos, rad, start, stop, r_lo, box, grid, vox, depth, stat
             if leaf and h > 0.0:
                 # one lattice point: drop it once it is excluded for r_lo (exact)
                 drop = overlaps(x, y, z, r_lo, pos, rad, grid, L, periodic)
-            elif leaf:
-                if fails[lv, k] >= split_after:
+            elif h == 0.0 and lv >= EXACT_FROM and fails[lv, k] % split_after == 0:
+                # exact test: drop the entry only if the placed spheres cover it
+                jx, jy, jz = _unpack(codes[lv, k])
+                o3[0], o3[1], o3[2] = jx * size[lv], jy * size[lv], jz * size[lv]
+                room, buf = leaf_has_room(o3, size[lv], r_lo, buf, pos, rad, grid, L, periodic)
+                stats[ST_EXACT_TESTS] += 1
+                if room == 0:
+                    drop = True
+                elif not leaf:
+                    split = True
+                elif fails[lv, k] >= split_after * LEAF_RETESTS:
+                    # room at a vertex, yet no draw fits: too thin to resolve, said so
                     drop = True
                     stats[ST_UNRESOLVED_VOLUME] += size[lv] ** 3
-            elif fails[lv, k] >= split_after:
+            elif not leaf and fails[lv, k] >= split_after:
                 split = True
             if (drop or split) and n_act < act_lv.size:
                 fails[lv, k] = -1

@@ -121,7 +121,8 @@ def voxel_grid(
         vs = L / nv if periodic else target
         if not periodic:
             nv = int(math.ceil(L / vs))
-        return nv, vs, K.MAX_DEPTH_CONTINUOUS
+        depth = min(K.MAX_DEPTH_CONTINUOUS, 21 - max(1, nv - 1).bit_length())
+        return nv, vs, depth
     k = max(0, int(math.ceil(math.log2(target / h))))
     if periodic:
         m = round(L / h)
@@ -281,6 +282,7 @@ def pack_rsa(
         "tracked_voxels_listed": int(stats[K.ST_TRACKED_ENTRIES]),
         "splits": int(stats[K.ST_SPLITS]),
         "unresolved_volume_um3": float(stats[K.ST_UNRESOLVED_VOLUME]),
+        "exact_tests": int(stats[K.ST_EXACT_TESTS]),
         "voxel_size_um": vs if nv else None,
         "n_bands": int(grid.band_R.size),
         "wall_time_s": wall,
@@ -304,11 +306,19 @@ def pack_rsa(
     if first_status == K.OK:
         return packing
     f = first_fail
-    criterion = (
-        f"no room left anywhere for radius {rad[f]:g} um (free-region search exhausted)"
-        if first_status == K.JAM_NO_ROOM
-        else f"{int(max_attempts):,} candidates for one sphere all overlapped (max_attempts)"
-    )
+    unresolved = st["unresolved_volume_um3"]
+    if first_status != K.JAM_NO_ROOM:
+        criterion = f"{int(max_attempts):,} candidates for one sphere all overlapped (max_attempts)"
+    elif h > 0.0 or unresolved == 0.0:
+        criterion = (
+            f"no room left anywhere for radius {rad[f]:g} um (proven: every free-region cell "
+            "was shown to be covered by the placed spheres)"
+        )
+    else:
+        criterion = (
+            f"no room found for radius {rad[f]:g} um, but not proven: {unresolved:.3g} um3 "
+            "of cells had room at a vertex too thin for any draw to hit"
+        )
     jam = {
         "sphere": int(f),
         "radius_um": float(rad[f]),
@@ -318,6 +328,7 @@ def pack_rsa(
         "packing_fraction_reached": packing.packing_fraction,
         "requested_packing_fraction": float(np.sum(4 / 3 * np.pi * rad**3) / L**3),
         "criterion": "no_room" if first_status == K.JAM_NO_ROOM else "max_attempts",
+        "proven": first_status == K.JAM_NO_ROOM and (h > 0.0 or unresolved == 0.0),
         "message": criterion,
     }
     if on_jam == "defer":  # the left-out spheres: those not in packing.index
