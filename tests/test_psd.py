@@ -244,5 +244,5 @@ def test_example_instrument_export_parses(tmp_path):
     by_cum = read_psd(f, passing_col="Cumulative [%]", decimal=",")
     np.testing.assert_allclose(by_share.passing, by_cum.passing, atol=2e-4)
     assert 5 < by_cum.d50 < 12
-    with pytest.raises(PSDError, match="cannot read"):
+    with pytest.raises(PSDError, match="no such file"):
         read_psd(tmp_path / "missing.csv")

@@ -148,12 +148,12 @@ def read_compaction(path: str | Path) -> CompactionFit:
     path : str or Path
         CSV with columns pressure_mpa, volume_solids, volume_water.
     """
+    from .limits import read_input_text
+
     path = Path(path)
-    try:
-        with path.open(newline="", encoding="utf-8-sig") as fh:
-            rows = list(csv.DictReader(line for line in fh if not line.startswith("#")))
-    except OSError as exc:
-        raise CempackError(f"cannot read {str(path)!r}: {exc.strerror}") from None
+    text = read_input_text(path, "compaction CSV")
+    lines = [ln for ln in text.splitlines(keepends=True) if not ln.startswith("#")]
+    rows = list(csv.DictReader(lines))
     need = ("pressure_mpa", "volume_solids", "volume_water")
     if not rows or any(k not in rows[0] for k in need):
         raise CempackError(f"{path}: needs the columns {', '.join(need)}")

@@ -23,7 +23,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .cpm import DEFAULT_K
-from .errors import ConfigError
+from .errors import CempackError, ConfigError
 from .materials import CLASSES_PER_DECADE as CPM_CLASSES_PER_DECADE
 from .population import D_MIN, DEFAULT_CLASSES_PER_DECADE
 from .spacing import K_NEIGHBOURS
@@ -57,9 +57,10 @@ __all__ = [
 
 
 class Strict(BaseModel):
-    """Base of every schema: unknown keys are errors, validated values are frozen."""
+    """Base of every schema: unknown keys are errors, no type is coerced (``"0.6"`` is not a
+    number, ``true`` is not a lattice spacing), validated values are frozen."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
 
 
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
@@ -435,16 +436,15 @@ def load_toml(path: str | Path) -> dict[str, Any]:
     -------
     dict
     """
+    from .limits import read_input_text
+
     p = Path(path)
     try:
-        with p.open("rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(f"no such file: {str(p)!r}") from None
-    except OSError as exc:
-        raise ConfigError(f"cannot read {str(p)!r}: {exc.strerror}") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{p}: not a text (UTF-8) TOML file") from None
+        text = read_input_text(p, "TOML file")
+    except CempackError as exc:
+        raise ConfigError(str(exc)) from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: not valid TOML: {exc}") from None
 

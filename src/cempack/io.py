@@ -32,6 +32,7 @@ from .config import (
     validate,
 )
 from .errors import CempackError, ConfigError
+from .limits import read_input_text
 from .materials import Material, Mix
 from .psd import PSD, from_lognormal, from_rrsb, read_psd
 
@@ -223,11 +224,10 @@ def read_table(path: str | Path) -> dict[str, list[str]]:
         CSV file with a header row.
     """
     p = Path(path)
-    try:
-        with p.open(newline="", encoding="utf-8-sig") as fh:
-            rows = list(csv.DictReader(ln for ln in fh if not ln.startswith("#")))
-    except OSError as exc:
-        raise CempackError(f"cannot read {str(p)!r}: {exc.strerror}") from None
+    text = read_input_text(p, "CSV table")
+    rows = list(
+        csv.DictReader(ln for ln in text.splitlines(keepends=True) if not ln.startswith("#"))
+    )
     if not rows:
         raise CempackError(f"{p}: no data rows")
     return {k: [r[k] for r in rows] for k in rows[0]}

@@ -26,7 +26,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import PSDError
+from .errors import CempackError, PSDError
 
 #: Largest deviation of a cumulative curve's end (or of a sum of class shares) from 100 % that
 #: is accepted as rounding in an instrument export; the curve is then rescaled and a warning is
@@ -683,11 +683,19 @@ def read_psd(path: str | Path, **options: Any) -> PSD:
     PSDError
         Naming the file, line and value of the first problem found.
     """
+    from .limits import read_input_bytes
+
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8-sig", errors="replace")
-    except OSError as exc:
-        raise PSDError(f"cannot read PSD file {str(p)!r}: {exc.strerror}") from None
+        data = read_input_bytes(p, "PSD file")
+    except CempackError as exc:
+        raise PSDError(str(exc)) from None
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        text = data.decode("cp1252", errors="replace")  # instrument exports on Windows
+    if "\x00" in text:
+        raise PSDError(f"{p}: not a text PSD export (it holds NUL bytes)")
     return parse_psd_table(text, source=str(p), **options)
 
 

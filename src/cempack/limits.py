@@ -1,0 +1,201 @@
+"""Guards against input that would exhaust the machine, checked before the work starts.
+
+* Files read as input (configs, PSD exports, tables, summaries) must be regular files of at
+  most :data:`MAX_INPUT_BYTES`; ``/dev/zero`` or a stray multi-gigabyte file is refused with
+  a sentence instead of growing without bound.
+* Large allocations are estimated first and refused above a memory budget
+  (:func:`memory_budget`: ``CEMPACK_MAX_MEMORY_GB`` or an explicit value, else 80 % of the
+  memory available now), with the estimate in the message.
+* Output folders are checked before any work (:func:`check_output_dir`), so that a folder
+  that is a file, lies under a file or cannot be written is reported at once, not after an
+  hour of packing.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+from ._files import atomic_path
+from .errors import CempackError
+
+__all__ = [
+    "MAX_INPUT_BYTES",
+    "read_input_bytes",
+    "read_input_text",
+    "available_memory",
+    "memory_budget",
+    "check_memory",
+    "check_output_dir",
+]
+
+#: Largest input file read (bytes): configs, PSD exports and tables are kilobytes.
+MAX_INPUT_BYTES = 64 * 2**20
+#: Share of the available memory a computation may plan to use by default.
+MEMORY_SHARE = 0.8
+
+
+def read_input_bytes(path: str | Path, what: str = "input file") -> bytes:
+    """The bytes of a regular input file of at most :data:`MAX_INPUT_BYTES`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    what : str
+        What the file is, for the error message.
+
+    Returns
+    -------
+    bytes
+    """
+    p = Path(path)
+    try:
+        st = p.stat()
+    except FileNotFoundError:
+        raise CempackError(f"no such file: {str(p)!r}") from None
+    except OSError as exc:
+        raise CempackError(f"cannot read {str(p)!r}: {exc.strerror}") from None
+    import stat
+
+    if not stat.S_ISREG(st.st_mode):
+        raise CempackError(f"{str(p)!r} is not a regular file (a {what} is expected)")
+    if st.st_size > MAX_INPUT_BYTES:
+        raise CempackError(
+            f"{str(p)!r} is {st.st_size / 2**20:.0f} MiB, larger than any {what} "
+            f"({MAX_INPUT_BYTES // 2**20} MiB at most)"
+        )
+    try:
+        with p.open("rb") as fh:
+            data = fh.read(MAX_INPUT_BYTES + 1)
+    except OSError as exc:
+        raise CempackError(f"cannot read {str(p)!r}: {exc.strerror}") from None
+    if len(data) > MAX_INPUT_BYTES:
+        raise CempackError(f"{str(p)!r} grew beyond {MAX_INPUT_BYTES // 2**20} MiB while read")
+    return data
+
+
+def read_input_text(path: str | Path, what: str = "input file", encoding: str = "utf-8-sig") -> str:
+    """The text of a regular input file (:func:`read_input_bytes`), decoded strictly.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    what : str
+        What the file is, for the error message.
+    encoding : str
+        Its encoding (default UTF-8, with or without a byte-order mark).
+
+    Returns
+    -------
+    str
+    """
+    data = read_input_bytes(path, what)
+    try:
+        return data.decode(encoding)
+    except UnicodeDecodeError as exc:
+        raise CempackError(
+            f"{str(path)!r} is not a text ({encoding.upper()}) {what}: byte "
+            f"0x{data[exc.start]:02X} at offset {exc.start}"
+        ) from None
+
+
+def available_memory() -> int:
+    """Bytes of memory available to this process now (Linux ``MemAvailable``, else the
+    physical free pages; 0 if unknown)."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return 0
+
+
+def memory_budget(max_memory_gb: float | None = None) -> int:
+    """Bytes a computation may plan to use.
+
+    Parameters
+    ----------
+    max_memory_gb : float, optional
+        The budget in GB (1e9 bytes). Default: the environment variable
+        ``CEMPACK_MAX_MEMORY_GB``, else 80 % of :func:`available_memory` (no limit if that is
+        unknown).
+
+    Returns
+    -------
+    int
+    """
+    source = "max_memory_gb"
+    if max_memory_gb is None and os.environ.get("CEMPACK_MAX_MEMORY_GB"):
+        max_memory_gb, source = os.environ["CEMPACK_MAX_MEMORY_GB"], "CEMPACK_MAX_MEMORY_GB"
+    if max_memory_gb is not None:
+        try:
+            gb = float(max_memory_gb)
+        except (TypeError, ValueError):
+            gb = math.nan
+        if isinstance(max_memory_gb, bool) or not (math.isfinite(gb) and gb > 0):
+            raise CempackError(f"{source} must be a positive number of GB, got {max_memory_gb!r}")
+        return int(gb * 1e9)
+    avail = available_memory()
+    return int(MEMORY_SHARE * avail) if avail > 0 else 2**62
+
+
+def check_memory(estimate: float, what: str, max_memory_gb: float | None = None) -> None:
+    """Refuse a computation whose estimated memory exceeds the budget.
+
+    Parameters
+    ----------
+    estimate : float
+        Estimated peak bytes.
+    what : str
+        The computation, with its size (e.g. ``"packing 2,000,000 particles"``).
+    max_memory_gb : float, optional
+        Budget (:func:`memory_budget`).
+    """
+    budget = memory_budget(max_memory_gb)
+    if estimate > budget:
+        raise CempackError(
+            f"{what} needs about {estimate / 1e9:.3g} GB of memory, more than the "
+            f"{budget / 1e9:.3g} GB allowed (set --max-memory or CEMPACK_MAX_MEMORY_GB to "
+            "allow more, or make the box smaller or d_min larger)"
+        )
+
+
+def check_output_dir(path: str | Path) -> Path:
+    """Make sure ``path`` is (or can be made) a writable folder, before any work.
+
+    Creates it and writes and removes a probe file; a path that is a file, lies under a file,
+    has a name too long for the file system or cannot be written is a :class:`CempackError`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output folder.
+
+    Returns
+    -------
+    Path
+    """
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise CempackError(f"output folder {str(p)!r} is a file, not a folder")
+    for parent in p.parents:
+        if parent.exists() and not parent.is_dir():
+            raise CempackError(f"output folder {str(p)!r} lies under {str(parent)!r}, a file")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        probe = atomic_path(p / ".cempack-write-test")
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise CempackError(
+            f"cannot write to the output folder {str(p)!r}: {exc.strerror or exc}"
+        ) from None
+    return p
