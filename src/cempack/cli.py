@@ -6,6 +6,7 @@ ends with one sentence on stderr and exit code 2, never a traceback.
 
 from __future__ import annotations
 
+import json
 import signal
 import sys
 from contextlib import contextmanager
@@ -18,6 +19,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from .errors import CempackError
+from .limits import check_output_dir
 from .spacing.statistics import K_NEIGHBOURS
 
 app = typer.Typer(
@@ -35,7 +37,22 @@ err_console = Console(stderr=True)
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print a JSON result on stdout.")]
 ThreadsOpt = Annotated[
     int | None,
-    typer.Option(help="Threads for the placement (default: NUMBA_NUM_THREADS or all cores)."),
+    typer.Option(
+        min=1, help="Threads for the placement (default: NUMBA_NUM_THREADS or all cores)."
+    ),
+]
+SeedOpt = Annotated[
+    int | None,
+    typer.Option(min=0, max=2**63 - 1, help="Seed, 0 to 2**63 - 1 (overrides the file's)."),
+]
+MemoryOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--max-memory",
+        min=0.001,
+        help="Memory budget in GB (default: CEMPACK_MAX_MEMORY_GB, else 80 percent of the "
+        "memory available).",
+    ),
 ]
 
 
@@ -54,12 +71,29 @@ def _emit_json(data: Any) -> None:
 
 
 def _table(title: str, columns: list[str], rows: list[list[Any]]) -> None:
-    t = Table(title=title)
+    """A rich table; every text is escaped, so that ``[um]`` is shown, not taken as markup."""
+    t = Table(title=escape(title))
     for c in columns:
-        t.add_column(c, justify="right" if c not in ("material", "mix", "quantity") else "left")
+        just = "right" if c not in ("material", "mix", "quantity") else "left"
+        t.add_column(escape(c), justify=just)
     for r in rows:
-        t.add_row(*[f"{v:.4g}" if isinstance(v, float) else str(v) for v in r])
+        t.add_row(*[escape(f"{v:.4g}" if isinstance(v, float) else str(v)) for v in r])
     console.print(t)
+
+
+def _save_plot(ax: Any, plot: Path) -> Path:
+    """Save a figure where ``--plot`` says (``.png`` added to a name without a suffix) and
+    return the path written."""
+    from .plots import save_figure
+
+    if plot.is_dir():
+        raise CempackError(f"--plot {str(plot)!r} is a folder; give an image file name (.png)")
+    if not plot.suffix:
+        plot = plot.with_name(plot.name + ".png")
+    if plot.suffix.lower() not in (".png", ".svg", ".pdf"):
+        raise CempackError(f"--plot {str(plot)!r}: the image must be .png, .svg or .pdf")
+    check_output_dir(plot.parent)
+    return save_figure(ax, plot)
 
 
 @app.command("psd")
@@ -121,8 +155,7 @@ def psd_cmd(
     if plot is not None:
         _use_agg()
         ax = psd.plot(d_min=d_min)
-        ax.figure.savefig(plot, dpi=120)
-        res["plot"] = str(plot)
+        res["plot"] = str(_save_plot(ax, plot))
     if json_:
         _emit_json(res)
         return
@@ -242,8 +275,7 @@ def optimize_cmd(
     if plot is not None:
         _use_agg()
         ax = grid.plot()
-        ax.figure.savefig(plot, dpi=120, bbox_inches="tight")
-        res["plot"] = str(plot)
+        res["plot"] = str(_save_plot(ax, plot))
     if json_:
         _emit_json(res)
         return
@@ -365,7 +397,7 @@ def paper_cmd(
     no_simulation: Annotated[
         bool, typer.Option("--no-simulation", help="Only the analytic part.")
     ] = False,
-    k: Annotated[int, typer.Option(help="PC neighbours per PC particle.")] = K_NEIGHBOURS,
+    k: Annotated[int, typer.Option(min=1, help="PC neighbours per PC particle.")] = K_NEIGHBOURS,
     json_: JsonOpt = False,
 ) -> None:
     """Reproduce the paper's study: mix design, CPM, packings, PC spacing, regressions."""
@@ -375,6 +407,7 @@ def paper_cmd(
         raise CempackError(f"--seeds must be >= 1, got {seeds}")
     if box is not None and not box > 0:
         raise CempackError(f"--box must be a positive container edge in um, got {box:g}")
+    check_output_dir(out)
     _use_agg()
     status = console.status("the paper's study", spinner="dots") if not json_ else _null()
     with status as st:
@@ -441,18 +474,31 @@ def paper_cmd(
 def run_cmd(
     config: Annotated[Path, typer.Argument(help="Run TOML file ([pack], a mix, [spacing]).")],
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/run"),
-    seed: Annotated[int | None, typer.Option(help="Seed (overrides the file's).")] = None,
-    k: Annotated[int | None, typer.Option(help="PC neighbours (overrides the file's).")] = None,
+    seed: SeedOpt = None,
+    k: Annotated[
+        int | None, typer.Option(min=1, help="PC neighbours (overrides the file's).")
+    ] = None,
     vtu: Annotated[bool, typer.Option("--vtu", help="Also write particles.vtu.")] = False,
     threads: ThreadsOpt = None,
+    max_memory: MemoryOpt = None,
     json_: JsonOpt = False,
 ) -> None:
     """Population, packing, labels, PC spacing, summary and figures in one go."""
     from .pipeline import run
 
+    check_output_dir(out)
     _use_agg()
     with _progress_bar("placing", not json_) as cb:
-        res = run(config, out, seed=seed, k=k, progress=cb, vtu=vtu, threads=threads)
+        res = run(
+            config,
+            out,
+            seed=seed,
+            k=k,
+            progress=cb,
+            vtu=vtu,
+            threads=threads,
+            max_memory_gb=max_memory,
+        )
     if json_:
         _emit_json({**res.summary, "files": {n: str(p) for n, p in res.files.items()}})
         return
@@ -477,14 +523,20 @@ def run_cmd(
 @app.command("spacing")
 def spacing_cmd(
     folder: Annotated[Path, typer.Argument(help="Folder written by cempack pack.")],
-    k: Annotated[int, typer.Option(help="PC neighbours per PC particle.")] = K_NEIGHBOURS,
+    k: Annotated[int, typer.Option(min=1, help="PC neighbours per PC particle.")] = K_NEIGHBOURS,
     surface: Annotated[bool, typer.Option("--surface", help="Surface gaps d - r_i - r_j.")] = False,
+    allow_jammed: Annotated[
+        bool,
+        typer.Option(
+            "--allow-jammed", help="Measure a jammed (incomplete) packing too, flagged as such."
+        ),
+    ] = False,
     json_: JsonOpt = False,
 ) -> None:
     """k-NN PC spacing of an existing packing; adds a spacing section to its summary.json."""
     from .pipeline import spacing_of_files
 
-    sp = spacing_of_files(folder, k, surface)
+    sp = spacing_of_files(folder, k, surface, allow_jammed=allow_jammed)
     if json_:
         _emit_json(sp)
         return
@@ -517,13 +569,16 @@ def sweep_cmd(
             "also DASK_SCHEDULER_ADDRESS)."
         ),
     ] = None,
-    workers: Annotated[int | None, typer.Option(help="LocalCluster worker processes.")] = None,
+    workers: Annotated[
+        int | None, typer.Option(min=1, help="LocalCluster worker processes (default: all cores).")
+    ] = None,
     json_: JsonOpt = False,
 ) -> None:
     """Many packings on a Dask cluster: one task per packing, results.parquet, resumable."""
     from .sweep import load_sweep, run_sweep
 
     spec, base = load_sweep(sweep_file)
+    check_output_dir(out)
 
     def stop(signum, frame):  # a terminated sweep saves what it has, like Ctrl-C
         raise KeyboardInterrupt
@@ -579,6 +634,7 @@ def optimize_pc_cmd(
         opt = optimize_pc(spec, mats)
     else:
         engine = None if scheduler == "local" else scheduler
+        check_output_dir(out)
         with console.status("verifying by simulation") if not json_ else _null():
             opt, history = optimize_pc_verified(spec, mats, files, out, engine)
     verification = opt.verification
@@ -667,10 +723,11 @@ def _progress_bar(label: str, enabled: bool):
 def pack_cmd(
     config: Annotated[Path, typer.Argument(help="Packing TOML file ([pack] and a mix).")],
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/pack"),
-    seed: Annotated[int | None, typer.Option(help="Seed (overrides the file's).")] = None,
+    seed: SeedOpt = None,
     vtu: Annotated[bool, typer.Option("--vtu", help="Also write particles.vtu.")] = False,
     csv: Annotated[bool, typer.Option("--csv", help="Also write particles.csv.")] = False,
     threads: ThreadsOpt = None,
+    max_memory: MemoryOpt = None,
     json_: JsonOpt = False,
 ) -> None:
     """Pack a mix: population, largest-first placement, PC labels; writes particles + summary."""
@@ -678,14 +735,15 @@ def pack_cmd(
     from .pipeline import pack_options, run_pack, write_pack_outputs
 
     spec, mix, raw = load_pack_config(config)
+    check_output_dir(out)
     opts = pack_options(spec)
     if seed is not None:
         opts["seed"] = seed
     with _progress_bar("placing", not json_) as cb:
-        run = run_pack(mix, **opts, progress=cb, threads=threads)
+        run = run_pack(mix, **opts, progress=cb, threads=threads, max_memory_gb=max_memory)
     resolved = dict(raw, pack={**spec.model_dump(), **run.options})
-    paths = write_pack_outputs(run, out, vtu=vtu, csv=csv, config=resolved)
     summary = run.summary(resolved)
+    paths = write_pack_outputs(run, out, vtu=vtu, csv=csv, config=resolved, summary=summary)
     if json_:
         _emit_json({**summary, "files": {k: str(v) for k, v in paths.items()}})
         return
@@ -739,11 +797,24 @@ def main() -> None:
     try:
         app()
     except CempackError as exc:
-        err_console.print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
-        sys.exit(2)
+        _fail(str(exc))
     except FileNotFoundError as exc:
-        err_console.print(f"[red]error:[/red] no such file: {exc.filename}", soft_wrap=True)
-        sys.exit(2)
+        _fail(f"no such file: {exc.filename}")
+    except OSError as exc:  # a disk that fills up, a folder that vanished under us
+        where = f" ({exc.filename})" if exc.filename else ""
+        _fail(f"{exc.strerror or exc}{where}")
+    except KeyboardInterrupt:
+        err_console.print("interrupted")
+        sys.exit(130)
+
+
+def _fail(message: str) -> None:
+    """One line on stderr (or a JSON object on stdout under ``--json``), exit code 2."""
+    if "--json" in sys.argv[1:]:
+        sys.stdout.write(json.dumps({"error": message}) + "\n")
+    else:
+        err_console.print(f"[red]error:[/red] {escape(message)}", highlight=False, soft_wrap=True)
+    sys.exit(2)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -7,6 +7,7 @@
 
 from __future__ import annotations
 
+import math
 import platform
 import time
 from collections.abc import Callable
@@ -20,6 +21,7 @@ from numpy.typing import NDArray
 from ._version import __version__
 from .errors import CempackError, JammingError
 from .io import write_json, write_particles, write_particles_csv, write_vtu
+from .limits import check_memory
 from .materials import Mix
 from .packing import Packing, pack_spheres
 from .population import (
@@ -28,6 +30,7 @@ from .population import (
     Population,
     assign_labels,
     build_population,
+    estimate_counts,
 )
 from .spacing import K_NEIGHBOURS, SpacingResult, knn_cross_spacing, knn_spacing
 
@@ -35,6 +38,7 @@ __all__ = [
     "PackRun",
     "run_pack",
     "run_pack_config",
+    "estimate_pack_bytes",
     "write_pack_outputs",
     "versions",
     "Result",
@@ -136,6 +140,38 @@ class PackRun:
         }
 
 
+#: Peak bytes per particle of :func:`run_pack` besides the exclusion voxels: measured for
+#: ``rsa`` (about 580 B for the paper paste M_C22_0.60, 384,096 particles), about three times
+#: that allowed for the FIRE arrays and neighbour lists of ``dense`` and ``auto``.
+BYTES_PER_PARTICLE = {"rsa": 600, "dense": 1800, "auto": 1800}
+
+
+def estimate_pack_bytes(n: float, algorithm: str = "rsa") -> float:
+    """Estimated peak memory (bytes) of :func:`run_pack` for ``n`` particles.
+
+    Parameters
+    ----------
+    n : float
+        Number of particles (:func:`cempack.population.estimate_counts`).
+    algorithm : str
+        Packing algorithm; unknown ones are costed as ``dense``.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> round(estimate_pack_bytes(2e6) / 1e9, 2)
+    1.74
+    """
+    from .packing.core import MAX_GRID_AXIS
+    from .packing.rsa import MAX_VOXEL_AXIS, VOXELS_PER_SPHERE
+
+    axis = min(MAX_VOXEL_AXIS, max(MAX_GRID_AXIS, int(np.cbrt(VOXELS_PER_SPHERE * max(n, 1)))))
+    return BYTES_PER_PARTICLE.get(algorithm, BYTES_PER_PARTICLE["dense"]) * n + 4.0 * axis**3
+
+
 def run_pack(
     mix: Mix,
     packing_density: float,
@@ -154,6 +190,7 @@ def run_pack(
     max_steps: int | None = None,
     progress: Callable[[int, int], None] | None = None,
     threads: int | None = None,
+    max_memory_gb: float | None = None,
 ) -> PackRun:
     """Population, placement and labels for one mix (what ``cempack pack`` runs).
 
@@ -192,6 +229,10 @@ def run_pack(
         max_overlap)`` method of it follows the dense algorithm.
     threads : int, optional
         numba threads of the placement (the packing does not depend on it).
+    max_memory_gb : float, optional
+        Memory budget (:func:`cempack.limits.memory_budget`): the particles are counted and
+        the memory estimated (:func:`estimate_pack_bytes`) before anything is allocated, and a
+        run above the budget is refused with the estimate.
 
     Returns
     -------
@@ -212,6 +253,23 @@ def run_pack(
         "max_attempts": max_attempts,
         "max_steps": max_steps,
     }
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**63:
+        raise CempackError(f"seed must be a whole number from 0 to 2**63 - 1, got {seed!r}")
+    n_est = float(
+        estimate_counts(
+            mix,
+            packing_density,
+            box_edge=box_edge,
+            d_min=d_min,
+            d_max=d_max,
+            classes_per_decade=classes_per_decade,
+        ).sum()
+    )
+    check_memory(
+        estimate_pack_bytes(n_est, algorithm),
+        f"packing mix {mix.name!r} (about {n_est:,.0f} particles, {algorithm})",
+        max_memory_gb,
+    )
     seeds = np.random.SeedSequence(int(seed)).spawn(3)
     t0 = time.perf_counter()
     pop = build_population(
@@ -306,6 +364,39 @@ def run_pack_config(
     return run_pack(mix, **opts, progress=progress, threads=threads)
 
 
+#: Files of a packing folder; summary.json is written last and lists the others.
+PACK_FILES = ("particles.parquet", "particles.csv", "particles.vtu")
+
+
+def packing_content_id(positions: NDArray, radii: NDArray, is_pc: NDArray) -> str:
+    """SHA-256 of a packing's geometry and labels (x, y, z, r as float64, is_pc as bytes).
+
+    The id ties ``summary.json`` to the particle file it describes: :func:`spacing_of_files`
+    recomputes it from the particles it reads.
+
+    Parameters
+    ----------
+    positions : ndarray (N, 3)
+        Centres (um).
+    radii : ndarray (N,)
+        Radii (um).
+    is_pc : ndarray (N,)
+        Portland cement labels.
+
+    Returns
+    -------
+    str
+    """
+    import hashlib
+
+    h = hashlib.sha256()
+    pos = np.asarray(positions, dtype=np.float64)
+    for a in (pos[:, 0], pos[:, 1], pos[:, 2], np.asarray(radii, dtype=np.float64)):
+        h.update(np.ascontiguousarray(a).tobytes())
+    h.update(np.ascontiguousarray(np.asarray(is_pc, dtype=bool)).tobytes())
+    return h.hexdigest()
+
+
 def write_pack_outputs(
     run: PackRun,
     out_dir: str | Path,
@@ -313,9 +404,16 @@ def write_pack_outputs(
     vtu: bool = False,
     csv: bool = False,
     config: dict | None = None,
+    summary: dict | None = None,
 ) -> dict[str, Path]:
-    """Write ``particles.parquet``, ``summary.json``, optionally ``particles.vtu`` and
-    ``particles.csv``.
+    """Write ``particles.parquet``, optionally ``particles.vtu`` and ``particles.csv``, and
+    ``summary.json`` last, as one unit.
+
+    Every file is written to a temporary name and renamed into place. The old summary and
+    particle files of an earlier packing in the folder are removed first, so that a run
+    killed half-way leaves particles without a summary (refused by :func:`spacing_of_files`),
+    never new particles beside an old summary. The summary records the packing's content id
+    (:func:`packing_content_id`), also stored in the Parquet metadata, and the files written.
 
     Parameters
     ----------
@@ -324,36 +422,46 @@ def write_pack_outputs(
     out_dir : str or Path
         Output folder (created).
     vtu : bool
-        Also particles.vtu (ParaView).
+        Also particles.vtu.
     csv : bool
         Also particles.csv.
     config : dict, optional
         The resolved config recorded in summary.json.
+    summary : dict, optional
+        The summary to write (default ``run.summary(config)``); it gains the content id and
+        the list of files (in place).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    summary = run.summary(config)
+    for name in ("summary.json", *PACK_FILES):
+        (out / name).unlink(missing_ok=True)
+    pk = run.packing
+    if summary is None:
+        summary = run.summary(config)
+    summary["content_sha256"] = packing_content_id(pk.positions, pk.radii, run.is_pc)
+    meta_keys = ("box_edge_um", "boundary", "seed", "d_min_um", "n_placed", "content_sha256")
     paths = {
         "particles": write_particles(
             out / "particles.parquet",
-            run.packing.positions,
-            run.packing.radii,
+            pk.positions,
+            pk.radii,
             run.material,
             run.population.materials,
             run.is_pc,
-            metadata={k: summary[k] for k in ("box_edge_um", "boundary", "seed", "d_min_um")},
+            metadata={k: summary[k] for k in meta_keys},
         ),
-        "summary": write_json(out / "summary.json", summary),
     }
     if csv:
         names = np.asarray(run.population.materials)[run.material]
         paths["csv"] = write_particles_csv(
-            out / "particles.csv", run.packing.positions, run.packing.radii, names, run.is_pc
+            out / "particles.csv", pk.positions, pk.radii, names, run.is_pc
         )
     if vtu:
         paths["vtu"] = write_vtu(
-            out / "particles.vtu", run.packing.positions, run.packing.radii, run.material, run.is_pc
+            out / "particles.vtu", pk.positions, pk.radii, run.material, run.is_pc
         )
+    summary["files"] = sorted(p.name for p in paths.values())
+    paths["summary"] = write_json(out / "summary.json", summary)
     return paths
 
 
@@ -451,6 +559,7 @@ def run(
     figures: bool = True,
     vtu: bool = False,
     threads: int | None = None,
+    max_memory_gb: float | None = None,
 ) -> Result:
     """Population, packing, labels, PC spacing, summary and figures for one config.
 
@@ -471,6 +580,8 @@ def run(
         Also particles.vtu.
     threads : int, optional
         numba threads of the placement.
+    max_memory_gb : float, optional
+        Memory budget of the packing (:func:`run_pack`).
 
     Returns
     -------
@@ -483,7 +594,7 @@ def run(
     opts = pack_options(spec.pack)
     if seed is not None:
         opts["seed"] = int(seed)
-    packed = run_pack(mix, **opts, progress=progress, threads=threads)
+    packed = run_pack(mix, **opts, progress=progress, threads=threads, max_memory_gb=max_memory_gb)
     if packed.packing.jammed:
         raise JammingError(
             f"{mix.name}: the packing holds {packed.packing.n:,} of "
@@ -521,8 +632,7 @@ def run(
         summary["spacing"]["cross_pc_to_filler"] = cross
     files: dict[str, Path] = {}
     if out is not None:
-        files = write_pack_outputs(packed, out, vtu=vtu, config=resolved)
-        files["summary"] = write_json(Path(out) / "summary.json", summary)
+        files = write_pack_outputs(packed, out, vtu=vtu, config=resolved, summary=summary)
         if figures:
             files.update(_run_figures(packed, spacing, Path(out)))
     return Result(pack=packed, spacing=spacing, cross=cross, summary=summary, files=files)
@@ -551,9 +661,17 @@ def _run_figures(packed: PackRun, spacing: SpacingResult, out: Path) -> dict[str
 
 
 def spacing_of_files(
-    folder: str | Path, k: int = K_NEIGHBOURS, surface: bool = False
+    folder: str | Path,
+    k: int = K_NEIGHBOURS,
+    surface: bool = False,
+    *,
+    allow_jammed: bool = False,
 ) -> dict[str, Any]:
     """PC spacing of a packing written by ``cempack pack``; updates its ``summary.json``.
+
+    The particles must be those the summary describes: the same content id (recomputed from
+    the particles read), number, box, boundary and seed; coordinates finite and inside the
+    box, radii positive. A jammed (incomplete) packing is refused unless ``allow_jammed``.
 
     Parameters
     ----------
@@ -563,26 +681,72 @@ def spacing_of_files(
         PC neighbours per PC particle.
     surface : bool
         Surface gaps instead of centre distances.
+    allow_jammed : bool
+        Measure a jammed packing too (its spacing is that of the particles that fit).
     """
     import json
 
     from .io import read_particles
+    from .limits import read_input_text
 
     d = Path(folder)
-    parts = read_particles(d / "particles.parquet")
     summary_path = d / "summary.json"
     if not summary_path.is_file():
-        raise CempackError(f"{d}: no summary.json next to the particle file")
-    summary = json.loads(summary_path.read_text())
-    sp = pc_spacing(
-        parts["positions"],
-        parts["radii"],
-        parts["is_pc"],
-        summary["box_edge_um"],
-        summary["boundary"],
-        k,
-        surface=surface,
-    )
+        raise CempackError(
+            f"{d}: no summary.json (not a folder written by cempack pack, or the packing "
+            "was interrupted before it finished)"
+        )
+    try:
+        summary = json.loads(read_input_text(summary_path, "summary.json"))
+    except json.JSONDecodeError as exc:
+        raise CempackError(
+            f"{summary_path}: not valid JSON ({exc.msg}, line {exc.lineno})"
+        ) from None
+    if not isinstance(summary, dict):
+        raise CempackError(f"{summary_path}: not a cempack summary (a JSON object expected)")
+    need = ("box_edge_um", "boundary", "n_placed", "seed", "jammed", "content_sha256")
+    missing = [key for key in need if key not in summary]
+    if missing:
+        raise CempackError(f"{summary_path}: lacks {', '.join(missing)} (not a complete summary)")
+    parts = read_particles(d / "particles.parquet")
+    meta = parts["metadata"]
+    pos, rad, is_pc = parts["positions"], parts["radii"], parts["is_pc"]
+    L, boundary = summary["box_edge_um"], summary["boundary"]
+    if not isinstance(L, (int, float)) or isinstance(L, bool) or not (math.isfinite(L) and L > 0):
+        raise CempackError(f"{summary_path}: box_edge_um {L!r} is not a positive size")
+    if boundary not in ("walls", "periodic"):
+        raise CempackError(f"{summary_path}: boundary {boundary!r} is not 'walls' or 'periodic'")
+    for key in ("box_edge_um", "boundary", "seed", "n_placed", "content_sha256"):
+        if key in meta and meta[key] != summary[key]:
+            raise CempackError(
+                f"{d}: the particle file is not the packing summary.json describes ({key} "
+                f"{meta[key]!r} in the particles, {summary[key]!r} in the summary)"
+            )
+    if len(rad) != summary["n_placed"]:
+        raise CempackError(
+            f"{d}: particles.parquet holds {len(rad):,} particles, summary.json says "
+            f"{summary['n_placed']!r}"
+        )
+    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(rad))):
+        raise CempackError(f"{d}: particles.parquet holds coordinates or radii that are not finite")
+    if np.any(rad <= 0):
+        raise CempackError(f"{d}: particles.parquet holds radii <= 0 (smallest {rad.min():g})")
+    if np.any(pos < 0) or np.any(pos > L):
+        raise CempackError(f"{d}: particles.parquet holds centres outside the {L:g} um box")
+    if packing_content_id(pos, rad, is_pc) != summary["content_sha256"]:
+        raise CempackError(
+            f"{d}: particles.parquet does not match summary.json (content hash differs: the "
+            "files are from different packings, or one was changed)"
+        )
+    if summary["jammed"] and not allow_jammed:
+        raise CempackError(
+            f"{d}: the packing is jammed ({summary['n_placed']:,} of "
+            f"{summary.get('n_requested', '?'):,} particles placed); its spacing is not that of "
+            "the mix (pass --allow-jammed to measure it anyway)"
+        )
+    sp = pc_spacing(pos, rad, is_pc, L, boundary, k, surface=surface)
     summary["spacing"] = sp.to_dict()
+    if summary["jammed"]:
+        summary["spacing"]["from_jammed_packing"] = True
     write_json(summary_path, summary)
     return summary["spacing"]

@@ -39,6 +39,7 @@ from .psd import PSD, geometric_edges
 __all__ = [
     "Population",
     "build_population",
+    "estimate_counts",
     "assign_labels",
     "DEFAULT_CLASSES_PER_DECADE",
     "D_MIN",
@@ -171,6 +172,88 @@ def _number_cdf_sampler(psd: PSD, lo: float, hi: float):
     return draw, vol
 
 
+def _container(
+    mix: Mix,
+    packing_density: float,
+    box_edge: float | None,
+    d_min: float,
+    d_max: float | None,
+    classes_per_decade: int,
+) -> tuple[float, NDArray, float]:
+    """Box edge, size-class edges (coarse to fine) and top size of a population, checked."""
+    if not (math.isfinite(packing_density) and 0 < packing_density < 1):
+        raise CempackError(f"packing_density must be in (0, 1), got {packing_density!r}")
+    if not (math.isfinite(d_min) and d_min > 0):
+        raise CempackError(f"d_min must be a positive size in um, got {d_min!r}")
+    if d_min < 0.05:
+        raise CempackError(
+            f"d_min = {d_min:g} um is below any measured PSD range; sizes are "
+            "in um (did you give mm?)"
+        )
+    top = max(m.psd.d_max for m in mix.materials)
+    d_hi = top if d_max is None else float(d_max)
+    if not d_hi > d_min:
+        raise CempackError(f"d_max ({d_hi:g} um) must be larger than d_min ({d_min:g} um)")
+    L = 2.0 * d_hi if box_edge is None else float(box_edge)
+    if not (math.isfinite(L) and L > 0):
+        raise CempackError(f"box_edge must be a positive number of um, got {box_edge!r}")
+    if L < d_hi:
+        raise CempackError(
+            f"box_edge {L:g} um is smaller than the largest particle size {d_hi:g} um "
+            "(enlarge the box or cut the PSDs with d_max)"
+        )
+    edges = geometric_edges(d_min, d_hi, classes_per_decade)[::-1].copy()  # coarse to fine
+    return L, edges, d_hi
+
+
+def estimate_counts(
+    mix: Mix,
+    packing_density: float,
+    *,
+    box_edge: float | None = None,
+    d_min: float = D_MIN,
+    d_max: float | None = None,
+    classes_per_decade: int = DEFAULT_CLASSES_PER_DECADE,
+) -> NDArray:
+    """Expected particles per material of :func:`build_population`, without building it.
+
+    Each class's solid volume ``packing_density * V * f * (Q(d_hi) - Q(d_lo))`` divided by
+    the volume of a sphere of the class diameter (the geometric mean of its bounds): exact for
+    representative diameters up to rounding, an estimate for continuous ones. Used to refuse
+    a box too large for the memory before any allocation.
+
+    Parameters
+    ----------
+    mix : Mix
+        Materials and their solid volume fractions.
+    packing_density : float
+        Solid volume fraction of the paste.
+    box_edge, d_min, d_max, classes_per_decade
+        As for :func:`build_population`.
+
+    Returns
+    -------
+    ndarray
+        Expected count per material (float).
+
+    Examples
+    --------
+    >>> from cempack.psd import from_rrsb
+    >>> from cempack.materials import Material, Mix
+    >>> m = Material("quartz", 2.65, "inert", from_rrsb(20.0, 1.0, 1.0, 200.0), beta=0.6)
+    >>> n = estimate_counts(Mix([m], [1.0]), 0.6, box_edge=200.0)
+    >>> bool(abs(n.sum() - build_population(Mix([m], [1.0]), 0.6, box_edge=200.0).n) < 50)
+    True
+    """
+    L, edges, d_hi = _container(mix, packing_density, box_edge, d_min, d_max, classes_per_decade)
+    v1 = np.pi / 6 * np.sqrt(edges[:-1] * edges[1:]) ** 3
+    out = np.zeros(len(mix.materials))
+    for m, (mat, f) in enumerate(zip(mix.materials, mix.fractions, strict=True)):
+        q = mat.psd.passing_at(edges)
+        out[m] = float(np.sum(packing_density * L**3 * f * (q[:-1] - q[1:]) / v1))
+    return out
+
+
 def build_population(
     mix: Mix,
     packing_density: float,
@@ -208,30 +291,9 @@ def build_population(
     -------
     Population
     """
-    if not (math.isfinite(packing_density) and 0 < packing_density < 1):
-        raise CempackError(f"packing_density must be in (0, 1), got {packing_density!r}")
-    if not (math.isfinite(d_min) and d_min > 0):
-        raise CempackError(f"d_min must be a positive size in um, got {d_min!r}")
-    if d_min < 0.05:
-        raise CempackError(
-            f"d_min = {d_min:g} um is below any measured PSD range; sizes are "
-            "in um (did you give mm?)"
-        )
+    L, edges, d_hi = _container(mix, packing_density, box_edge, d_min, d_max, classes_per_decade)
     if diameters not in ("representative", "continuous"):
         raise CempackError(f"diameters must be 'representative' or 'continuous', got {diameters!r}")
-    top = max(m.psd.d_max for m in mix.materials)
-    d_hi = top if d_max is None else float(d_max)
-    if not d_hi > d_min:
-        raise CempackError(f"d_max ({d_hi:g} um) must be larger than d_min ({d_min:g} um)")
-    L = 2.0 * d_hi if box_edge is None else float(box_edge)
-    if not (math.isfinite(L) and L > 0):
-        raise CempackError(f"box_edge must be a positive number of um, got {box_edge!r}")
-    if L < d_hi:
-        raise CempackError(
-            f"box_edge {L:g} um is smaller than the largest particle size {d_hi:g} um "
-            "(enlarge the box or cut the PSDs with d_max)"
-        )
-    edges = geometric_edges(d_min, d_hi, classes_per_decade)[::-1].copy()  # coarse to fine
     n_cls, n_mat = edges.size - 1, len(mix.materials)
     V = L**3
     counts = np.zeros((n_cls, n_mat), dtype=np.int64)

@@ -42,7 +42,16 @@ from .config import SweepFile, SweepSpec, SweepTask, load_toml, validate
 from .errors import CempackError
 from .io import write_json
 
-__all__ = ["SweepSpec", "load_sweep", "sweep_tasks", "run_task", "run_sweep", "SweepResult"]
+__all__ = [
+    "SweepSpec",
+    "load_sweep",
+    "sweep_tasks",
+    "task_key",
+    "run_task",
+    "run_sweep",
+    "SweepResult",
+    "check_scheduler_address",
+]
 
 
 def load_sweep(path: str | Path) -> tuple[SweepSpec, Path]:
@@ -90,15 +99,75 @@ def sweep_tasks(spec: SweepSpec, base: Path) -> list[dict[str, Any]]:
         d["k"] = spec.k
         d["write_particles"] = spec.write_particles
         d["threads"] = spec.threads_per_task
-        ident = {
-            key: d[key] for key in ("config", "packing_density", "d_min", "box_edge", "seed", "k")
-        }
-        d["task_id"] = hashlib.sha1(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:16]
+        try:
+            d["task_id"] = task_key(d, *_resolve(d))
+        except CempackError:  # it fails when run and is recorded with its error
+            ident = json.dumps({"unloadable": d}, sort_keys=True)
+            d["task_id"] = hashlib.sha256(ident.encode()).hexdigest()[:24]
         out.append(d)
     ids = [t["task_id"] for t in out]
     if len(set(ids)) != len(ids):
         raise CempackError("the sweep lists the same task twice")
     return out
+
+
+def _resolve(task: dict[str, Any]) -> tuple[dict[str, Any], Any]:
+    """The :func:`cempack.pipeline.run_pack` options and the mix of a task, loaded from its
+    config with the task's values applied."""
+    from .io import load_run_config
+    from .pipeline import pack_options
+
+    spec, mix, _ = load_run_config(task["config"])
+    opts = pack_options(spec.pack)
+    given = ("packing_density", "d_min", "box_edge")
+    opts.update({k: task[k] for k in given if task[k] is not None})
+    if task["box_edge"] is not None and spec.pack.d_max is None:
+        opts["d_max"] = task["box_edge"] / 2.0  # keep the paper's box : d_max ratio
+    opts.update(seed=task["seed"], on_jam="stop")
+    return opts, mix
+
+
+def task_key(task: dict[str, Any], opts: dict[str, Any], mix: Any) -> str:
+    """Id of a task from what it computes: the resolved packing options, every material's
+    density, role, beta and PSD data, the mix fractions, k and the cempack version (so that
+    an edited config, material or PSD file, or another version, is not taken as done).
+
+    Parameters
+    ----------
+    task : dict
+        The task (for ``k``).
+    opts : dict
+        Resolved :func:`cempack.pipeline.run_pack` options.
+    mix : Mix
+        The mix, loaded.
+
+    Returns
+    -------
+    str
+        24 hex digits of a SHA-256.
+    """
+    from ._version import __version__
+
+    content = {
+        "pack": opts,
+        "fractions": list(mix.fractions),
+        "classes_per_decade": mix.classes_per_decade,
+        "materials": [
+            {
+                "name": m.name,
+                "density": m.density,
+                "role": m.role,
+                "beta": m.beta,
+                "sizes": m.psd.sizes.tolist(),
+                "passing": m.psd.passing.tolist(),
+            }
+            for m in mix.materials
+        ],
+        "k": task["k"],
+        "cempack": __version__,
+    }
+    text = json.dumps(content, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:24]
 
 
 def run_task(task: dict[str, Any], particles_dir: str | None = None) -> dict[str, Any]:
@@ -113,8 +182,8 @@ def run_task(task: dict[str, Any], particles_dir: str | None = None) -> dict[str
     particles_dir : str, optional
         Folder for the particle files (write_particles).
     """
-    from .io import load_run_config, write_particles
-    from .pipeline import pack_options, pc_spacing, run_pack
+    from .io import write_particles
+    from .pipeline import pc_spacing, run_pack
 
     row: dict[str, Any] = {
         "task_id": task["task_id"],
@@ -127,14 +196,12 @@ def run_task(task: dict[str, Any], particles_dir: str | None = None) -> dict[str
     }
     t0 = time.perf_counter()
     try:
-        spec, mix, _ = load_run_config(task["config"])
-        opts = pack_options(spec.pack)
-        opts.update(
-            {k: task[k] for k in ("packing_density", "d_min", "box_edge") if task[k] is not None}
-        )
-        if task["box_edge"] is not None and spec.pack.d_max is None:
-            opts["d_max"] = task["box_edge"] / 2.0  # keep the paper's box : d_max ratio
-        opts.update(seed=task["seed"], on_jam="stop")
+        opts, mix = _resolve(task)
+        if task_key(task, opts, mix) != task["task_id"]:
+            raise CempackError(
+                "its config, materials or PSD files changed after the sweep started; run the "
+                "sweep again"
+            )
         threads = min(int(task["threads"]), numba_threads_available())
         packed = run_pack(mix, **opts, threads=threads)
         pk = packed.packing
@@ -230,23 +297,61 @@ class SweepResult:
 
 
 def _collect(out: Path, tasks: list[dict]) -> list[dict]:
+    """The saved rows of the tasks; a file that cannot be read or is not a row of its task
+    (truncated, empty, edited) counts as not done."""
     rows = []
     for t in tasks:
         f = out / "tasks" / f"{t['task_id']}.json"
-        if f.is_file():
-            rows.append(json.loads(f.read_text()))
+        try:
+            row = json.loads(f.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+            continue
+        if isinstance(row, dict) and row.get("task_id") == t["task_id"]:
+            rows.append(row)
     return rows
 
 
 def _write_results(out: Path, rows: list[dict]) -> Path:
+    """results.parquet, written to a temporary name and renamed into place."""
     import pyarrow as pa
     import pyarrow.parquet as pq
+
+    from ._files import atomic_path
 
     cols = sorted({k for r in rows for k in r if k != "traceback"})
     table = pa.table({c: [r.get(c) for r in rows] for c in cols}) if rows else pa.table({})
     path = out / "results.parquet"
-    pq.write_table(table, path)
+    tmp = atomic_path(path)
+    pq.write_table(table, tmp)
+    os.replace(tmp, path)
     return path
+
+
+#: Seconds to wait for a Dask scheduler given by address.
+CONNECT_TIMEOUT_S = 10
+
+
+def check_scheduler_address(address: str) -> str:
+    """A Dask scheduler address ``PROTOCOL://HOST:PORT`` (tcp, tls, ws, wss), checked.
+
+    Parameters
+    ----------
+    address : str
+        The address (``--scheduler`` or ``DASK_SCHEDULER_ADDRESS``).
+
+    Returns
+    -------
+    str
+    """
+    import re
+
+    m = re.fullmatch(r"(tcp|tls|ws|wss)://(\[[0-9a-fA-F:]+\]|[A-Za-z0-9_.-]+):(\d{1,5})", address)
+    if m is None or not 0 < int(m.group(3)) < 65536:
+        raise CempackError(
+            f"scheduler {address!r} is not a Dask scheduler address; give "
+            "tcp://HOST:PORT (e.g. tcp://127.0.0.1:8786), 'serial' or nothing"
+        )
+    return address
 
 
 def _client(scheduler: str | None, n_workers: int | None):
@@ -254,7 +359,14 @@ def _client(scheduler: str | None, n_workers: int | None):
 
     address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS")
     if address:
-        return Client(address, timeout="20s"), None
+        check_scheduler_address(address)
+        try:
+            return Client(address, timeout=f"{CONNECT_TIMEOUT_S}s"), None
+        except (OSError, TimeoutError) as exc:
+            raise CempackError(
+                f"cannot reach the Dask scheduler at {address} within {CONNECT_TIMEOUT_S} s "
+                f"({type(exc).__name__}); is it running?"
+            ) from None
     n = n_workers or os.cpu_count() or 1
     cluster = LocalCluster(
         n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, host="127.0.0.1"
@@ -292,6 +404,11 @@ def run_sweep(
     on_result : callable, optional
         Called with each row as it is saved (tests use it to kill a worker mid-sweep).
     """
+    if n_workers is not None and (isinstance(n_workers, bool) or int(n_workers) < 1):
+        raise CempackError(f"n_workers must be at least 1, got {n_workers!r}")
+    address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS")
+    if address and address != "serial":
+        check_scheduler_address(address)
     out = Path(out)
     (out / "tasks").mkdir(parents=True, exist_ok=True)
     particles_dir = str((out / "particles").resolve())
@@ -319,13 +436,13 @@ def run_sweep(
     try:
         if not todo:
             pass
-        elif scheduler == "serial":
+        elif address == "serial":
             for t in todo:
                 save(run_task(t, particles_dir))
         else:
             from distributed import as_completed
 
-            client, cluster = _client(scheduler, n_workers)
+            client, cluster = _client(address, n_workers)
             try:
                 futures = [
                     client.submit(
