@@ -12,7 +12,6 @@ and the paste's packing density is the quadratic regression
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -148,20 +147,15 @@ def read_compaction(path: str | Path) -> CompactionFit:
     path : str or Path
         CSV with columns pressure_mpa, volume_solids, volume_water.
     """
-    from .limits import read_input_text
+    from .io import numeric_column, read_table
 
     path = Path(path)
-    text = read_input_text(path, "compaction CSV")
-    lines = [ln for ln in text.splitlines(keepends=True) if not ln.startswith("#")]
-    rows = list(csv.DictReader(lines))
+    table = read_table(path)
     need = ("pressure_mpa", "volume_solids", "volume_water")
-    if not rows or any(k not in rows[0] for k in need):
-        raise CempackError(f"{path}: needs the columns {', '.join(need)}")
-    cols: dict[str, list[float]] = {k: [] for k in need}
-    for i, row in enumerate(rows, start=2):
-        for k in need:
-            try:
-                cols[k].append(float(row[k]))
-            except (TypeError, ValueError):
-                raise CempackError(f"{path}, row {i}: {k} {row[k]!r} is not a number") from None
+    missing = [k for k in need if k not in table]
+    if missing:
+        raise CempackError(
+            f"{path}: needs the columns {', '.join(need)}; lacks {', '.join(missing)}"
+        )
+    cols = {k: numeric_column(table, k, str(path)) for k in need}
     return fit_compaction(*(cols[k] for k in need))

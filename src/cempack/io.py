@@ -225,12 +225,23 @@ def read_table(path: str | Path) -> dict[str, list[str]]:
     """
     p = Path(path)
     text = read_input_text(p, "CSV table")
-    rows = list(
-        csv.DictReader(ln for ln in text.splitlines(keepends=True) if not ln.startswith("#"))
-    )
-    if not rows:
-        raise CempackError(f"{p}: no data rows")
-    return {k: [r[k] for r in rows] for k in rows[0]}
+    lines = [ln for ln in text.splitlines(keepends=True) if not ln.startswith("#")]
+    try:
+        rows = [r for r in csv.reader(lines) if r]
+    except csv.Error as exc:
+        raise CempackError(f"{p}: not a readable CSV table ({exc})") from None
+    if len(rows) < 2:
+        raise CempackError(f"{p}: no data rows under the header")
+    header = [h.strip() for h in rows[0]]
+    dup = sorted({h for h in header if header.count(h) > 1})
+    if dup:
+        raise CempackError(f"{p}: the header names {', '.join(map(repr, dup))} more than once")
+    for i, r in enumerate(rows[1:], start=2):
+        if len(r) != len(header):
+            raise CempackError(
+                f"{p}, data row {i - 1}: {len(r)} fields where the header has {len(header)}"
+            )
+    return {h: [r[j] for r in rows[1:]] for j, h in enumerate(header)}
 
 
 def numeric_column(table: dict[str, list[str]], name: str, source: str) -> np.ndarray:

@@ -184,12 +184,12 @@ def check_output_dir(path: str | Path) -> Path:
     Path
     """
     p = Path(path)
-    if p.exists() and not p.is_dir():
-        raise CempackError(f"output folder {str(p)!r} is a file, not a folder")
-    for parent in p.parents:
-        if parent.exists() and not parent.is_dir():
-            raise CempackError(f"output folder {str(p)!r} lies under {str(parent)!r}, a file")
     try:
+        if p.exists() and not p.is_dir():
+            raise CempackError(f"output folder {str(p)!r} is a file, not a folder")
+        for parent in p.parents:
+            if parent.exists() and not parent.is_dir():
+                raise CempackError(f"output folder {str(p)!r} lies under {str(parent)!r}, a file")
         p.mkdir(parents=True, exist_ok=True)
         probe = atomic_path(p / ".cempack-write-test")
         probe.write_bytes(b"")

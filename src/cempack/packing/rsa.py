@@ -309,7 +309,12 @@ def pack_rsa(
     unresolved = st["unresolved_volume_um3"]
     if first_status != K.JAM_NO_ROOM:
         criterion = f"{int(max_attempts):,} candidates for one sphere all overlapped (max_attempts)"
-    elif h > 0.0 or unresolved == 0.0:
+    elif h > 0.0:
+        criterion = (
+            f"no room left anywhere for radius {rad[f]:g} um (proven: every lattice point "
+            "is blocked by a placed sphere)"
+        )
+    elif unresolved == 0.0:
         criterion = (
             f"no room left anywhere for radius {rad[f]:g} um (proven: every free-region cell "
             "was shown to be covered by the placed spheres)"
