@@ -95,3 +95,27 @@ def test_labels_follow_counts_per_class():
 def test_bad_population_input(mix, kwargs, match):
     with pytest.raises(CempackError, match=match):
         build_population(mix, **kwargs)
+
+
+def test_finite_size_warning_names_the_sparse_coarse_classes(paper_materials):
+    # the paper's geometry (box = 2 d_max): the coarsest classes hold a handful of particles
+    from cempack.materials import Mix
+
+    pc = next(m for m in paper_materials if m.is_cement)
+    quartz = next(m for m in paper_materials if "Quartz" in m.name)
+    mix = Mix([pc, quartz], [0.28, 0.72])
+    pop = build_population(mix, 0.737)
+    w = pop.finite_size()
+    assert w is not None
+    # recount independently from the particle list
+    big = pop.radii * 2 >= w["d_from_um"]
+    assert w["n_particles"] == int(big.sum())
+    vol = pop.radii**3
+    assert w["share_of_solids"] == pytest.approx(vol[big].sum() / vol.sum(), rel=0.02)
+    assert f"{w['n_particles']} particles" in w["message"]
+    # a box eight times the paper's volume samples the coarse classes far better
+    wide = build_population(mix, 0.737, box_edge=4000.0, d_min=20.0)
+    w2 = wide.finite_size()
+    assert wide.n > 0 and (
+        w2 is None or w2["share_of_solids"] < w["share_of_solids"] / 2
+    )

@@ -517,6 +517,7 @@ def run_cmd(
             f"guard zone: {sp.n_guarded:,} particles kept, mean "
             f"{sp.guarded['mean_um']:.3f} um, std {sp.guarded['std_um']:.3f} um"
         )
+    _warn(res.summary)
     console.print(f"wrote {out}")
 
 
@@ -769,8 +770,15 @@ def pack_cmd(
         f"{summary['timings_s']['total']:.1f} s"
     )
     if summary["jammed"]:
-        console.print(f"[yellow]jammed:[/yellow] {summary['jam']['message']}")
+        console.print(f"[yellow]jammed:[/yellow] {escape(summary['jam']['message'])}")
+    _warn(summary)
     console.print(f"wrote {', '.join(str(p) for p in paths.values())}")
+
+
+def _warn(summary: dict) -> None:
+    """The summary's warnings, one per line, on stderr."""
+    for w in summary.get("warnings", []):
+        err_console.print(f"[yellow]warning:[/yellow] {escape(w)}", soft_wrap=True)
 
 
 def _how(stats: dict) -> str:

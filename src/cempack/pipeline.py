@@ -113,8 +113,12 @@ class PackRun:
                     "realised_placed_fraction": float(vol[sel].sum() / pk.box_edge**3),
                 }
             )
+        finite = pop.finite_size()
+        warnings = [f"finite size: {finite['message']}"] if finite else []
         return {
             "mix": self.mix.to_dict(),
+            "warnings": warnings,
+            "finite_size": finite,
             "packing_density": pop.packing_density,
             "box_edge_um": pk.box_edge,
             "boundary": pk.boundary,

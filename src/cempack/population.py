@@ -45,6 +45,9 @@ __all__ = [
     "D_MIN",
 ]
 
+#: Particles a size class needs before its volume share counts as well sampled
+#: (:meth:`Population.finite_size`).
+MIN_CLASS_COUNT = 20
 #: Size classes per decade for populations (ratio 10**(1/10) ~ 1.26 between class bounds).
 DEFAULT_CLASSES_PER_DECADE = 10
 #: Default PSD cut (um): the paper's "stored granulometry limited to 6 um" (section 7).
@@ -114,6 +117,61 @@ class Population:
         """Solid volume fraction of the particle list."""
         return float(self.realised_volume.sum() / self.box_volume)
 
+    def finite_size(self, min_count: int = MIN_CLASS_COUNT, max_share: float = 0.05) -> dict | None:
+        """The coarsest size classes that hold too few particles for their share to mean much.
+
+        Walking from the coarsest class down, the classes with fewer than ``min_count``
+        particles each: a class of a handful of particles carries its volume share only to
+        within one particle (rounding), and a few coarse spheres in a box not much wider than
+        they are form a skeleton unlike that of a large sample (20 equal spheres in a periodic
+        box 2.5 diameters wide already fill 0.67 of it, beyond random close packing). Returns
+        None if such classes hold at most ``max_share`` of the solid volume, else a dict with
+        the numbers and a ``message``.
+
+        Parameters
+        ----------
+        min_count : int
+            Particles a class needs to count as well sampled.
+        max_share : float
+            Share of the solid volume the sparse coarse classes may hold without a warning.
+        """
+        n_cls = self.counts.sum(axis=1)
+        d = np.sqrt(self.edges[:-1] * self.edges[1:])
+        vol = n_cls * np.pi / 6 * d**3
+        total = float(vol.sum())
+        k = 0
+        while k < n_cls.size and n_cls[k] < min_count:
+            k += 1
+        present = [i for i in range(k) if n_cls[i] > 0]
+        if not present or total <= 0:
+            return None
+        share = float(vol[:k].sum() / total)
+        if share <= max_share:
+            return None
+        n_few = int(n_cls[:k].sum())
+        largest = float(np.pi / 6 * d[present[0]] ** 3 / total)  # one particle, coarsest class
+        out = {
+            "classes": len(present),
+            "d_from_um": float(self.edges[present[-1] + 1]),
+            "d_to_um": float(self.edges[present[0]]),
+            "n_particles": n_few,
+            "share_of_solids": share,
+            "one_particle_share_max": largest,
+            "box_fraction": float(vol[:k].sum() / self.box_volume),
+            "box_edge_over_d_max": float(self.box_edge / self.d_max),
+            "min_count": int(min_count),
+        }
+        out["message"] = (
+            f"the {len(present)} coarsest size classes ({out['d_from_um']:.0f}-"
+            f"{out['d_to_um']:.0f} um) hold only {n_few} particles (fewer than {min_count} per "
+            f"class) yet {100 * share:.1f} % of the solid volume, one particle up to "
+            f"{100 * largest:.1f} %: their share is only as good as the rounding to whole "
+            f"particles, and so few coarse spheres in a box {out['box_edge_over_d_max']:.1f} "
+            "x d_max wide do not pack like a large sample; enlarge the box (box_edge) or cut "
+            "the PSDs lower (d_max) for a well-sampled coarse fraction"
+        )
+        return out
+
     def summary(self) -> dict[str, Any]:
         """Requested and realised counts and fractions per material."""
         per = []
@@ -140,6 +198,7 @@ class Population:
             "realised_solid_fraction": self.realised_fraction,
             "diameters": self.diameters,
             "materials": per,
+            "finite_size": self.finite_size(),
         }
 
 
