@@ -12,7 +12,7 @@ import pytest
 import cempack.packing.dense as D
 from cempack.errors import JammingError
 from cempack.packing import _fire_kernels as FK
-from cempack.packing import pack_spheres, verify_packing
+from cempack.packing import contact_network, pack_spheres, verify_packing
 from cempack.packing.dense import _search_grid
 
 from .naive import (
@@ -275,22 +275,80 @@ def test_same_seed_same_packing_for_any_thread_count():
     assert not np.array_equal(a.positions, c.positions)
 
 
-def test_unreachable_target_is_a_clear_error_or_the_best_on_request():
+def test_a_budget_too_small_to_jam_is_reported_as_not_converged():
     radii = np.full(300, 0.5)
     L = _box(radii, 0.70)  # above random close packing of equal spheres
     with pytest.raises(
         JammingError,
-        match=r"dense packing stopped at solid fraction 0\.6\d+ of 0\.7000 requested "
-        r"\(.*\); no radii were changed",
+        match=r"dense packing cannot reach 0\.7000: not converged: the step budget "
+        r"\(3,000 FIRE steps\) ran out .*not a jammed packing.*; no radii were changed",
     ):
-        pack_spheres(radii, L, boundary="periodic", algorithm="dense", max_steps=8000)
+        pack_spheres(radii, L, boundary="periodic", algorithm="dense", max_steps=3000)
     p = pack_spheres(
-        radii, L, boundary="periodic", algorithm="dense", max_steps=8000, on_jam="stop"
+        radii, L, boundary="periodic", algorithm="dense", max_steps=3000, on_jam="stop"
     )
-    assert p.jammed and p.jam["criterion"] == "dense_stalled"
-    assert 0.55 < p.packing_fraction < 0.70
+    assert p.jammed and p.jam["criterion"] == "dense_not_converged" and not p.jam["converged"]
     assert p.packing_fraction == pytest.approx(p.jam["packing_fraction_reached"], rel=1e-6)
     assert verify_packing(p.positions, p.radii, L, "periodic").ok
+
+
+def _desmond_weeks(r):
+    # Desmond & Weeks, Phys. Rev. E 90, 022204 (2014): phi_rcp = 0.634 + 0.0658 delta
+    # + 0.0857 S delta^2 (delta: polydispersity of the radii, S: their skewness)
+    d = r - r.mean()
+    delta = np.sqrt(np.mean(d**2)) / r.mean()
+    skew = np.mean(d**3) / np.mean(d**2) ** 1.5
+    return 0.634 + 0.0658 * delta + 0.0857 * skew * delta**2
+
+
+@pytest.mark.parametrize(
+    ("sigma", "seed", "target"), [(0.0, 0, 0.70), (0.0, 1, 0.80), (0.3, 0, 0.78)]
+)
+def test_unreachable_target_returns_a_jammed_packing(sigma, seed, target):
+    # the jamming protocol of O'Hern et al. (PRE 68, 011306, 2003): equal spheres jam at
+    # about 0.639 with 6 contacts per non-rattler (isostatic), whatever the target; checked
+    # with an independent contact count (scipy, cempack.packing.verify)
+    rng = np.random.default_rng(seed)
+    radii = 0.5 * np.exp(rng.normal(0.0, sigma, 500)) if sigma else np.full(500, 0.5)
+    L = _box(radii, target)
+    p = pack_spheres(radii, L, boundary="periodic", algorithm="dense", seed=seed, on_jam="stop")
+    assert p.jammed and p.jam["criterion"] == "dense_jammed" and p.jam["converged"]
+    assert verify_packing(p.positions, p.radii, L, "periodic").ok
+    lo, hi = p.jam["bracket"]
+    assert hi / lo - 1 < 1e-3 and p.packing_fraction <= hi
+    net = contact_network(p.positions, p.radii, L, "periodic", gap=1e-3)
+    assert 5.9 <= net.contact_number <= 6.3
+    assert net.rattler_fraction < (0.10 if sigma == 0 else 0.20)
+    assert p.jam["contact_number"] == pytest.approx(net.contact_number)
+    expected = 0.639 if sigma == 0 else _desmond_weeks(radii)
+    assert abs(p.packing_fraction - expected) < 0.009
+
+
+def test_contact_network_counts_like_a_pair_loop():
+    # FCC: 12 touching neighbours each, no rattler; a loose random set: the brute-force count
+    a = 1.0
+    cells = np.array([[0, 0, 0], [0.5, 0.5, 0], [0.5, 0, 0.5], [0, 0.5, 0.5]])
+    pts = np.array(
+        [c + [i, j, k] for i in range(3) for j in range(3) for k in range(3) for c in cells]
+    )
+    r = np.full(len(pts), a / (2 * np.sqrt(2)))  # touching: the FCC neighbour distance
+    net = contact_network(pts * 1.0, r, 3.0, "periodic", gap=1e-6)
+    assert set(net.contacts.tolist()) == {12} and not net.rattler.any()
+    assert net.contact_number == pytest.approx(12.0)
+    rng = np.random.default_rng(3)
+    x = rng.uniform(0, 6, (120, 3))
+    rr = rng.uniform(0.3, 0.7, 120)
+    net = contact_network(x, rr, 6.0, "periodic", gap=0.05)
+    count = np.zeros(120, int)
+    for i in range(120):
+        for j in range(i + 1, 120):
+            d = x[i] - x[j]
+            d -= 6.0 * np.round(d / 6.0)
+            if np.sqrt(d @ d) < (rr[i] + rr[j]) * 1.05:
+                count[i] += 1
+                count[j] += 1
+    np.testing.assert_array_equal(net.contacts, count)
+    assert net.near_contact_fraction == pytest.approx(np.mean(count > 0))
 
 
 class _DenseProgress:

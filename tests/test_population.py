@@ -116,6 +116,4 @@ def test_finite_size_warning_names_the_sparse_coarse_classes(paper_materials):
     # a box eight times the paper's volume samples the coarse classes far better
     wide = build_population(mix, 0.737, box_edge=4000.0, d_min=20.0)
     w2 = wide.finite_size()
-    assert wide.n > 0 and (
-        w2 is None or w2["share_of_solids"] < w["share_of_solids"] / 2
-    )
+    assert wide.n > 0 and (w2 is None or w2["share_of_solids"] < w["share_of_solids"] / 2)

@@ -24,7 +24,7 @@ from .dense import pack_dense
 from .registry import Algorithm, algorithms, get_algorithm, pack_spheres, register_algorithm
 from .rsa import OPTIONS as _RSA_OPTIONS
 from .rsa import pack_rsa
-from .verify import PackingCheck, verify_packing
+from .verify import ContactNetwork, PackingCheck, contact_network, verify_packing
 
 register_algorithm(
     "rsa",
@@ -58,4 +58,6 @@ __all__ = [
     "pack_auto",
     "PackingCheck",
     "verify_packing",
+    "contact_network",
+    "ContactNetwork",
 ]

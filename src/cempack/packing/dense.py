@@ -69,14 +69,20 @@ from .core import (
     thread_count,
 )
 from .rsa import pack_rsa
+from .verify import contact_network
 
 __all__ = ["pack_dense", "OPTIONS"]
 
 #: Options :func:`pack_dense` takes beyond those of every algorithm (see
 #: :func:`cempack.packing.pack_spheres`).
 OPTIONS = ("max_steps",)
-#: Default budget of FIRE steps.
-MAX_STEPS = 20_000
+#: Default budget of FIRE steps (a target that is reached takes hundreds to a few thousand;
+#: finding the jamming point of 1000-4000 spheres 40,000-130,000).
+MAX_STEPS = 200_000
+#: Relative gap counted as a contact in the jammed state's contact network
+#: (:func:`cempack.packing.verify.contact_network`): the jamming point is bracketed to 1e-4
+#: in radius and the last jammed state overlaps by up to about 3e-4.
+CONTACT_GAP = 1e-3
 
 #: Relative inflation of the radii during minimisation (the safety margin of exactness).
 EPS = 1e-4
@@ -103,9 +109,6 @@ CELL_OCCUPANCY = 2.0
 #: 0.5, 616 with 0.3): larger steps throw the deeply overlapping spheres of the start about.
 DT0, DT_MAX, DT_MIN = 0.1, 0.5, 0.002
 N_DELAY, F_INC, F_DEC, ALPHA0, F_ALPHA = 20, 1.1, 0.5, 0.25, 0.99
-#: Steps without a 1 % lower largest overlap before a run counts as stalled (60 % of the step
-#: budget at most go to the run at full size, the rest to bisecting the radius scale).
-PATIENCE = 2000
 #: Partial list updates (only the spheres that moved past their skin are searched again)
 #: until this share of the spheres (at least PARTIAL_MIN, at most a quarter) has been, then
 #: a full build. Measured on the FIRE phase of the 2e6-sphere paste (docs/dense.md): 0.005
@@ -115,6 +118,17 @@ PARTIAL_SHARE, PARTIAL_MIN = 0.015, 1000
 #: New forces only for the spheres that moved and the neighbours they may have touched
 #: while at most this share of the spheres moves (late in a run most have settled).
 ACTIVE_SHARE = 0.5
+#: A state counts as jammed when overlaps are left and the rms net force is below this share
+#: of the typical contact force (:meth:`_Fire.residual`), checked every CHECK_EVERY steps.
+FORCE_TOL, CHECK_EVERY = 1e-4, 25
+#: The jamming point is bracketed to this relative width in the radius scale (3 x in the
+#: solid fraction); the first, rough search to BRACKET_ROUGH.
+BRACKET, BRACKET_ROUGH = 1e-4, 3e-3
+#: Solid fraction of the quench from the random start, over the jamming point found first.
+#: Measured with 1000 equal spheres, 4 seeds per target: quenching at the target itself gave
+#: 0.6402 for a target of 0.66 and 0.6453 for 0.80; with this set quench 0.6406, 0.6403 and
+#: 0.6412 for 0.66, 0.70 and 0.80 (a deeper quench, 1.10, gives 0.644).
+QUENCH = 1.03
 #: Steps between copies of the best overlap-free state (a copy of every sphere each time).
 SAVE_EVERY = 10
 
@@ -317,6 +331,23 @@ class _Fire:
         self.seconds["forces"] += time.perf_counter() - t0
         return out
 
+    def residual(self) -> float:
+        """Force balance of the current state: the rms net force on the overlapping spheres
+        over the typical contact force (:math:`k h` with the largest overlap of each sphere);
+        0 without overlaps. A component pushing a sphere into a wall it touches is held by
+        the wall and does not count."""
+        over = self.rel > 0.0
+        if not over.any():
+            return 0.0
+        F = self.F[over].copy()
+        if not self.periodic:
+            p, r = self.pos[over], self.rad[over][:, None]
+            F[(p <= r * (1 + 1e-12)) & (F < 0)] = 0.0
+            F[(p >= self.L - r * (1 + 1e-12)) & (F > 0)] = 0.0
+        r = self.rad[over]
+        fc = float(np.mean(r**2 * self.rel[over] * 2 * r))
+        return float(np.sqrt(np.mean(np.sum(F * F, axis=1)))) / fc if fc > 0 else 0.0
+
     def run(
         self,
         tol: float,
@@ -324,6 +355,9 @@ class _Fire:
         progress: Callable[[float, float], None] | None,
         fraction: Callable[[float], float],
     ) -> dict:
+        """Minimise until the largest overlap is below ``tol`` (``complete``), the state is
+        jammed (overlaps left but every force balanced to :data:`FORCE_TOL`, checked every
+        :data:`CHECK_EVERY` steps) or the step budget is spent."""
         dt, alpha, n_pos = DT0, ALPHA0, 0
         best_scale, best_pos = -1.0, None
         best_worst, since = math.inf, 0
@@ -346,8 +380,12 @@ class _Fire:
                 best_worst, since = worst, 0
             else:
                 since += 1
-            if since > PATIENCE:
-                criterion = f"the largest overlap stopped falling ({PATIENCE} steps)"
+            if (
+                since >= CHECK_EVERY
+                and self.steps % CHECK_EVERY == 0
+                and (self.residual() < FORCE_TOL)
+            ):
+                criterion = "jammed"
             elif self.steps >= max_steps:
                 criterion = f"the step budget ran out ({max_steps} steps)"
             if criterion != "converged":
@@ -416,25 +454,86 @@ class _Fire:
         progress: Callable[[float, float], None] | None,
         fraction: Callable[[float], float],
     ) -> dict:
-        """Minimise at full size; if that fails, bisect the radius scale between the best
-        overlap-free state and the failed one (the jamming protocol of O'Hern et al.,
-        Phys. Rev. E 68, 011306, 2003) for the densest state reached in the step budget."""
-        res = self.run(tol, int(0.6 * max_steps), progress, fraction)  # the rest: bisection
+        """Minimise at full size; if the spheres jam there, find the jamming point.
+
+        The protocol of O'Hern et al. (Phys. Rev. E 68, 011306, 2003): quench the random
+        start to a solid fraction :data:`QUENCH` times the jamming point, then bisect the
+        radius scale between unjammed states (overlaps relax below ``tol``) and jammed ones
+        (overlaps left, forces balanced), each step from the last jammed state, until the
+        bracket is narrower than :data:`BRACKET`. A first, rough search from the full-size
+        state finds where the jamming point is, so that the quench, and with it the result,
+        does not depend on the target asked for. The result is the last jammed state with
+        every radius scaled to its largest overlap-free size: a mechanically stable packing,
+        not merely the densest state met. ``converged`` is False if the step budget ran out
+        first (the jamming point then lies somewhere in ``bracket``)."""
+        start = self.snapshot()
+        res = self.run(tol, max_steps, progress, fraction)
         if res["complete"]:
             return res
-        lo, hi, state = res["best_scale"], 1.0, res["best"]
-        while self.steps < max_steps and hi / lo > 1.001:
+        if res["criterion"] != "jammed":  # no jammed state to start from: not converged
+            res.update(converged=False, bracket=(res["best_scale"], 1.0), bisections=0)
+            return res
+        lo, hi, state, n1 = self._bisect(
+            res["best_scale"],
+            1.0,
+            self.snapshot(),
+            tol,
+            max_steps,
+            progress,
+            fraction,
+            BRACKET_ROUGH,
+        )
+        n2 = 0
+        if hi / lo - 1 <= BRACKET_ROUGH:  # the quench from the start, at a set depth
+            q = hi * QUENCH ** (1 / 3)
+            self.restart(q, start)
+            r = self.run(tol, max_steps, progress, fraction)
+            if r["criterion"] == "jammed":
+                lo2, hi2, state2, n2 = self._bisect(
+                    min(lo, r["best_scale"]),
+                    q,
+                    self.snapshot(),
+                    tol,
+                    max_steps,
+                    progress,
+                    fraction,
+                    BRACKET,
+                )
+                if hi2 / lo2 - 1 <= BRACKET:
+                    lo, hi, state = lo2, hi2, state2
+                else:
+                    lo, hi = lo2, hi2  # budget spent: not converged
+        converged = hi / lo - 1 <= BRACKET
+        self.restart(hi, state)
+        free = self.evaluate()[1]
+        res.update(
+            best_scale=free * hi,
+            best=state,
+            bracket=(lo, hi),
+            converged=converged,
+            bisections=n1 + n2,
+            residual=self.residual(),
+            criterion="jammed" if converged else f"the step budget ran out ({max_steps} steps)",
+        )
+        return res
+
+    def _bisect(self, lo, hi, state, tol, max_steps, progress, fraction, width):
+        """Bisect the radius scale between ``lo`` (unjammed) and ``hi`` (jammed, ``state``)
+        until ``hi / lo - 1 <= width`` or the budget is spent; returns (lo, hi, the jammed
+        state at hi, bisections)."""
+        n = 0
+        while hi / lo - 1 > width and self.steps < max_steps:
             mid = math.sqrt(lo * hi)
             self.restart(mid, state)
             r = self.run(tol, max_steps, progress, fraction)
-            if r["complete"]:  # below the tolerance, not free of overlaps at this size
-                lo, state = mid * self.evaluate()[1], self.snapshot()
+            n += 1
+            if r["complete"]:
+                lo = mid
+            elif r["criterion"] == "jammed":
+                hi, state = mid, self.snapshot()
             else:
-                hi = mid
-                if r["best_scale"] > lo:
-                    lo, state = r["best_scale"], r["best"]
-        res.update(best_scale=lo, best=state, bisected_between=(lo, hi))
-        return res
+                break
+        return lo, hi, state, n
 
 
 def _exact_check(p: NDArray, r: NDArray, L: float, periodic: bool) -> int:
@@ -583,16 +682,33 @@ def pack_dense(
         p = np.empty((n, 3))
         p[fire.idx] = fire.pos
         out_r = rad
+        stats["stopped"] = "at the target, as soon as no overlap was left (not relaxed further)"
     else:
         reached = fraction(res["best_scale"])
-        why = res["criterion"]
+        converged = bool(res.get("converged", False))
+        lo, hi = res.get("bracket", (res["best_scale"], 1.0))
+        bracket = [target * ((1 + EPS) * lo) ** 3, target * ((1 + EPS) * hi) ** 3]
+        stats.update(
+            converged=converged,
+            jamming_bracket=bracket,
+            bisections=res.get("bisections", 0),
+            force_residual=res.get("residual"),
+        )
+        if converged:
+            what = (
+                f"the spheres jam at solid fraction {reached:.4f} (bracket "
+                f"{bracket[0]:.4f}-{bracket[1]:.4f}), below the {target:.4f} requested"
+            )
+        else:
+            what = (
+                f"not converged: the step budget ({int(max_steps):,} FIRE steps) ran out before "
+                f"the jamming point was found (it lies above {bracket[0]:.4f}); the densest "
+                f"overlap-free state met has solid fraction {reached:.4f}, which is not a "
+                "jammed packing (raise max_steps)"
+            )
         if not keep_best:
             raise JammingError(
-                f"dense packing stopped at solid fraction {reached:.4f} of {target:.4f} "
-                f"requested (at full size {why}, with a largest overlap of "
-                f"{res['final_max_overlap']:.2e} of the contact distance; the fraction is the "
-                f"densest overlap-free state found in {fire.steps} steps, bisecting the radius "
-                f"scale); no radii were changed"
+                f"dense packing cannot reach {target:.4f}: {what}; no radii were changed"
             )
         best_pos, best_idx = res["best"]
         p = np.empty((n, 3))
@@ -612,15 +728,23 @@ def pack_dense(
     stats["exact_check"] = "passed: every centre distance >= r_i + r_j, every sphere inside"
     jam = None
     if not complete:
+        net = contact_network(p, out_r, L, boundary, gap=CONTACT_GAP)
+        stats["contacts"] = net.to_dict()
         jam = {
-            "criterion": "dense_stalled",
+            "criterion": "dense_jammed" if stats["converged"] else "dense_not_converged",
             "reason": res["criterion"],
+            "converged": stats["converged"],
+            "bracket": stats["jamming_bracket"],
+            "contact_number": net.contact_number,
+            "rattler_fraction": net.rattler_fraction,
             "packing_fraction_reached": stats["fraction_reached"],
             "requested_packing_fraction": target,
             "n_placed": n,
             "n_requested": n,
-            "message": "dense packing stopped below the target; every radius scaled by "
-            f"{stats['scale_reached']:.6f} to keep the best overlap-free packing (on_jam 'stop')",
+            "message": f"{what}; every radius scaled by {stats['scale_reached']:.6f} "
+            f"(on_jam 'stop'); contact number {net.contact_number:.2f} over the non-rattlers, "
+            f"{100 * net.rattler_fraction:.1f} % rattlers (contacts within {CONTACT_GAP:g} of "
+            "the contact distance)",
         }
     return Packing(
         positions=p,
