@@ -357,3 +357,57 @@ def free_voronoi_vertices(positions, radius, box_edge):
     v = v[np.all((v >= 0) & (v < L), axis=1)]
     d, _ = cKDTree(pos, boxsize=L).query(np.mod(v, L))
     return v[d >= 2 * radius]
+
+
+# ---------------------------------------------------------------------- relaxation
+class NaiveSplitmix:
+    """splitmix64 written out with Python integers (the stream of cempack's kernels)."""
+
+    def __init__(self, state: int):
+        self.state = state
+
+    def rand01(self) -> float:
+        m = (1 << 64) - 1
+        self.state = (self.state + 0x9E3779B97F4A7C15) & m
+        z = self.state
+        z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & m
+        z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & m
+        z ^= z >> 31
+        return (z >> 11) * (1.0 / 9007199254740992.0)
+
+    def randint(self, n: int) -> int:
+        return min(int(self.rand01() * n), n - 1)
+
+
+def naive_mc_moves(positions, radii, box_edge, periodic, steps, n_trials, state):
+    """Hard-sphere Monte Carlo moves, one by one, testing every other sphere (no grid)."""
+    pos = [list(p) for p in positions]
+    L = box_edge
+    rng = NaiveSplitmix(state)
+    accepted = 0
+    for _ in range(n_trials):
+        i = rng.randint(len(radii))
+        r = radii[i]
+        new = [pos[i][c] + (2.0 * rng.rand01() - 1.0) * steps[i] for c in range(3)]
+        if periodic:
+            new = [x - L * math.floor(x / L) for x in new]
+            new = [0.0 if x >= L else x for x in new]
+        elif any(x < r or x > L - r for x in new):
+            continue
+        ok = True
+        for j in range(len(radii)):
+            if j == i:
+                continue
+            d2 = 0.0
+            for c in range(3):
+                d = new[c] - pos[j][c]
+                if periodic:
+                    d -= L * math.floor(d / L + 0.5)
+                d2 += d * d
+            if d2 < (r + radii[j]) ** 2:
+                ok = False
+                break
+        if ok:
+            pos[i] = new
+            accepted += 1
+    return pos, accepted

@@ -245,6 +245,11 @@ class PackSpec(Strict):
     max_steps: Annotated[int, Field(ge=1)] | None = _d(
         "FIRE steps allowed (dense, auto); default: the algorithm's", None
     )
+    relax_sweeps: Annotated[int, Field(ge=0, le=100_000)] = _d(
+        "hard-sphere Monte Carlo sweeps at fixed density after the packing (0: none; about "
+        "500 bring a dense packing to hard-sphere structure, docs/dense.md)",
+        0,
+    )
 
     @field_validator("algorithm")
     @classmethod

@@ -192,6 +192,7 @@ def run_pack(
     algorithm: str = "rsa",
     max_attempts: int | None = None,
     max_steps: int | None = None,
+    relax_sweeps: int = 0,
     progress: Callable[[int, int], None] | None = None,
     threads: int | None = None,
     max_memory_gb: float | None = None,
@@ -228,6 +229,9 @@ def run_pack(
         A registered packing algorithm (:func:`cempack.packing.pack_spheres`).
     max_attempts, max_steps : int, optional
         Options of the algorithm (None: its default).
+    relax_sweeps : int
+        Hard-sphere Monte Carlo sweeps at fixed density after the packing
+        (:func:`cempack.packing.relax_sweeps`; 0: none). Not applied to a jammed packing.
     progress : callable, optional
         ``progress(n_done, n_total)`` during the placement; a ``dense(fraction,
         max_overlap)`` method of it follows the dense algorithm.
@@ -256,6 +260,7 @@ def run_pack(
         "algorithm": algorithm,
         "max_attempts": max_attempts,
         "max_steps": max_steps,
+        "relax_sweeps": relax_sweeps,
     }
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**63:
         raise CempackError(f"seed must be a whole number from 0 to 2**63 - 1, got {seed!r}")
@@ -305,6 +310,10 @@ def run_pack(
         raise JammingError(
             f"mix {mix.name!r} at packing density {packing_density:g}: {exc}"
         ) from None
+    if relax_sweeps and not pk.jammed:
+        from .packing import relax_sweeps as relax
+
+        pk = relax(pk, sweeps=relax_sweeps, seed=int(seeds[0].generate_state(2)[1]) % 2**63)
     t2 = time.perf_counter()
     cls = pop.class_index[pk.index]
     material = assign_labels(cls, pop.counts, seed=int(seeds[2].generate_state(1)[0]))

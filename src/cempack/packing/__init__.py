@@ -22,6 +22,7 @@ from .core import Packing
 from .dense import OPTIONS as _DENSE_OPTIONS
 from .dense import pack_dense
 from .registry import Algorithm, algorithms, get_algorithm, pack_spheres, register_algorithm
+from .relax import relax_sweeps
 from .rsa import OPTIONS as _RSA_OPTIONS
 from .rsa import pack_rsa
 from .verify import ContactNetwork, PackingCheck, contact_network, verify_packing
@@ -59,5 +60,6 @@ __all__ = [
     "PackingCheck",
     "verify_packing",
     "contact_network",
+    "relax_sweeps",
     "ContactNetwork",
 ]

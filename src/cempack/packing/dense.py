@@ -83,6 +83,8 @@ MAX_STEPS = 200_000
 #: (:func:`cempack.packing.verify.contact_network`): the jamming point is bracketed to 1e-4
 #: in radius and the last jammed state overlaps by up to about 3e-4.
 CONTACT_GAP = 1e-3
+#: Relative gap of a near contact in ``stats['near_contact_fraction']`` (1 % of contact).
+NEAR_CONTACT_GAP = 0.01
 
 #: Relative inflation of the radii during minimisation (the safety margin of exactness).
 EPS = 1e-4
@@ -726,6 +728,10 @@ def pack_dense(
             "outside the box; please report this as a bug"
         )
     stats["exact_check"] = "passed: every centre distance >= r_i + r_j, every sphere inside"
+    if complete:  # contact-rich at the target: say how much (relax_sweeps brings it down)
+        stats["near_contact_fraction"] = contact_network(
+            p, out_r, L, boundary, gap=NEAR_CONTACT_GAP
+        ).near_contact_fraction
     jam = None
     if not complete:
         net = contact_network(p, out_r, L, boundary, gap=CONTACT_GAP)

@@ -80,8 +80,8 @@ def verify_packing(
     )
 
 
-def _near_pairs(x, r, L, periodic, gap):
-    """Pairs (i < j) with centre distance below (r_i + r_j)(1 + gap), as arrays (i, j, d),
+def _near_pairs(x, r, L, periodic, gap, pad=0.0):
+    """Pairs (i < j) with centre distance below (r_i + r_j)(1 + gap) + pad, as arrays (i, j, d),
     searched band by band (radii within a factor 2), so that the search radius fits the sizes
     involved instead of twice the largest radius for every pair."""
     xs = np.mod(x, L) if periodic else x
@@ -95,14 +95,14 @@ def _near_pairs(x, r, L, periodic, gap):
     for a in range(len(trees)):
         for b in range(a, len(trees)):
             m = trees[a].sparse_distance_matrix(
-                trees[b], (r_band[a] + r_band[b]) * (1 + gap), output_type="ndarray"
+                trees[b], (r_band[a] + r_band[b]) * (1 + gap) + pad, output_type="ndarray"
             )
             if m.size == 0:
                 continue
             i, j = members[a][m["i"]], members[b][m["j"]]
             keep = (i < j) if a == b else np.ones(i.size, dtype=bool)
             i, j, d = i[keep], j[keep], m["v"][keep]
-            close = d < (r[i] + r[j]) * (1 + gap)
+            close = d < (r[i] + r[j]) * (1 + gap) + pad
             yield i[close], j[close], d[close]
 
 
