@@ -305,6 +305,14 @@ def test_a_jammed_packing_is_measured_only_when_asked(run_cli, tmp_path):
 
 
 # ---------------------------------------------------------------------- presentation
+def test_a_box_of_twice_d_max_warns_of_its_few_coarse_particles(run_cli, tmp_path):
+    code, out, err = run_cli("pack", small_config(tmp_path), "--out", tmp_path / "o")
+    assert code == 0
+    assert "warning: finite size: the" in err and "coarsest size classes" in err
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert s["finite_size"]["n_particles"] > 0 and s["warnings"]
+
+
 def test_units_in_brackets_survive_the_table(run_cli):
     code, out, _ = run_cli(
         "psd", EXAMPLES / "psd" / "laser_export_example.csv", "--share-col", "1", "--decimal", ","

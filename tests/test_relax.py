@@ -87,10 +87,10 @@ def test_bad_relaxation_arguments(kw):
 
 
 def test_relax_sweeps_from_a_config_table(tmp_path):
-    from .test_hostile import small_config
-
     from cempack.io import load_pack_config
     from cempack.pipeline import pack_options, run_pack
+
+    from .test_hostile import small_config
 
     cfg = small_config(tmp_path, algorithm="dense", packing_density=0.6, relax_sweeps=100)
     spec, mix, _ = load_pack_config(cfg)

@@ -105,3 +105,28 @@ def test_errors():
         knn_spacing(np.zeros((50, 3)), 100)
     with pytest.raises(CempackError, match="box_edge"):
         knn_spacing(np.random.default_rng(0).random((20, 3)), 3, periodic=True)
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        ("nan", "not finite"),
+        ("outside", "outside the box"),
+        ("negative_r", "radii must be positive"),
+        ("few_r", "radii for"),
+    ],
+)
+def test_spacing_refuses_impossible_particles(change, match):
+    rng = np.random.default_rng(0)
+    x = rng.random((50, 3)) * 10.0
+    r = np.full(50, 0.1)
+    if change == "nan":
+        x[3, 1] = np.nan
+    elif change == "outside":
+        x[3, 1] = 11.0
+    elif change == "negative_r":
+        r[4] = -0.1
+    elif change == "few_r":
+        r = r[:10]
+    with pytest.raises(CempackError, match=match):
+        knn_spacing(x, k=5, box_edge=10.0, radii=r)

@@ -383,6 +383,18 @@ def knn_spacing(
         raise CempackError("surface gaps need the radii")
     r = None if radii is None else np.asarray(radii, dtype=float).ravel()
     L = None if box_edge is None else float(box_edge)
+    if not np.all(np.isfinite(x)):
+        raise CempackError("positions hold values that are not finite (NaN or inf)")
+    if L is not None:
+        if not (math.isfinite(L) and L > 0):
+            raise CempackError(f"box_edge must be a positive size in um, got {box_edge!r}")
+        if np.any(x < 0) or np.any(x > L):
+            raise CempackError(f"positions lie outside the box [0, {L:g}] um")
+    if r is not None:
+        if r.size != n:
+            raise CempackError(f"{r.size} radii for {n} positions")
+        if not np.all(np.isfinite(r)) or np.any(r <= 0):
+            raise CempackError("radii must be positive and finite")
     query = NeighbourQuery(x, L, periodic, workers)
 
     mean_i = np.empty(n)
