@@ -270,6 +270,7 @@ def run_study(
                     "box_edge_um": pk.box_edge,
                     "jammed": pk.jammed,
                     "jam": pk.jam,
+                    "finite_size": packed.population.finite_size(),
                     "seconds": packed.timings["total"],
                 }
                 if not pk.jammed:  # never report spacing from an incomplete packing

@@ -164,6 +164,26 @@ def write_paper_report(r: dict, figs: dict) -> str:
                 f"| {row['paper']['nn100_um']:.2f} | {row['paper']['cs_mpa']:.2f} |"
             )
         lines.append("")
+        sparse = [
+            (row["mix"], row["simulation"]["runs"][0].get("finite_size"))
+            for row in r["pastes"]
+            if row["simulation"]["runs"][0].get("finite_size")
+        ]
+        if sparse:
+            lines += [
+                "**Finite size.** In this container the coarsest size classes hold few "
+                "particles (fewer than 20 per class): "
+                + "; ".join(
+                    f"{mix}: {w['n_particles']} particles of {w['d_from_um']:.0f}-"
+                    f"{w['d_to_um']:.0f} um carry {100 * w['share_of_solids']:.1f} % of the solids"
+                    for mix, w in sparse
+                )
+                + ". Their share is only as good as the rounding to whole particles, and so few "
+                "coarse spheres do not pack like a large sample. The paper's box of 2 x d_max "
+                "is in this regime whatever its size (`--box` keeps the ratio); a config with "
+                "`box_edge` several times `d_max` samples them better.",
+                "",
+            ]
     lines += [
         "## Strength regressions",
         "",
