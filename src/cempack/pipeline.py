@@ -719,6 +719,11 @@ def spacing_of_files(
         raise CempackError(f"{summary_path}: not a cempack summary (a JSON object expected)")
     need = ("box_edge_um", "boundary", "n_placed", "seed", "jammed", "content_sha256")
     missing = [key for key in need if key not in summary]
+    if missing == ["content_sha256"]:
+        raise CempackError(
+            f"{summary_path}: written by an older cempack, without the content hash that ties "
+            "it to its particles; pack it again"
+        )
     if missing:
         raise CempackError(f"{summary_path}: lacks {', '.join(missing)} (not a complete summary)")
     parts = read_particles(d / "particles.parquet")
