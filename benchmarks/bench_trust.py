@@ -139,7 +139,7 @@ def relax() -> dict:
             p = pack_spheres(radii, L, boundary="periodic", algorithm="dense", seed=s)
             before = contact_network(p.positions, p.radii, L, "periodic", gap=0.01)
             t = time.perf_counter()
-            q = relax_sweeps(p, sweeps=200, seed=s)
+            q = relax_sweeps(p, seed=s)  # the default 500 sweeps
             dt = time.perf_counter() - t
             after = contact_network(q.positions, q.radii, L, "periodic", gap=0.01)
             d0, _ = cKDTree(p.positions, boxsize=L).query(p.positions, k=2)

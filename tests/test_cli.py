@@ -160,3 +160,16 @@ def test_paper_study_writes_report(run_cli, tmp_path):
     assert "simulated_nn_um" in saved["regressions"]
     report = (tmp_path / "report.md").read_text()
     assert "Packing simulation" in report and "Discussion" in report
+
+
+def test_version_and_compaction_index_by_process(run_cli):
+    from cempack import __version__
+
+    code, out, _ = run_cli("--version")
+    assert code == 0 and out.strip() == f"cempack {__version__}"
+    mix = EXAMPLES / "mixes" / "pc28_five_materials.toml"
+    by_name = json.loads(run_cli("cpm", mix, "--K", "vibration", "--json")[1])
+    by_value = json.loads(run_cli("cpm", mix, "--K", "4.75", "--json")[1])
+    assert by_name["K"] == 4.75 and by_name["phi"] == by_value["phi"]  # de Larrard: 4.75
+    code, _, err = run_cli("cpm", mix, "--K", "shaking")
+    assert code == 2 and "pouring (4.1)" in err

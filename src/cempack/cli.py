@@ -56,6 +56,24 @@ MemoryOpt = Annotated[
 ]
 
 
+def _version(value: bool) -> None:
+    if value:
+        from ._version import __version__
+
+        typer.echo(f"cempack {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option("--version", callback=_version, is_eager=True, help="Print the version."),
+    ] = False,
+) -> None:
+    """cempack: packing densities, pastes, particle packings and PC spacing of cement mixes."""
+
+
 def _use_agg() -> None:
     """Figures from the command line go to files: the Agg backend (the library never chooses
     one, so that notebooks keep theirs)."""
@@ -190,15 +208,22 @@ def psd_cmd(
 def cpm_cmd(
     mix_file: Annotated[Path, typer.Argument(help="Mix TOML file.")],
     k: Annotated[
-        float | None, typer.Option("--K", help="Compaction index (default: file's).")
+        str | None,
+        typer.Option(
+            "--K",
+            help="Compaction index: a number or the placing process: pouring (4.1), rodding "
+            "(4.5), vibration (4.75), wet packing or vicat (6.7), vibration+compression (9). "
+            "Default: the mix file's.",
+        ),
     ] = None,
     json_: JsonOpt = False,
 ) -> None:
     """CPM packing density of a mix (de Larrard's Compressible Packing Model)."""
+    from .cpm import compaction_index_for
     from .io import load_mix
 
     mix, K = load_mix(mix_file)
-    K = K if k is None else k
+    K = K if k is None else compaction_index_for(k)
     r = mix.cpm(K)
     cls = mix.classes()
     res = {

@@ -20,7 +20,15 @@ import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from .cpm import DEFAULT_K
 from .errors import CempackError, ConfigError
@@ -64,6 +72,22 @@ class Strict(BaseModel):
 
 
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+
+
+def _k_value(v: Any) -> Any:
+    """A compaction index given as a placing process ('vibration', ...) becomes its number."""
+    if isinstance(v, str):
+        from .cpm import compaction_index_for
+
+        try:
+            return compaction_index_for(v)
+        except CempackError as exc:
+            raise ValueError(str(exc)) from None
+    return v
+
+
+#: A compaction index K: a positive number or a placing process (cempack.cpm.COMPACTION_INDEX).
+KValue = Annotated[Positive, BeforeValidator(_k_value)]
 Fraction = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
 OpenFraction = Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False)]
 
@@ -124,7 +148,11 @@ class PackingSpec(Strict):
     measured: OpenFraction | None = _d(
         "measured packing density of the material alone (0..1), with the K of its test", None
     )
-    K: Positive | None = _d("compaction index of the test that measured the density", None)
+    K: KValue | None = _d(
+        "compaction index of the test that measured the density (a number or a process: "
+        "'pouring', 'rodding', 'vibration', 'wet packing', 'vibration+compression')",
+        None,
+    )
 
     @model_validator(mode="after")
     def _either(self) -> PackingSpec:
@@ -165,7 +193,10 @@ class MixSpec(Strict):
     """``[mix]``: a dry blend of materials."""
 
     name: str = _d("name of the mix", "mix")
-    K: Positive = _d("compaction index of the CPM (9: vibration + compression)", DEFAULT_K)
+    K: KValue = _d(
+        "compaction index of the CPM, a number or a process (9: 'vibration+compression')",
+        DEFAULT_K,
+    )
     classes_per_decade: Annotated[int, Field(ge=1, le=100)] = _d(
         "CPM size classes per decade of size", CPM_CLASSES_PER_DECADE
     )
@@ -196,7 +227,7 @@ class OptimizeMaterialSpec(Strict):
 class OptimizeSpec(Strict):
     """``[optimize]``: every blend on a simplex grid, ranked by CPM packing density."""
 
-    K: Positive = _d("compaction index of the CPM", DEFAULT_K)
+    K: KValue = _d("compaction index of the CPM, a number or a process", DEFAULT_K)
     step: Annotated[float, Field(gt=0, le=0.5)] = _d("grid step of the fractions", 0.02)
     top: Annotated[int, Field(ge=1)] = _d("blends to list", 10)
     refine: bool = _d("refine the best blend by SLSQP off the grid", False)
@@ -320,7 +351,7 @@ class SweepFile(Strict):
 class OptimizePCSpec(Strict):
     """``[optimize_pc]``: the blend with the least PC that meets a strength or spacing target."""
 
-    K: Positive = _d("compaction index of the CPM", DEFAULT_K)
+    K: KValue = _d("compaction index of the CPM, a number or a process", DEFAULT_K)
     step: Annotated[float, Field(gt=0, le=0.5)] = _d("grid step of the fractions", 0.02)
     packing_density: Literal["cpm"] | OpenFraction = _d(
         "'cpm' (each blend's CPM packing density) or a fixed paste packing density", "cpm"

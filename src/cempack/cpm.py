@@ -36,6 +36,7 @@ arrays does not matter.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,6 +47,7 @@ from .errors import CempackError
 
 __all__ = [
     "COMPACTION_INDEX",
+    "compaction_index_for",
     "loosening_coefficient",
     "wall_effect_coefficient",
     "interaction_matrix",
@@ -68,6 +70,52 @@ COMPACTION_INDEX = {
 }
 #: Default compaction index: vibration + compression, the paper's (de Larrard's K = 9).
 DEFAULT_K = COMPACTION_INDEX["vibration+compression"]
+#: Other spellings of the placing processes of :data:`COMPACTION_INDEX`.
+PROCESS_ALIASES = {
+    "wet": "wet packing",
+    "vicat": "wet packing",
+    "wet/vicat": "wet packing",
+    "vibration + compression": "vibration+compression",
+    "vibration and compression": "vibration+compression",
+    "compression": "vibration+compression",
+}
+
+
+def compaction_index_for(value: float | str) -> float:
+    """The compaction index K of a number or of a placing process named as in
+    :data:`COMPACTION_INDEX` (de Larrard 1999, table 1.2): pouring 4.1, rodding 4.5,
+    vibration 4.75, wet packing (Vicat) 6.7, vibration + compression 9.
+
+    Parameters
+    ----------
+    value : float or str
+        K itself (a positive number, also as text) or a process name (case does not matter).
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> compaction_index_for("Vibration"), compaction_index_for("9")
+    (4.75, 9.0)
+    """
+    if isinstance(value, str):
+        key = " ".join(value.strip().lower().split())
+        key = PROCESS_ALIASES.get(key, key)
+        if key in COMPACTION_INDEX:
+            return COMPACTION_INDEX[key]
+        try:
+            value = float(key)
+        except ValueError:
+            names = ", ".join(f"{k} ({v:g})" for k, v in COMPACTION_INDEX.items())
+            raise CempackError(
+                f"compaction index {value!r} is neither a number nor a placing process; the "
+                f"processes are {names}"
+            ) from None
+    if isinstance(value, bool) or not (math.isfinite(float(value)) and float(value) > 0):
+        raise CempackError(f"compaction index K must be a positive number, got {value!r}")
+    return float(value)
 
 
 def loosening_coefficient(d_coarse: ArrayLike, d_fine: ArrayLike) -> NDArray[np.float64]:

@@ -120,8 +120,8 @@ PARTIAL_SHARE, PARTIAL_MIN = 0.015, 1000
 #: New forces only for the spheres that moved and the neighbours they may have touched
 #: while at most this share of the spheres moves (late in a run most have settled).
 ACTIVE_SHARE = 0.5
-#: A state counts as jammed when overlaps are left and the rms net force is below this share
-#: of the typical contact force (:meth:`_Fire.residual`), checked every CHECK_EVERY steps.
+#: A state counts as jammed when overlaps are left and the rms acceleration is below this
+#: share of the rms overlap (:meth:`_Fire.residual`), checked every CHECK_EVERY steps.
 FORCE_TOL, CHECK_EVERY = 1e-4, 25
 #: The jamming point is bracketed to this relative width in the radius scale (3 x in the
 #: solid fraction); the first, rough search to BRACKET_ROUGH.
@@ -334,21 +334,24 @@ class _Fire:
         return out
 
     def residual(self) -> float:
-        """Force balance of the current state: the rms net force on the overlapping spheres
-        over the typical contact force (:math:`k h` with the largest overlap of each sphere);
-        0 without overlaps. A component pushing a sphere into a wall it touches is held by
-        the wall and does not count."""
+        """Force balance of the current state: the rms acceleration |F_i| / m_i of the
+        overlapping spheres over their rms overlap h_i (both lengths, so that a small sphere,
+        whose contact forces are small, counts as much as a large one); 0 without overlaps.
+        A component pushing a sphere into a wall it touches is held by the wall and does not
+        count."""
         over = self.rel > 0.0
         if not over.any():
             return 0.0
         F = self.F[over].copy()
-        if not self.periodic:
-            p, r = self.pos[over], self.rad[over][:, None]
-            F[(p <= r * (1 + 1e-12)) & (F < 0)] = 0.0
-            F[(p >= self.L - r * (1 + 1e-12)) & (F > 0)] = 0.0
         r = self.rad[over]
-        fc = float(np.mean(r**2 * self.rel[over] * 2 * r))
-        return float(np.sqrt(np.mean(np.sum(F * F, axis=1)))) / fc if fc > 0 else 0.0
+        if not self.periodic:
+            p = self.pos[over]
+            rr = r[:, None] * (1 + 1e-12)
+            F[(p <= rr) & (F < 0)] = 0.0
+            F[(p >= self.L - rr) & (F > 0)] = 0.0
+        acc = np.sum(F * F, axis=1) / self.mass[over] ** 2
+        h = (self.rel[over] * 2 * r) ** 2
+        return float(np.sqrt(np.mean(acc) / np.mean(h)))
 
     def run(
         self,
