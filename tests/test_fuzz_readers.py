@@ -27,6 +27,7 @@ from cempack.io import (
 )
 from cempack.pipeline import spacing_of_files
 from cempack.psd import read_psd
+from cempack.psd_formats import read_instrument
 from cempack.sweep import load_sweep
 
 from .conftest import EXAMPLES
@@ -41,7 +42,7 @@ TOML_LOADERS = [
     load_sweep,
     load_optimize_pc,
 ]
-TABLE_READERS = [read_psd, read_table, read_compaction, read_particles]
+TABLE_READERS = [read_psd, read_instrument, read_table, read_compaction, read_particles]
 SETTINGS = settings(
     max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )

@@ -116,8 +116,23 @@ def _save_plot(ax: Any, plot: Path) -> Path:
 
 @app.command("psd")
 def psd_cmd(
-    file: Annotated[Path, typer.Argument(help="CSV/TSV file with a PSD (sizes in um).")],
-    size_col: Annotated[str, typer.Option(help="Size column: index from 0 or header name.")] = "0",
+    file: Annotated[
+        Path, typer.Argument(help="A laser-diffraction export or a CSV/TSV table of a PSD.")
+    ],
+    fmt: Annotated[
+        str | None,
+        typer.Option(
+            "--format",
+            help="Layout of the export (detected if not given): mastersizer, "
+            "mastersizer-wide, horiba, sympatec, microtrac, beckman, spreadsheet.",
+        ),
+    ] = None,
+    preview: Annotated[
+        bool, typer.Option("--preview", help="Show what was detected and the curve read.")
+    ] = False,
+    size_col: Annotated[
+        str | None, typer.Option(help="Size column: index from 0 or header name.")
+    ] = None,
     passing_col: Annotated[
         str | None, typer.Option(help="Cumulative passing column (index or name).")
     ] = None,
@@ -128,31 +143,42 @@ def psd_cmd(
     share_bound: Annotated[
         str, typer.Option(help="upper or lower class bound of a share row.")
     ] = "upper",
-    decimal: Annotated[str, typer.Option(help="Decimal mark: . or ,")] = ".",
+    decimal: Annotated[str | None, typer.Option(help="Decimal mark: . or ,")] = None,
     delimiter: Annotated[str | None, typer.Option(help="Column separator (auto).")] = None,
-    size_unit: Annotated[str, typer.Option(help="um or mm.")] = "um",
+    size_unit: Annotated[str | None, typer.Option(help="um or mm.")] = None,
     d_min: Annotated[float | None, typer.Option(help="Report truncation at d_min (um).")] = None,
     density: Annotated[float | None, typer.Option(help="Density g/cm3 for cm2/g.")] = None,
     plot: Annotated[Path | None, typer.Option(help="Write the grading curve to this PNG.")] = None,
     json_: JsonOpt = False,
 ) -> None:
-    """Characterise a PSD file: d10/d50/d90, specific surface, RRSB and log-normal fits."""
+    """Characterise a PSD file: d10/d50/d90, specific surface, RRSB and log-normal fits.
+
+    Exports of the common laser-diffraction instruments are read as they are, their layout
+    detected; column flags read any other table."""
     from .psd import fit_lognormal, fit_rrsb, read_psd
+    from .psd_formats import read_instrument
 
     def col(v: str | None) -> int | str | None:
         return int(v) if v is not None and v.isdigit() else v
 
-    psd = read_psd(
-        file,
-        size_col=col(size_col),
-        passing_col=col(passing_col),
-        share_col=col(share_col),
-        unit=unit,
-        share_bound=share_bound,
-        decimal=decimal,
-        delimiter=delimiter,
-        size_unit=size_unit,
-    )
+    flags = (size_col, passing_col, share_col, decimal, delimiter, size_unit)
+    if any(f is not None for f in flags) and fmt is None:
+        psd = read_psd(
+            file,
+            size_col=col(size_col) if size_col is not None else 0,
+            passing_col=col(passing_col),
+            share_col=col(share_col),
+            unit=unit,
+            share_bound=share_bound,
+            decimal=decimal or ".",
+            delimiter=delimiter,
+            size_unit=size_unit or "um",
+        )
+    else:
+        psd = read_instrument(file, fmt)
+    if preview:
+        _preview(psd, json_)
+        return
     fits = {f.model: f for f in (fit_rrsb(psd), fit_lognormal(psd))}
     res: dict[str, Any] = {
         "file": str(file),
@@ -202,6 +228,43 @@ def psd_cmd(
     if d_min is not None:
         rows.append([f"volume below d_min = {d_min:g} um", res["truncation"]["removed_below"]])
     _table(f"PSD {file.name}", ["quantity", "value"], rows)
+
+
+def _preview(psd: Any, json_: bool) -> None:
+    """What ``cempack psd --preview`` shows: the layout detected, the columns used, the
+    header metadata and the curve read."""
+    m = psd.meta
+    info = {
+        "name": psd.name,
+        "format": m.get("format", "table"),
+        "clues": m.get("clues", []),
+        "encoding": m.get("encoding"),
+        "size_column": m.get("size_column"),
+        "value_column": m.get("value_column"),
+        "value_kind": m.get("value_kind"),
+        "header": m.get("header", {}),
+        "notes": [m[k] for k in ("below_lower_limit", "trimmed") if k in m]
+        + ([f"{m['replicates']} replicates averaged"] if m.get("replicates_averaged") else []),
+        "sizes_um": psd.sizes.tolist(),
+        "passing_percent": (100 * psd.passing).tolist(),
+    }
+    if json_:
+        _emit_json(info)
+        return
+    console.print(
+        f"{escape(str(info['format']))} ({escape(', '.join(map(str, info['clues'])))}); "
+        f"encoding {info['encoding']}; sizes from {escape(str(info['size_column']))!s}, "
+        f"{info['value_kind']} from {escape(str(info['value_column']))}"
+    )
+    for k, v in info["header"].items():
+        console.print(f"  {escape(str(k))}: {escape(str(v))}")
+    for note in info["notes"]:
+        console.print(f"  note: {escape(note)}")
+    _table(
+        f"{psd.name}: the curve read",
+        ["size [\u00b5m]", "passing [%]"],
+        [[s, p] for s, p in zip(info["sizes_um"], info["passing_percent"], strict=True)],
+    )
 
 
 @app.command("cpm")

@@ -1,0 +1,115 @@
+"""Laser-diffraction exports read with no flags (tests/data/instruments/, written from the
+instruments' documented export layouts). Each d50 was worked out by hand from its file:
+log-linear interpolation between the two sizes around 50 % passing."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from cempack.errors import CempackError
+from cempack.psd_formats import FORMATS, detect_format, read_instrument
+
+DATA = Path(__file__).parent / "data" / "instruments"
+
+CASES = [
+    # file, layout, d50 by hand (um), d_max (um), sample name
+    ("mastersizer3000_vertical.csv", "mastersizer", 8 * 2**0.6, 128.0, "Fly ash FA-1"),
+    # 35 % at 8 um, 60 % at 16 um: 8 * 2**((50 - 35) / 25)
+    ("mastersizer3000_wide.csv", "mastersizer-wide", 8 * 2**0.6, 128.0, "Fly ash FA-1"),
+    # three replicates whose mean is the vertical file's classes
+    ("horiba_la960.txt", "horiba", 8 * 2**0.5, 64.0, "CEM I 52.5 R lot 7"),
+    # Undersize 40 % at 8, 60 % at 16; cp1252 file (micro sign 0xB5), footer lines
+    ("sympatec_helos.csv", "sympatec", 7.2 * 2**0.75, 115.2, "Quartz flour W3"),
+    # Q3 35 % at 7.2, 55 % at 14.4: 7.2 * 2**(15 / 20)
+    ("microtrac_s3500.csv", "microtrac", 11 * 2**0.5, 176.0, "microtrac_s3500"),
+    # sizes descending; %Pass 40 at 11, 60 at 22
+    ("beckman_ls13320.csv", "beckman", 8.0, 64.0, "GGBS batch 3"),
+    # Cum. > (retained) 50 % at the lower diameter 8 um: exactly 8
+    ("spreadsheet_mm.csv", "spreadsheet", 8 * 2**0.5, 125.0, "Limestone filler LF-3"),
+    # mm, ';', decimal commas, BOM, '%' signs: 38 % at 0.008 mm, 62 % at 0.016 mm
+]
+
+
+@pytest.mark.parametrize(("name", "layout", "d50", "d_max", "sample"), CASES)
+def test_each_export_reads_with_no_flags(run_cli, name, layout, d50, d_max, sample):
+    code, out, err = run_cli("psd", DATA / name, "--json")
+    assert code == 0, err
+    assert json.loads(out)["d50_um"] == pytest.approx(d50, rel=1e-9)
+    psd = read_instrument(DATA / name)
+    assert psd.meta["format"] == layout
+    assert psd.d_max == pytest.approx(d_max)  # where passing reaches 100 %, not the top class
+    assert psd.name == sample
+    assert psd.passing[0] == 0.0 and psd.passing[-1] == 1.0
+
+
+def test_sympatec_share_below_the_lens_limit_goes_to_a_first_class():
+    psd = read_instrument(DATA / "sympatec_helos.csv")
+    assert psd.sizes[0] == pytest.approx(0.45) and psd.passing_at(0.9) == pytest.approx(0.04)
+    assert "4 % below the lower limit 0.9 um" in psd.meta["below_lower_limit"]
+
+
+def test_replicates_are_averaged_and_metadata_kept():
+    psd = read_instrument(DATA / "mastersizer3000_wide.csv")
+    assert psd.meta["replicates"] == 3 and psd.meta["replicates_averaged"]
+    assert psd.meta["header"]["Measurement Date and Time"] == "29/11/2026 14:02:11"
+    assert read_instrument(DATA / "horiba_la960.txt").meta["encoding"] == "cp1252"
+
+
+def test_explicit_format_and_unknown_format(run_cli):
+    psd = read_instrument(DATA / "horiba_la960.txt", "horiba")
+    assert psd.d50 == pytest.approx(8 * 2**0.5)
+    code, _, err = run_cli("psd", DATA / "horiba_la960.txt", "--format", "coulter")
+    assert code == 2 and "--format 'coulter'" in err and "beckman" in err
+
+
+def test_wide_layout_with_two_samples_is_refused(tmp_path):
+    text = (
+        (DATA / "mastersizer3000_wide.csv")
+        .read_text()
+        .replace("Fly ash FA-1,29/11/2026 14:03:11", "Fly ash FA-2,29/11/2026 14:03:11")
+    )
+    f = tmp_path / "two.csv"
+    f.write_text(text)
+    with pytest.raises(CempackError, match="different samples"):
+        read_instrument(f)
+
+
+def test_ambiguous_columns_name_the_candidates_and_the_flag(run_cli, tmp_path):
+    f = tmp_path / "two_curves.csv"
+    rows = "1,0,0\n3,20,22\n10,50,52\n30,80,82\n100,100,100\n"
+    f.write_text("Size (um),Passing run 1 (%),Passing run 2 (%)\n" + rows)
+    code, _, err = run_cli("psd", f)
+    assert code == 2
+    msg = " ".join(err.split())
+    assert "'Passing run 1 (%)' (column 1)" in msg and "--passing-col" in msg
+    code, out, _ = run_cli("psd", f, "--passing-col", "2", "--json")
+    assert code == 0  # run 2: 22 % at 3 um, 52 % at 10 um
+    assert json.loads(out)["d50_um"] == pytest.approx(3 * (10 / 3) ** (28 / 30))
+
+
+def test_q3_density_per_log_is_integrated(tmp_path):
+    # a constant q3lg between 1 and 100 um: passing linear in log d, d50 = 10 um exactly
+    f = tmp_path / "density.csv"
+    rows = "\n".join(f"{10 ** (k / 4):.6f};50.0" for k in range(9))
+    f.write_text("x0/µm;q3lg\n" + rows + "\n")
+    psd = read_instrument(f)
+    assert psd.meta["value_kind"] == "density_log"
+    assert psd.d50 == pytest.approx(10.0, rel=1e-6)
+
+
+def test_preview_shows_what_was_detected(run_cli):
+    code, out, _ = run_cli("psd", DATA / "beckman_ls13320.csv", "--preview", "--json")
+    assert code == 0
+    info = json.loads(out)
+    assert info["format"] == "beckman" and info["value_kind"] == "retained"
+    assert info["header"]["Sample ID"] == "GGBS batch 3"
+    assert info["passing_percent"][0] == 0 and math.isclose(info["passing_percent"][-1], 100)
+
+
+def test_every_layout_is_detected_from_its_own_file():
+    seen = {detect_format((DATA / c[0]).read_bytes().decode("cp1252"))[0] for c in CASES}
+    assert seen == set(FORMATS)
