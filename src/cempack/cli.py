@@ -92,7 +92,9 @@ def _table(title: str, columns: list[str], rows: list[list[Any]]) -> None:
     """A rich table; every text is escaped, so that ``[um]`` is shown, not taken as markup."""
     t = Table(title=escape(title))
     for c in columns:
-        just = "right" if c not in ("material", "mix", "quantity") else "left"
+        just = (
+            "right" if c not in ("material", "mix", "quantity", "constituent", "role") else "left"
+        )
         t.add_column(escape(c), justify=just)
     for r in rows:
         t.add_row(*[escape(f"{v:.4g}" if isinstance(v, float) else str(v)) for v in r])
@@ -265,6 +267,207 @@ def _preview(psd: Any, json_: bool) -> None:
         ["size [\u00b5m]", "passing [%]"],
         [[s, p] for s, p in zip(info["sizes_um"], info["passing_percent"], strict=True)],
     )
+
+
+material_app = typer.Typer(
+    help="Material files: make one from a PSD export, list those you have.",
+    no_args_is_help=True,
+)
+app.add_typer(material_app, name="material")
+
+
+@material_app.command("new")
+def material_new_cmd(
+    psd_file: Annotated[Path, typer.Argument(help="PSD export (any layout `cempack psd` reads).")],
+    name: Annotated[str, typer.Option(help="Name of the material, e.g. 'CEM I 52.5 R'.")],
+    role: Annotated[
+        str,
+        typer.Option(help="cement, inert, slag, fly_ash, silica_fume or limestone."),
+    ],
+    density: Annotated[float, typer.Option(help="Particle density in g/cm3.")],
+    beta: Annotated[
+        float | None, typer.Option(help="Residual packing density of the CPM (0..1).")
+    ] = None,
+    packing_density: Annotated[
+        float | None,
+        typer.Option(help="Measured packing density of the powder alone (0..1), with --K."),
+    ] = None,
+    k: Annotated[
+        str | None,
+        typer.Option("--K", help="Compaction index of that test: a number or a process."),
+    ] = None,
+    k_value: Annotated[
+        float | None, typer.Option(help="k-value in the binder (default by role).")
+    ] = None,
+    fmt: Annotated[
+        str | None, typer.Option("--format", help="Layout of the export (detected).")
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(help="Material file to write (default: NAME.toml in the materials folder)."),
+    ] = None,
+    json_: JsonOpt = False,
+) -> None:
+    """Make a material file from a measured PSD (kept inline) and the material's data."""
+    import re
+
+    from .io import material_document, user_materials_dir, write_toml
+    from .psd_formats import read_instrument
+
+    if beta is None and packing_density is None:
+        raise CempackError(
+            "give the CPM's --beta, or a measured --packing-density with the --K of its test"
+        )
+    psd = read_instrument(psd_file, fmt)
+    head = psd.meta.get("header", {})
+    where = ", ".join(f"{k}: {v}" for k, v in list(head.items())[:3])
+    note = f"PSD from {psd_file.name} ({psd.meta['format']}{'; ' + where if where else ''})"
+    doc = material_document(
+        psd,
+        name=name,
+        role=role,
+        density=density,
+        beta=beta,
+        packing_density=packing_density,
+        K=k,
+        k_value=k_value,
+        note=note,
+    )
+    if out is None:
+        stem = re.sub(r"[^A-Za-z0-9]+", "_", name).strip("_").lower() or "material"
+        out = user_materials_dir() / f"{stem}.toml"
+    check_output_dir(out.parent)
+    path = write_toml(out, doc)
+    res = {"file": str(path), "name": name, "role": role, "d50_um": psd.d50, "note": note}
+    if json_:
+        _emit_json(res)
+        return
+    console.print(f"wrote {escape(str(path))}: {escape(name)} ({role}), d50 {psd.d50:.3g} \u00b5m")
+
+
+@material_app.command("list")
+def material_list_cmd(
+    folder: Annotated[
+        Path | None,
+        typer.Option(help="Folder to list (default: CEMPACK_MATERIALS or the user folder)."),
+    ] = None,
+    examples: Annotated[
+        bool, typer.Option("--examples", help="Also the paper's example materials.")
+    ] = False,
+    json_: JsonOpt = False,
+) -> None:
+    """The material files in the materials folder (and the shipped examples)."""
+    from .io import load_material, user_materials_dir
+    from .paper import default_materials_dir
+
+    folders = [folder or user_materials_dir()] + ([default_materials_dir()] if examples else [])
+    rows: list[dict[str, Any]] = []
+    for d in folders:
+        for f in sorted(d.glob("*.toml")) if d.is_dir() else []:
+            try:
+                m = load_material(f)
+            except CempackError as exc:
+                rows.append({"file": str(f), "error": str(exc)})
+                continue
+            rows.append(
+                {
+                    "file": str(f),
+                    "name": m.name,
+                    "role": m.role,
+                    "density_g_cm3": m.density,
+                    "k_value": m.k,
+                    "d50_um": m.psd.d50,
+                    "d_max_um": m.psd.d_max,
+                }
+            )
+    if json_:
+        _emit_json({"folders": [str(d) for d in folders], "materials": rows})
+        return
+    if not rows:
+        console.print(
+            f"no material files in {escape(', '.join(str(d) for d in folders))}; make one with "
+            "`cempack material new PSD_FILE --name ... --role ... --density ...`"
+        )
+        return
+    _table(
+        f"materials in {', '.join(str(d) for d in folders)}",
+        ["material", "role", "density [g/cm3]", "k", "d50 [\u00b5m]", "file"],
+        [
+            [r["name"], r["role"], r["density_g_cm3"], r["k_value"], r["d50_um"], r["file"]]
+            if "error" not in r
+            else [Path(r["file"]).name, "-", "-", "-", "-", "unreadable: " + r["error"]]
+            for r in rows
+        ],
+    )
+
+
+@app.command("batch")
+def batch_cmd(
+    mix_file: Annotated[Path, typer.Argument(help="Mix TOML file (or a run config with [mix]).")],
+    wc: Annotated[float, typer.Option("--wc", help="Water/cement ratio by mass (all water).")],
+    air: Annotated[
+        float, typer.Option(help="Air, volume fraction of the paste (0.02 = 2 %).")
+    ] = 0.0,
+    sp: Annotated[
+        float, typer.Option("--sp", help="Superplasticiser, % by mass of Portland cement.")
+    ] = 0.0,
+    sp_solids: Annotated[
+        float, typer.Option(help="Solids share of the superplasticiser (0..1).")
+    ] = 0.3,
+    sp_density: Annotated[
+        float, typer.Option(help="Density of the superplasticiser, g/cm3.")
+    ] = 1.06,
+    volume: Annotated[
+        float, typer.Option(help="Mixer batch volume in litres (a column of its own).")
+    ] = 1000.0,
+    k: Annotated[
+        str | None,
+        typer.Option("--K", help="Compaction index of the CPM check (number or process)."),
+    ] = None,
+    csv: Annotated[Path | None, typer.Option("--csv", help="Also write the sheet as CSV.")] = None,
+    xlsx: Annotated[
+        Path | None, typer.Option("--xlsx", help="Also write the sheet as an Excel workbook.")
+    ] = None,
+    json_: JsonOpt = False,
+) -> None:
+    """Batch sheet: kg per m3 of paste of every constituent and of water, w/c, w/b, fresh
+    density, and the solid fraction against the CPM packing density."""
+    from .batch import batch_sheet
+    from .cpm import compaction_index_for
+    from .io import load_mix
+
+    mix, K = load_mix(mix_file)
+    K = K if k is None else compaction_index_for(k)
+    sheet = batch_sheet(
+        mix,
+        wc,
+        air,
+        sp_percent=sp,
+        sp_solids=sp_solids,
+        sp_density=sp_density,
+        batch_litres=volume,
+        K=K,
+    )
+    files = {}
+    for path, writer in ((csv, sheet.write_csv), (xlsx, sheet.write_xlsx)):
+        if path is not None:
+            check_output_dir(path.parent)
+            files[path.suffix.lstrip(".") or "file"] = str(writer(path))
+    if json_:
+        _emit_json({**sheet.to_dict(), "files": files})
+        return
+    cols, rows = sheet.table()
+    _table(f"{mix.name}: batch per m3 of paste", cols, rows)
+    console.print(
+        f"w/c {sheet.wc:.3f}, w/b {sheet.wb:.3f} (k-values), fresh density "
+        f"{sheet.fresh_density_kg_m3:.0f} kg/m3; solid fraction {sheet.solid_fraction:.3f} "
+        f"against the CPM packing density {sheet.cpm_packing_density:.3f} (K = {K:g}), excess "
+        f"water {sheet.excess_water_dm3:.0f} dm3/m3"
+    )
+    for w in sheet.warnings:
+        err_console.print(f"[yellow]warning:[/yellow] {escape(w)}", soft_wrap=True)
+    for f in files.values():
+        console.print(f"wrote {escape(f)}")
 
 
 @app.command("cpm")

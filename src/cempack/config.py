@@ -111,7 +111,14 @@ class PSDSpec(Strict):
     d_lo: Positive | None = _d("smallest size of a model curve (um)", None)
     d_hi: Positive | None = _d("largest size of a model curve (um), 100 % passing", None)
     points: Annotated[int, Field(ge=3, le=10000)] = _d("points of a model curve", 60)
-    file: str | None = _d("a PSD file (CSV/TSV), relative to this file", None)
+    file: str | None = _d(
+        "a PSD file (CSV/TSV or an instrument export), relative to this file", None
+    )
+    format: str | None = _d(
+        "layout of an instrument export ('auto' to detect, or a name of docs/psd_formats.md); "
+        "without it the file is read as a plain table with the column keys below",
+        None,
+    )
     size_col: int | str = _d("size column of the file: index from 0 or header name", 0)
     passing_col: int | str | None = _d("cumulative passing column (index or name)", None)
     share_col: int | str | None = _d("per-class volume share column (index or name)", None)
@@ -168,8 +175,14 @@ class MaterialSpec(Strict):
 
     name: str = _d("name of the material", min_length=1)
     density: Annotated[float, Field(gt=0.5, lt=25)] = _d("particle density (g/cm3)")
-    role: Literal["cement", "inert"] = _d(
-        "'cement' (Portland cement, counted in the PC spacing) or 'inert' filler"
+    role: Literal["cement", "inert", "slag", "fly_ash", "silica_fume", "limestone"] = _d(
+        "'cement' (Portland cement, counted in the PC spacing), 'inert' filler, or a "
+        "supplementary material: 'slag', 'fly_ash', 'silica_fume', 'limestone'"
+    )
+    k_value: Annotated[float, Field(ge=0, le=5, allow_inf_nan=False)] | None = _d(
+        "k-value in the binder of the batch sheet (default by role: cement 1, slag 0.6, "
+        "fly_ash 0.4, silica_fume 2, limestone and inert 0)",
+        None,
     )
     note: str = _d("free text kept with the material", "")
     packing: PackingSpec = _d("packing data: [material.packing]")

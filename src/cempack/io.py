@@ -71,6 +71,12 @@ def psd_from_spec(spec: PSDSpec, base: Path, name: str) -> PSD:
         return from_rrsb(spec.x_prime, spec.n, spec.d_lo, spec.d_hi, spec.points, name=name)
     if spec.model == "lognormal":
         return from_lognormal(spec.d50, spec.sigma, spec.d_lo, spec.d_hi, spec.points, name)
+    if spec.file is not None and spec.format is not None:
+        from .psd_formats import read_instrument
+
+        return read_instrument(
+            base / spec.file, None if spec.format == "auto" else spec.format, name
+        )
     if spec.file is not None:
         opts = spec.model_dump(
             include={
@@ -107,7 +113,98 @@ def material_from_spec(spec: MaterialSpec, base: Path) -> Material:
         packing_density=spec.packing.measured,
         packing_K=spec.packing.K,
         note=spec.note,
+        k_value=spec.k_value,
     )
+
+
+def user_materials_dir() -> Path:
+    """The user's materials folder: ``CEMPACK_MATERIALS`` if set, else the platform's data
+    folder (Linux ``$XDG_DATA_HOME/cempack/materials`` or ``~/.local/share/...``, macOS
+    ``~/Library/Application Support/cempack/materials``, Windows
+    ``%APPDATA%\\cempack\\materials``). Nothing is created here.
+
+    Returns
+    -------
+    Path
+    """
+    import sys
+
+    env = os.environ.get("CEMPACK_MATERIALS")
+    if env:
+        return Path(env).expanduser()
+    if sys.platform == "win32":
+        base = Path(os.environ.get("APPDATA") or Path.home() / "AppData" / "Roaming")
+    elif sys.platform == "darwin":
+        base = Path.home() / "Library" / "Application Support"
+    else:
+        base = Path(os.environ.get("XDG_DATA_HOME") or Path.home() / ".local" / "share")
+    return base / "cempack" / "materials"
+
+
+def material_document(
+    psd: PSD,
+    *,
+    name: str,
+    role: str,
+    density: float,
+    beta: float | None = None,
+    packing_density: float | None = None,
+    K: float | str | None = None,
+    k_value: float | None = None,
+    note: str = "",
+) -> dict[str, Any]:
+    """A material file's content (``[material]`` with an inline PSD), validated.
+
+    Parameters
+    ----------
+    psd : PSD
+        The measured curve (kept inline, so that the file stands alone).
+    name, role : str
+        Name and role (``cement``, ``inert``, ``slag``, ``fly_ash``, ``silica_fume``,
+        ``limestone``).
+    density : float
+        Particle density (g/cm3).
+    beta : float, optional
+        Residual packing density of the CPM; or ``packing_density`` with the ``K`` of its test.
+    packing_density : float, optional
+        Measured packing density of the material alone.
+    K : float or str, optional
+        Compaction index of that test (a number or a process, e.g. ``"wet packing"``).
+    k_value : float, optional
+        k-value in the binder (default by role).
+    note : str
+        Free text.
+
+    Returns
+    -------
+    dict
+    """
+    packing: dict[str, Any] = {}
+    if beta is not None:
+        packing["beta"] = beta
+    if packing_density is not None:
+        packing.update(measured=packing_density, K=K)
+    doc = {
+        "material": {
+            "name": name,
+            "density": density,
+            "role": role,
+            "k_value": k_value,
+            "note": note,
+            "packing": packing,
+            "psd": {
+                "sizes": [float(x) for x in psd.sizes],
+                "passing": [float(x) for x in psd.passing],
+                "unit": "fraction",
+            },
+        }
+    }
+    if doc["material"]["k_value"] is None:
+        del doc["material"]["k_value"]
+    if packing.get("K") is None:
+        packing.pop("K", None)
+    validate(MaterialFile, doc, "the new material")
+    return doc
 
 
 def load_material(path: str | Path) -> Material:
@@ -127,13 +224,19 @@ def load_material(path: str | Path) -> Material:
 
 
 def resolve_material_path(ref: str, base: Path, field: str) -> Path:
-    """A material reference: a path to a material TOML file, relative to ``base``."""
-    cand = base / ref
-    if not ref.endswith(".toml"):
-        cand = base / f"{ref}.toml"
-    if not cand.is_file():
-        raise ConfigError(f"{field}: no material file {ref!r} (looked for {cand})")
-    return cand
+    """A material reference: a path to a material TOML file, relative to ``base``; a bare
+    name (no folder) is also looked for in the user's materials folder
+    (:func:`user_materials_dir`)."""
+    name = ref if ref.endswith(".toml") else f"{ref}.toml"
+    looked = [base / name]
+    if "/" not in ref and "\\" not in ref:
+        looked.append(user_materials_dir() / name)
+    for cand in looked:
+        if cand.is_file():
+            return cand
+    raise ConfigError(
+        f"{field}: no material file {ref!r} (looked for {', '.join(str(c) for c in looked)})"
+    )
 
 
 def load_mix(path: str | Path) -> tuple[Mix, float]:

@@ -22,13 +22,29 @@ from .cpm import DEFAULT_K
 from .errors import CempackError
 from .psd import PSD, blend, geometric_edges
 
-Role = Literal["cement", "inert"]
+Role = Literal["cement", "inert", "slag", "fly_ash", "silica_fume", "limestone"]
+
+#: Roles a material can have: Portland cement (the PC of the spacing), inert filler, or a
+#: supplementary material that counts in the binder with a k-value.
+ROLES = ("cement", "inert", "slag", "fly_ash", "silica_fume", "limestone")
+#: Default k-values (EN 206 style: binder = cement + k x addition): fly ash 0.4 and silica
+#: fume 2.0 as EN 206 gives them for CEM I, ground granulated blast-furnace slag 0.6 as
+#: several national annexes do, limestone and inert fillers 0. Check the provisions that
+#: apply where the concrete is made; a material file can set its own ``k_value``.
+K_VALUES = {
+    "cement": 1.0,
+    "slag": 0.6,
+    "fly_ash": 0.4,
+    "silica_fume": 2.0,
+    "limestone": 0.0,
+    "inert": 0.0,
+}
 
 #: Default number of CPM size classes per decade of size (ratio 10**(1/7) ~ 1.39, close to the
 #: sqrt(2) sieve series).
 CLASSES_PER_DECADE = 7
 
-__all__ = ["Material", "Mix", "MixClasses", "CLASSES_PER_DECADE"]
+__all__ = ["Material", "Mix", "MixClasses", "CLASSES_PER_DECADE", "ROLES", "K_VALUES"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -41,8 +57,10 @@ class Material:
         Unique name, e.g. ``"CEM I 52.5 R"``.
     density : float
         Particle density in g/cm3 (gas pycnometer; paper Table 1).
-    role : {'cement', 'inert'}
-        Portland cement (labelled PC in the packing) or an inert filler.
+    role : {'cement', 'inert', 'slag', 'fly_ash', 'silica_fume', 'limestone'}
+        Portland cement (labelled PC in the packing and counted in the PC spacing), an inert
+        filler, or a supplementary material (not PC in the spacing; in the binder of the
+        batch sheet with its k-value).
     psd : PSD
         Particle size distribution by volume.
     beta : float, optional
@@ -53,6 +71,8 @@ class Material:
         Compaction index K of the test that measured ``packing_density``.
     note : str
         Free text, e.g. where the data come from.
+    k_value : float, optional
+        k-value of the material in the binder (default :data:`K_VALUES` of its role).
     """
 
     name: str
@@ -63,6 +83,7 @@ class Material:
     packing_density: float | None = None
     packing_K: float | None = None
     note: str = ""
+    k_value: float | None = None
     _beta_cache: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
@@ -73,9 +94,13 @@ class Material:
                 f"material {self.name!r}: density {self.density!r} g/cm3 is not plausible "
                 "(expected g/cm3, e.g. 3.22 for cement)"
             )
-        if self.role not in ("cement", "inert"):
+        if self.role not in ROLES:
             raise CempackError(
-                f"material {self.name!r}: role must be 'cement' or 'inert', got {self.role!r}"
+                f"material {self.name!r}: role must be one of {', '.join(ROLES)}, got {self.role!r}"
+            )
+        if self.k_value is not None and not (np.isfinite(self.k_value) and self.k_value >= 0):
+            raise CempackError(
+                f"material {self.name!r}: k_value must be >= 0, got {self.k_value!r}"
             )
         if self.beta is None and self.packing_density is None:
             raise CempackError(
@@ -101,6 +126,11 @@ class Material:
     def is_cement(self) -> bool:
         """True for Portland cement."""
         return self.role == "cement"
+
+    @property
+    def k(self) -> float:
+        """k-value in the binder: ``k_value``, else the default of the role (:data:`K_VALUES`)."""
+        return float(self.k_value) if self.k_value is not None else K_VALUES[self.role]
 
     def beta_for(self, edges: NDArray[np.float64]) -> float:
         """Residual packing density on the class edges ``edges`` (calibrated if measured).
