@@ -106,7 +106,13 @@ class BatchSheet:
         return cols, rows
 
     def write_csv(self, path: str | Path) -> Path:
-        """The sheet as CSV (written to a temporary name, then renamed into place)."""
+        """The sheet as CSV (written to a temporary name, then renamed into place).
+
+        Parameters
+        ----------
+        path : str or Path
+            The CSV file.
+        """
         cols, rows = self.table()
         buf = io.StringIO()
         w = csv.writer(buf)
@@ -119,7 +125,13 @@ class BatchSheet:
         return _atomic_write(Path(path), buf.getvalue().encode("utf-8"))
 
     def write_xlsx(self, path: str | Path) -> Path:
-        """The sheet as an Excel workbook (openpyxl): the table, then the ratios."""
+        """The sheet as an Excel workbook (openpyxl): the table, then the ratios.
+
+        Parameters
+        ----------
+        path : str or Path
+            The .xlsx file (written to a temporary name, then renamed into place).
+        """
         from openpyxl import Workbook
         from openpyxl.styles import Font
 

@@ -522,10 +522,37 @@ def cpm_cmd(
 def optimize_cmd(
     config: Annotated[Path, typer.Argument(help="Optimisation TOML file.")],
     top: Annotated[int | None, typer.Option(help="Rows to show (default: file's).")] = None,
-    plot: Annotated[Path | None, typer.Option(help="Packing-density map PNG (2-3 free).")] = None,
+    plot: Annotated[
+        Path | None,
+        typer.Option(
+            help="PNG: the packing-density map (2-3 free), or with --target the "
+            "blend against the target."
+        ),
+    ] = None,
+    target: Annotated[
+        str | None,
+        typer.Option(help="Also the blend closest to a target grading: fuller, aa or modified-aa."),
+    ] = None,
+    q: Annotated[
+        float | None, typer.Option(help="Distribution modulus q of aa and modified-aa.")
+    ] = None,
+    target_d_min: Annotated[
+        float | None, typer.Option(help="D_min of the target (um; default: finest size).")
+    ] = None,
+    target_d_max: Annotated[
+        float | None, typer.Option(help="D_max of the target (um; default: coarsest size).")
+    ] = None,
+    save_mix: Annotated[
+        Path | None,
+        typer.Option(
+            help="Write the chosen blend (target-closest with --target, else the "
+            "densest) as a mix file for cpm, batch, pack and run."
+        ),
+    ] = None,
     json_: JsonOpt = False,
 ) -> None:
-    """Every blend on a simplex grid by CPM packing density, densest first."""
+    """Every blend on a simplex grid by CPM packing density, densest first; with --target,
+    also the blend closest to a target grading curve, side by side."""
     import time
 
     from .io import load_optimize
@@ -563,10 +590,32 @@ def optimize_cmd(
             fixed=fixed,
             classes_per_decade=spec.classes_per_decade,
         ).to_dict()
+    fit = None
+    if target is not None:
+        from .grading import closest_blend
+        from .materials import Mix
+
+        fit = closest_blend(
+            mats, grid.fractions, target, q=q, d_min=target_d_min, d_max=target_d_max
+        )
+        densest = closest_blend(
+            mats, grid.fractions[:1], target, q=q, d_min=target_d_min, d_max=target_d_max
+        )
+        phi_fit = Mix(mats, list(fit.fractions), classes_per_decade=spec.classes_per_decade)
+        res["target"] = {
+            **fit.to_dict(),
+            "phi": phi_fit.packing_density(spec.K),
+            "densest_deviation_rms_percent_points": 100.0 * densest.deviation,
+        }
     if plot is not None:
         _use_agg()
-        ax = grid.plot()
+        ax = fit.plot() if fit is not None else grid.plot()
         res["plot"] = str(_save_plot(ax, plot))
+    if save_mix is not None:
+        chosen = fit.fractions if fit is not None else grid.fractions[0]
+        res["mix_file"] = str(
+            _write_mix(save_mix, config, spec, chosen, "target" if fit else "densest")
+        )
     if json_:
         _emit_json(res)
         return
@@ -583,6 +632,51 @@ def optimize_cmd(
             + ", ".join(f"{k} {v:.3f}" for k, v in r["fractions"].items())
             + f" -> Phi = {r['phi']:.4f}"
         )
+    if fit is not None:
+        t = res["target"]
+        best = res["top"][0]
+        _table(
+            f"CPM-densest and {fit.target_name}-closest blends",
+            ["material", "CPM-densest", "closest to target"],
+            [[n, best[n], t["fractions"][n]] for n in names]
+            + [
+                ["Phi (CPM)", best["phi"], t["phi"]],
+                [
+                    "RMS deviation [% points]",
+                    t["densest_deviation_rms_percent_points"],
+                    t["deviation_rms_percent_points"],
+                ],
+            ],
+        )
+    for key in ("plot", "mix_file"):
+        if key in res:
+            console.print(f"wrote {escape(res[key])}")
+
+
+def _write_mix(out: Path, config: Path, spec: Any, fractions: Any, which: str) -> Path:
+    """A mix file of a blend of an optimisation's materials (paths relative to ``out``)."""
+    import os
+
+    from .io import resolve_material_path, write_toml
+
+    check_output_dir(out.parent)
+    comps = []
+    for i, (m, f) in enumerate(zip(spec.materials, fractions, strict=True)):
+        path = resolve_material_path(m.material, config.parent, f"optimize.materials[{i}]")
+        rel = os.path.relpath(path.resolve(), out.parent.resolve())
+        if float(f) > 0:
+            comps.append({"material": Path(rel).as_posix(), "fraction": round(float(f), 10)})
+    total = sum(c["fraction"] for c in comps)
+    comps[-1]["fraction"] = round(comps[-1]["fraction"] + 1.0 - total, 10)
+    doc = {
+        "mix": {
+            "name": f"{config.stem} ({which})",
+            "K": spec.K,
+            "classes_per_decade": spec.classes_per_decade,
+            "components": comps,
+        }
+    }
+    return write_toml(out, doc)
 
 
 @app.command("paste")

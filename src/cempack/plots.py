@@ -28,6 +28,7 @@ __all__ = [
     "plot_fit",
     "plot_compaction",
     "plot_grid",
+    "plot_target",
     "save_figure",
 ]
 
@@ -278,6 +279,34 @@ def plot_compaction(fit: Any, ax: Any = None) -> Any:
     ax.set_xlabel("pressure [MPa]")
     ax.set_ylabel("packing density [-]")
     ax.legend()
+    return ax
+
+
+def plot_target(fit: Any, ax: Any = None) -> Any:
+    """A blend's cumulative passing against its target grading
+    (:class:`cempack.grading.TargetFit`), log size axis.
+
+    Parameters
+    ----------
+    fit : TargetFit
+        The blend closest to the target.
+    ax : matplotlib Axes, optional
+        Where to draw; a new figure if None.
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    ax = _axes(ax)
+    ax.semilogx(fit.sizes, 100 * fit.target, "k--", label=fit.target_name)
+    label = ", ".join(f"{n} {f:.2f}" for n, f in zip(fit.names, fit.fractions, strict=True))
+    ax.semilogx(fit.sizes, 100 * fit.passing, "C0-", label=f"blend: {label}")
+    ax.set_xlabel("particle size [\u00b5m]")
+    ax.set_ylabel("cumulative passing [%]")
+    ax.set_ylim(0, 100)
+    ax.set_title(f"RMS deviation {100 * fit.deviation:.2f} percentage points", fontsize=9)
+    ax.legend(fontsize=7, loc="upper left")
+    ax.grid(True, which="both", alpha=0.3)
     return ax
 
 
