@@ -198,7 +198,10 @@ class MaterialFile(Strict):
 class ComponentSpec(Strict):
     """``[[mix.components]]``: one material of a mix."""
 
-    material: str = _d("material file, relative to this file ('.toml' may be left out)")
+    material: str = _d(
+        "material file, relative to this file ('.toml' may be left out), or the name of a file "
+        "in the materials folder (CEMPACK_MATERIALS, `cempack material list`)"
+    )
     fraction: Fraction = _d("solid volume fraction of the material in the mix (0..1)")
 
 
@@ -225,7 +228,9 @@ class MixFile(Strict):
 class OptimizeMaterialSpec(Strict):
     """``[[optimize.materials]]``: a material of a blend search and its bounds."""
 
-    material: str = _d("material file, relative to this file")
+    material: str = _d(
+        "material file, relative to this file, or the name of a file in the materials folder"
+    )
     min: Fraction = _d("smallest fraction allowed (0..1)", 0.0)
     max: Fraction = _d("largest fraction allowed (0..1)", 1.0)
     fixed: Fraction | None = _d("a fixed fraction (e.g. the PC share)", None)
