@@ -173,3 +173,25 @@ def test_version_and_compaction_index_by_process(run_cli):
     assert by_name["K"] == 4.75 and by_name["phi"] == by_value["phi"]  # de Larrard: 4.75
     code, _, err = run_cli("cpm", mix, "--K", "shaking")
     assert code == 2 and "pouring (4.1)" in err
+
+
+@pytest.mark.parametrize(
+    ("args", "key", "row"),
+    [
+        (["psd", EXAMPLES / "psd" / "laser_export_example.csv"], "d50_um", 1),  # row d50
+        (["cpm", EXAMPLES / "mixes" / "pc28_five_materials.toml"], None, None),
+        (["optimize", EXAMPLES / "optimize" / "fillers_at_pc28.toml"], None, None),
+        (["paste", "--pc-fraction", "0.28", "--wc", "0.597"], None, None),
+    ],
+)
+def test_tabular_commands_write_csv(run_cli, tmp_path, args, key, row):
+    import csv
+
+    out = tmp_path / "t.csv"
+    code, stdout, err = run_cli(*args, "--csv", out, "--json")
+    assert code == 0, err
+    data = json.loads(stdout)
+    rows = list(csv.reader(out.open(encoding="utf-8")))
+    assert len(rows) >= 2 and all(len(r) == len(rows[0]) for r in rows)
+    if key is not None:
+        assert float(rows[row + 1][1]) == pytest.approx(data[key], rel=1e-5)

@@ -318,7 +318,7 @@ def test_units_in_brackets_survive_the_table(run_cli):
         "psd", EXAMPLES / "psd" / "laser_export_example.csv", "--share-col", "1", "--decimal", ","
     )
     assert code == 0
-    assert "[um]" in out
+    assert "[µm]" in out  # the micro sign, and markup does not eat the brackets
 
 
 def test_plot_without_a_suffix_reports_the_file_written(run_cli, tmp_path):

@@ -127,6 +127,10 @@ def test_sweep_on_a_cluster_survives_a_killed_worker_and_resumes(cluster, sweep_
     # a failing task (its config does not exist) is recorded, the others complete
     assert res.n_ok == 6 and res.n_failed == 1
     table = pq.read_table(out / "results.parquet").to_pylist()
+    import pyarrow.csv as pcsv
+
+    as_csv = pcsv.read_csv(out / "results.csv").to_pylist()  # the same rows, for spreadsheets
+    assert [r["task_id"] for r in as_csv] == [r["task_id"] for r in table]
     assert len(table) == 7
     bad = [r for r in table if r["status"] != "ok"]
     assert len(bad) == 1 and "no such file" in bad[0]["error"]

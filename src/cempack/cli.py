@@ -88,8 +88,35 @@ def _emit_json(data: Any) -> None:
     sys.stdout.write(to_json(data) + "\n")
 
 
-def _table(title: str, columns: list[str], rows: list[list[Any]]) -> None:
-    """A rich table; every text is escaped, so that ``[um]`` is shown, not taken as markup."""
+CsvOpt = Annotated[
+    Path | None, typer.Option("--csv", help="Also write the table as CSV to this file.")
+]
+
+
+def _table(
+    title: str,
+    columns: list[str],
+    rows: list[list[Any]],
+    csv: Path | None = None,
+    show: bool = True,
+) -> None:
+    """A rich table; every text is escaped, so that ``[µm]`` is shown, not taken as markup.
+    ``csv``: also written there (to a temporary name, then renamed into place)."""
+    if csv is not None:
+        import csv as _csv
+        import io
+
+        from .io import write_text
+
+        check_output_dir(csv.parent)
+        buf = io.StringIO()
+        w = _csv.writer(buf)
+        w.writerow(columns)
+        for r in rows:
+            w.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in r])
+        write_text(csv, buf.getvalue())
+    if not show:
+        return
     t = Table(title=escape(title))
     for c in columns:
         just = (
@@ -151,6 +178,7 @@ def psd_cmd(
     d_min: Annotated[float | None, typer.Option(help="Report truncation at d_min (um).")] = None,
     density: Annotated[float | None, typer.Option(help="Density g/cm3 for cm2/g.")] = None,
     plot: Annotated[Path | None, typer.Option(help="Write the grading curve to this PNG.")] = None,
+    csv_: CsvOpt = None,
     json_: JsonOpt = False,
 ) -> None:
     """Characterise a PSD file: d10/d50/d90, specific surface, RRSB and log-normal fits.
@@ -202,34 +230,33 @@ def psd_cmd(
         _use_agg()
         ax = psd.plot(d_min=d_min)
         res["plot"] = str(_save_plot(ax, plot))
-    if json_:
-        _emit_json(res)
-        return
     rows = [
-        ["d10 [um]", psd.d10],
-        ["d50 [um]", psd.d50],
-        ["d90 [um]", psd.d90],
+        ["d10 [\u00b5m]", psd.d10],
+        ["d50 [\u00b5m]", psd.d50],
+        ["d90 [\u00b5m]", psd.d90],
         ["specific surface, spheres [cm2/cm3]", res["specific_surface_cm2_cm3"]],
     ]
     if density is not None:
         rows.append(["specific surface, spheres [cm2/g]", res["specific_surface_cm2_g"]])
     rows.append(
         [
-            "RRSB x' [um], n (R2)",
+            "RRSB x' [\u00b5m], n (R2)",
             f"{fits['rrsb'].params['x_prime']:.3g}, {fits['rrsb'].params['n']:.3g} "
             f"({fits['rrsb'].r2:.4f})",
         ]
     )
     rows.append(
         [
-            "log-normal d50 [um], sigma (R2)",
+            "log-normal d50 [\u00b5m], sigma (R2)",
             f"{fits['lognormal'].params['d50']:.3g}, "
             f"{fits['lognormal'].params['sigma']:.3g} ({fits['lognormal'].r2:.4f})",
         ]
     )
     if d_min is not None:
         rows.append([f"volume below d_min = {d_min:g} um", res["truncation"]["removed_below"]])
-    _table(f"PSD {file.name}", ["quantity", "value"], rows)
+    _table(f"PSD {file.name}", ["quantity", "value"], rows, csv=csv_, show=not json_)
+    if json_:
+        _emit_json(res)
 
 
 def _preview(psd: Any, json_: bool) -> None:
@@ -482,6 +509,7 @@ def cpm_cmd(
             "Default: the mix file's.",
         ),
     ] = None,
+    csv_: CsvOpt = None,
     json_: JsonOpt = False,
 ) -> None:
     """CPM packing density of a mix (de Larrard's Compressible Packing Model)."""
@@ -501,17 +529,19 @@ def cpm_cmd(
         "n_classes": int(r.d.size),
         "beta": {m.name: m.beta_for(cls.edges) for m in mix.materials},
     }
-    if json_:
-        _emit_json(res)
-        return
     _table(
         f"{mix.name}: materials",
-        ["material", "fraction", "beta", "d50 [um]"],
+        ["material", "fraction", "beta", "d50 [\u00b5m]"],
         [
             [m.name, f, res["beta"][m.name], m.psd.d50]
             for m, f in zip(mix.materials, mix.fractions, strict=True)
         ],
+        csv=csv_,
+        show=not json_,
     )
+    if json_:
+        _emit_json(res)
+        return
     console.print(
         f"virtual packing density gamma = {r.gamma:.4f}, "
         f"packing density Phi (K = {K:g}) = [bold]{r.phi:.4f}[/bold]"
@@ -549,6 +579,7 @@ def optimize_cmd(
             "densest) as a mix file for cpm, batch, pack and run."
         ),
     ] = None,
+    csv_: CsvOpt = None,
     json_: JsonOpt = False,
 ) -> None:
     """Every blend on a simplex grid by CPM packing density, densest first; with --target,
@@ -616,15 +647,17 @@ def optimize_cmd(
         res["mix_file"] = str(
             _write_mix(save_mix, config, spec, chosen, "target" if fit else "densest")
         )
-    if json_:
-        _emit_json(res)
-        return
     names = grid.names
     _table(
         f"{grid.phi.size:,} blends in {seconds:.2f} s (K = {spec.K:g}), densest first",
         [*names, "gamma", "Phi"],
         [[row[n] for n in names] + [row["gamma"], row["phi"]] for row in res["top"]],
+        csv=csv_,
+        show=not json_,
     )
+    if json_:
+        _emit_json(res)
+        return
     if spec.refine:
         r = res["refined"]
         console.print(
@@ -687,6 +720,7 @@ def paste_cmd(
     water: Annotated[float | None, typer.Option(help="Water kg/m3 (with --solids-volume).")] = None,
     air: Annotated[float | None, typer.Option(help="Air content (fraction, paper 0.015).")] = None,
     pc_density: Annotated[float, typer.Option(help="Cement density g/cm3.")] = 3.22,
+    csv_: CsvOpt = None,
     json_: JsonOpt = False,
 ) -> None:
     """Paste design per m3: volumes and masses of PC and water, w/c (paper Tables 2-3)."""
@@ -701,14 +735,15 @@ def paste_cmd(
     else:
         raise CempackError("give --wc, or both --solids-volume and --water")
     d = p.to_dict()
-    if json_:
-        _emit_json(d)
-        return
     _table(
         "paste per m3",
         ["quantity", "value"],
         [[k, v] for k, v in d.items() if not isinstance(v, dict)],
+        csv=csv_,
+        show=not json_,
     )
+    if json_:
+        _emit_json(d)
 
 
 @app.command("pd-exp")
@@ -917,29 +952,30 @@ def spacing_cmd(
             "--allow-jammed", help="Measure a jammed (incomplete) packing too, flagged as such."
         ),
     ] = False,
+    csv_: CsvOpt = None,
     json_: JsonOpt = False,
 ) -> None:
     """k-NN PC spacing of an existing packing; adds a spacing section to its summary.json."""
     from .pipeline import spacing_of_files
 
     sp = spacing_of_files(folder, k, surface, allow_jammed=allow_jammed)
-    if json_:
-        _emit_json(sp)
-        return
     rows = [
-        ["mean (all distances pooled) [um]", sp["mean_um"]],
-        ["std [um]", sp["std_um"]],
-        ["spread of per-particle means [um]", sp["spread_um"]],
-        ["Poisson baseline [um]", sp["poisson_baseline_um"]],
+        ["mean (all distances pooled) [\u00b5m]", sp["mean_um"]],
+        ["std [\u00b5m]", sp["std_um"]],
+        ["spread of per-particle means [\u00b5m]", sp["spread_um"]],
+        ["Poisson baseline [\u00b5m]", sp["poisson_baseline_um"]],
         ["ratio to baseline", sp["ratio_to_baseline"]],
         ["PC particles", sp["n_particles"]],
     ]
     if sp["guarded"] is not None:
         rows += [
-            ["guarded mean [um]", sp["guarded"]["mean_um"]],
+            ["guarded mean [\u00b5m]", sp["guarded"]["mean_um"]],
             ["guarded particles", sp["n_guarded"]],
         ]
-    _table(f"{sp['k']}-NN PC spacing ({sp['kind']}, {sp['boundary']})", ["quantity", "value"], rows)
+    title = f"{sp['k']}-NN PC spacing ({sp['kind']}, {sp['boundary']})"
+    _table(title, ["quantity", "value"], rows, csv=csv_, show=not json_)
+    if json_:
+        _emit_json(sp)
 
 
 @app.command("sweep")

@@ -312,7 +312,7 @@ def _collect(out: Path, tasks: list[dict]) -> list[dict]:
 
 
 def _write_results(out: Path, rows: list[dict]) -> Path:
-    """results.parquet, written to a temporary name and renamed into place."""
+    """results.parquet and results.csv, written to temporary names and renamed into place."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -324,6 +324,12 @@ def _write_results(out: Path, rows: list[dict]) -> Path:
     tmp = atomic_path(path)
     pq.write_table(table, tmp)
     os.replace(tmp, path)
+    import pyarrow.csv as pcsv
+
+    csv_path = out / "results.csv"  # the same table for spreadsheets
+    tmp = atomic_path(csv_path)
+    pcsv.write_csv(table, tmp)
+    os.replace(tmp, csv_path)
     return path
 
 
