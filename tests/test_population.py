@@ -117,3 +117,26 @@ def test_finite_size_warning_names_the_sparse_coarse_classes(paper_materials):
     wide = build_population(mix, 0.737, box_edge=4000.0, d_min=20.0)
     w2 = wide.finite_size()
     assert wide.n > 0 and (w2 is None or w2["share_of_solids"] < w["share_of_solids"] / 2)
+
+
+def test_truncation_drop_or_renormalize(paper_materials):
+    # renormalize: each material's particles scale by 1 / (share within the cuts), so the
+    # population carries the full packing density; drop: PD x the share within the cuts
+    from cempack.materials import Mix
+
+    pc = next(m for m in paper_materials if m.is_cement)
+    quartz = next(m for m in paper_materials if "Quartz" in m.name)
+    mix = Mix([pc, quartz], [0.28, 0.72])
+    kw = {"box_edge": 300.0, "d_max": 150.0}
+    drop = build_population(mix, 0.7, **kw)
+    ren = build_population(mix, 0.7, truncation="renormalize", **kw)
+    for k, m in enumerate(mix.materials):
+        q = m.psd.passing_at([6.0, 150.0])
+        kept = q[1] - q[0]
+        assert ren.target_volume[k] == pytest.approx(drop.target_volume[k] / kept)
+        assert ren.counts[:, k].sum() == pytest.approx(drop.counts[:, k].sum() / kept, rel=0.01)
+    assert ren.target_fraction == pytest.approx(0.7)
+    assert drop.target_fraction < 0.7
+    assert ren.summary()["truncation"] == "renormalize"
+    with pytest.raises(CempackError, match="truncation"):
+        build_population(mix, 0.7, truncation="clip", **kw)

@@ -1161,6 +1161,8 @@ def pack_cmd(
     opts = pack_options(spec)
     if seed is not None:
         opts["seed"] = seed
+    if not json_:
+        _estimate(mix, opts)
     with _progress_bar("placing", not json_) as cb:
         run = run_pack(mix, **opts, progress=cb, threads=threads, max_memory_gb=max_memory)
     resolved = dict(raw, pack={**spec.model_dump(), **run.options})
@@ -1176,13 +1178,21 @@ def pack_cmd(
             m["n_placed"],
             m["requested_volume_fraction"],
             m["realised_placed_fraction"],
+            100 * m["psd_share_removed_below_d_min"],
         ]
         for m in summary["materials"]
     ]
     _table(
-        f"{mix.name}: {summary['n_placed']:,} particles in a {summary['box_edge_um']:g} um "
+        f"{mix.name}: {summary['n_placed']:,} particles in a {summary['box_edge_um']:g} \u00b5m "
         f"box ({summary['boundary']})",
-        ["material", "N requested", "N placed", "fraction requested", "fraction placed"],
+        [
+            "material",
+            "N requested",
+            "N placed",
+            "fraction requested",
+            "fraction placed",
+            f"cut below {summary['d_min_um']:g} \u00b5m [%]",
+        ],
         rows,
     )
     console.print(
@@ -1200,6 +1210,33 @@ def _warn(summary: dict) -> None:
     """The summary's warnings, one per line, on stderr."""
     for w in summary.get("warnings", []):
         err_console.print(f"[yellow]warning:[/yellow] {escape(w)}", soft_wrap=True)
+
+
+def _estimate(mix: Any, opts: dict) -> None:
+    """Before a packing: particles per material, memory and a rough time."""
+    from .pipeline import estimate_pack_bytes
+    from .population import estimate_counts
+
+    n = estimate_counts(
+        mix,
+        opts["packing_density"],
+        box_edge=opts.get("box_edge"),
+        d_min=opts.get("d_min", 6.0),
+        d_max=opts.get("d_max"),
+        classes_per_decade=opts.get("classes_per_decade", 10),
+        truncation=opts.get("truncation", "drop"),
+    )
+    total = float(n.sum())
+    per = ", ".join(f"{m.name} {c:,.0f}" for m, c in zip(mix.materials, n, strict=True))
+    gb = estimate_pack_bytes(total, opts.get("algorithm", "rsa")) / 1e9
+    rate = 1e5 if opts.get("algorithm", "rsa") == "rsa" else 3e4
+    err_console.print(
+        f"about {total:,.0f} particles ({escape(per)}), {gb:.2g} GB of memory, roughly "
+        f"{max(total / rate, 1):.0f} s at {rate:,.0f} particles per second on 2 cores "
+        "(longer near jamming)",
+        highlight=False,
+        soft_wrap=True,
+    )
 
 
 def _how(stats: dict) -> str:

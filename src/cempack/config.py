@@ -294,6 +294,11 @@ class PackSpec(Strict):
     max_steps: Annotated[int, Field(ge=1)] | None = _d(
         "FIRE steps allowed (dense, auto); default: the algorithm's", None
     )
+    truncation: Literal["drop", "renormalize"] = _d(
+        "the PSD share below d_min (and above d_max): 'drop' it (the packing holds PD x the "
+        "share within the cuts) or 'renormalize' the cut PSD to 100 % (docs/placement.md)",
+        "drop",
+    )
     relax_sweeps: Annotated[int, Field(ge=0, le=100_000)] = _d(
         "hard-sphere Monte Carlo sweeps at fixed density after the packing (0: none; about "
         "500 bring a dense packing to hard-sphere structure, docs/dense.md)",

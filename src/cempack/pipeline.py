@@ -115,6 +115,17 @@ class PackRun:
             )
         finite = pop.finite_size()
         warnings = [f"finite size: {finite['message']}"] if finite else []
+        for name, cut in zip(pop.materials, pop.meta["removed_below_d_min"], strict=True):
+            if cut > CUT_WARNING:
+                how = (
+                    "left out of the packing"
+                    if pop.meta.get("truncation", "drop") == "drop"
+                    else "renormalised away: the coarser particles stand in for it"
+                )
+                warnings.append(
+                    f"d_min: {100 * cut:.0f} % of {name!r} by volume is finer than "
+                    f"{pop.d_min:g} um and {how}; the packing describes the coarser part only"
+                )
         return {
             "mix": self.mix.to_dict(),
             "warnings": warnings,
@@ -144,6 +155,8 @@ class PackRun:
         }
 
 
+#: Share of a material's volume below d_min above which the summary warns.
+CUT_WARNING = 0.30
 #: Peak bytes per particle of :func:`run_pack` besides the exclusion voxels: measured for
 #: ``rsa`` (about 580 B for the paper paste M_C22_0.60, 384,096 particles), about three times
 #: that allowed for the FIRE arrays and neighbour lists of ``dense`` and ``auto``.
@@ -193,6 +206,7 @@ def run_pack(
     max_attempts: int | None = None,
     max_steps: int | None = None,
     relax_sweeps: int = 0,
+    truncation: str = "drop",
     progress: Callable[[int, int], None] | None = None,
     threads: int | None = None,
     max_memory_gb: float | None = None,
@@ -229,6 +243,9 @@ def run_pack(
         A registered packing algorithm (:func:`cempack.packing.pack_spheres`).
     max_attempts, max_steps : int, optional
         Options of the algorithm (None: its default).
+    truncation : {'drop', 'renormalize'}
+        The PSD share below ``d_min``: left out, or the cut PSD rescaled to 100 %
+        (:func:`cempack.population.build_population`).
     relax_sweeps : int
         Hard-sphere Monte Carlo sweeps at fixed density after the packing
         (:func:`cempack.packing.relax_sweeps`; 0: none). Not applied to a jammed packing.
@@ -261,6 +278,7 @@ def run_pack(
         "max_attempts": max_attempts,
         "max_steps": max_steps,
         "relax_sweeps": relax_sweeps,
+        "truncation": truncation,
     }
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**63:
         raise CempackError(f"seed must be a whole number from 0 to 2**63 - 1, got {seed!r}")
@@ -272,6 +290,7 @@ def run_pack(
             d_min=d_min,
             d_max=d_max,
             classes_per_decade=classes_per_decade,
+            truncation=truncation,
         ).sum()
     )
     check_memory(
@@ -290,6 +309,7 @@ def run_pack(
         classes_per_decade=classes_per_decade,
         diameters=diameters,
         seed=int(seeds[1].generate_state(1)[0]),
+        truncation=truncation,
     )
     t1 = time.perf_counter()
     try:

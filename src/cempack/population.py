@@ -197,6 +197,7 @@ class Population:
             "requested_solid_fraction": self.target_fraction,
             "realised_solid_fraction": self.realised_fraction,
             "diameters": self.diameters,
+            "truncation": self.meta.get("truncation", "drop"),
             "materials": per,
             "finite_size": self.finite_size(),
         }
@@ -273,6 +274,7 @@ def estimate_counts(
     d_min: float = D_MIN,
     d_max: float | None = None,
     classes_per_decade: int = DEFAULT_CLASSES_PER_DECADE,
+    truncation: str = "drop",
 ) -> NDArray:
     """Expected particles per material of :func:`build_population`, without building it.
 
@@ -287,7 +289,7 @@ def estimate_counts(
         Materials and their solid volume fractions.
     packing_density : float
         Solid volume fraction of the paste.
-    box_edge, d_min, d_max, classes_per_decade
+    box_edge, d_min, d_max, classes_per_decade, truncation
         As for :func:`build_population`.
 
     Returns
@@ -309,7 +311,8 @@ def estimate_counts(
     out = np.zeros(len(mix.materials))
     for m, (mat, f) in enumerate(zip(mix.materials, mix.fractions, strict=True)):
         q = mat.psd.passing_at(edges)
-        out[m] = float(np.sum(packing_density * L**3 * f * (q[:-1] - q[1:]) / v1))
+        scale = 1.0 / (q[0] - q[-1]) if truncation == "renormalize" and q[0] > q[-1] else 1.0
+        out[m] = float(np.sum(packing_density * L**3 * f * (q[:-1] - q[1:]) / v1)) * scale
     return out
 
 
@@ -323,6 +326,7 @@ def build_population(
     classes_per_decade: int = DEFAULT_CLASSES_PER_DECADE,
     diameters: Literal["representative", "continuous"] = "representative",
     seed: int = 0,
+    truncation: Literal["drop", "renormalize"] = "drop",
 ) -> Population:
     """Number of particles per material and size class for a container.
 
@@ -345,12 +349,21 @@ def build_population(
         inside each class.
     seed : int
         Seed for the continuous diameters (unused for representative ones).
+    truncation : {'drop', 'renormalize'}
+        What becomes of the volume of each PSD below ``d_min`` (and above ``d_max``):
+        ``drop`` leaves it out (the packing holds PD x the share within the cuts: the paper's
+        "stored granulometry limited to 6 um" read literally), ``renormalize`` rescales the
+        cut PSD to 100 % so that the particles within the cuts carry the full packing density
+        (more particles of every class; a material with more fines gains most, so the PC share
+        of the particles and the PC spacing change too). docs/placement.md compares them.
 
     Returns
     -------
     Population
     """
     L, edges, d_hi = _container(mix, packing_density, box_edge, d_min, d_max, classes_per_decade)
+    if truncation not in ("drop", "renormalize"):
+        raise CempackError(f"truncation must be 'drop' or 'renormalize', got {truncation!r}")
     if diameters not in ("representative", "continuous"):
         raise CempackError(f"diameters must be 'representative' or 'continuous', got {diameters!r}")
     n_cls, n_mat = edges.size - 1, len(mix.materials)
@@ -365,6 +378,8 @@ def build_population(
     for m, (mat, f) in enumerate(zip(mix.materials, mix.fractions, strict=True)):
         q = mat.psd.passing_at(edges)
         vol_k = packing_density * V * f * (q[:-1] - q[1:])
+        if truncation == "renormalize" and q[0] - q[-1] > 0:
+            vol_k = vol_k / (q[0] - q[-1])
         removed[m] = (float(q[-1]), float(1.0 - q[0]))  # below d_min, above d_max
         target[m] = vol_k.sum()
         carry = 0.0
@@ -416,6 +431,7 @@ def build_population(
             "classes_per_decade": classes_per_decade,
             "removed_below_d_min": removed[:, 0].tolist(),
             "removed_above_d_max": removed[:, 1].tolist(),
+            "truncation": truncation,
         },
     )
 
