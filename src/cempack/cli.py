@@ -1162,7 +1162,7 @@ def pack_cmd(
     if seed is not None:
         opts["seed"] = seed
     if not json_:
-        _estimate(mix, opts)
+        _estimate(mix, opts, max_memory)
     with _progress_bar("placing", not json_) as cb:
         run = run_pack(mix, **opts, progress=cb, threads=threads, max_memory_gb=max_memory)
     resolved = dict(raw, pack={**spec.model_dump(), **run.options})
@@ -1212,8 +1212,10 @@ def _warn(summary: dict) -> None:
         err_console.print(f"[yellow]warning:[/yellow] {escape(w)}", soft_wrap=True)
 
 
-def _estimate(mix: Any, opts: dict) -> None:
-    """Before a packing: particles per material, memory and a rough time."""
+def _estimate(mix: Any, opts: dict, max_memory: float | None) -> None:
+    """Before a packing: particles per material, memory and a rough time (refused above the
+    memory budget before anything is printed)."""
+    from .limits import check_memory
     from .pipeline import estimate_pack_bytes
     from .population import estimate_counts
 
@@ -1228,7 +1230,9 @@ def _estimate(mix: Any, opts: dict) -> None:
     )
     total = float(n.sum())
     per = ", ".join(f"{m.name} {c:,.0f}" for m, c in zip(mix.materials, n, strict=True))
-    gb = estimate_pack_bytes(total, opts.get("algorithm", "rsa")) / 1e9
+    need = estimate_pack_bytes(total, opts.get("algorithm", "rsa"))
+    check_memory(need, f"packing mix {mix.name!r} (about {total:,.0f} particles)", max_memory)
+    gb = need / 1e9
     rate = 1e5 if opts.get("algorithm", "rsa") == "rsa" else 3e4
     err_console.print(
         f"about {total:,.0f} particles ({escape(per)}), {gb:.2g} GB of memory, roughly "
