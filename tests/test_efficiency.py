@@ -89,3 +89,21 @@ def test_optimize_pc_cli_verifies_by_simulation(run_cli, tmp_path):
     ratio = v["simulated_spacing_um"] / d["candidates"][0]["predicted_spacing_um"]
     assert 0.9 < ratio < 1.1
     assert d["rounds"] and d["rounds"][0]["ratio_to_baseline"] == 1.0
+
+
+def test_strength_predictions_state_their_calibration_and_flag_extrapolation(paper_materials):
+    from cempack.efficiency import calibration_range, extrapolation
+    from cempack.materials import Material
+
+    pc = paper_materials[0]
+    cal = calibration_range(pc)
+    # the paper's pastes: PC fractions 0.20-0.28 (Tables 2-3), strengths of Table 4
+    assert cal["pc_fraction"] == [0.20, 0.28] and cal["cement"] == "CEM I 52.5 R"
+    inside = {"pc_fraction": 0.24, "predicted_spacing_um": sum(cal["spacing_um"]) / 2}
+    assert extrapolation(cal, inside, pc) == []
+    outside = {"pc_fraction": 0.35, "predicted_spacing_um": cal["spacing_um"][0] * 0.8}
+    reasons = extrapolation(cal, outside, pc)
+    assert any("PC fraction 0.350" in r for r in reasons) and any("spacing" in r for r in reasons)
+    other = Material("CEM II/A-LL", pc.density, "cement", pc.psd, beta=0.6)
+    assert any("another cement" in r for r in extrapolation(cal, inside, other))
+    assert "not known" in extrapolation({"data": "given"}, inside, pc)[0]

@@ -1075,6 +1075,24 @@ def optimize_pc_cmd(
             else ""
         )
     )
+    rel = res.get("strength_relation")
+    if rel is not None:
+        cal = rel["calibration"]
+        where = (
+            f"cement {cal['cement']}, PC fraction {cal['pc_fraction'][0]:.2f}-"
+            f"{cal['pc_fraction'][1]:.2f}, spacing {cal['spacing_um'][0]:.1f}-"
+            f"{cal['spacing_um'][1]:.1f} \u00b5m, strength {cal['strength_mpa'][0]:.1f}-"
+            f"{cal['strength_mpa'][1]:.1f} MPa"
+            if "cement" in cal
+            else "range not known"
+        )
+        console.print(f"strength relation calibrated on {escape(cal['data'])}: {escape(where)}")
+        for reason in opt.candidates[0].get("extrapolation", []):
+            err_console.print(
+                f"[yellow]extrapolation:[/yellow] {escape(reason)}; the predicted strength "
+                "is outside what the relation was fitted to",
+                soft_wrap=True,
+            )
     for v in verification:
         c = opt.candidates[v["candidate"]]
         if "simulated_spacing_um" not in v:

@@ -53,6 +53,8 @@ __all__ = [
     "load_optimize_pc",
     "pc_number_per_volume",
     "predicted_spacing",
+    "calibration_range",
+    "extrapolation",
     "strength_relation",
     "optimize_pc",
     "PCOptimum",
@@ -161,6 +163,78 @@ def strength_relation(
     )
 
 
+#: The cement, PC fractions and strengths of the paper's seven pastes (Tables 1-4).
+PAPER_CEMENT = "CEM I 52.5 R"
+
+
+def calibration_range(
+    pc: Material, d_min: float = D_MIN, k: int = K_NEIGHBOURS, ratio: float = 1.0
+) -> dict[str, Any]:
+    """What the strength relation of :func:`strength_relation` was calibrated on: the
+    paper's seven pastes, their cement, PC fractions, strengths and (predicted) spacings.
+
+    Parameters
+    ----------
+    pc : Material
+        The cement whose PSD sets the PC number density.
+    d_min, k, ratio
+        As for :func:`strength_relation`.
+
+    Returns
+    -------
+    dict
+    """
+    from .paper import paper_pastes
+
+    pastes = paper_pastes()
+    c = pc_number_per_volume(pc, d_min)
+    xs = [float(predicted_spacing(p.pd_exp * p.pc_fraction, c, k, ratio)) for p in pastes]
+    return {
+        "data": "the paper's seven pastes (Table 4 strengths at 28 days)",
+        "cement": PAPER_CEMENT,
+        "pc_fraction": [min(p.pc_fraction for p in pastes), max(p.pc_fraction for p in pastes)],
+        "strength_mpa": [min(p.cs_mpa for p in pastes), max(p.cs_mpa for p in pastes)],
+        "spacing_um": [min(xs), max(xs)],
+    }
+
+
+def extrapolation(calibration: dict[str, Any], cand: dict[str, Any], pc: Material) -> list[str]:
+    """Why a strength prediction for ``cand`` is an extrapolation (empty: within the
+    calibration): another cement, a PC fraction or spacing outside the calibrated range, or
+    a relation whose range is not known.
+
+    Parameters
+    ----------
+    calibration : dict
+        :func:`calibration_range`, or ``{"data": ...}`` for a given relation.
+    cand : dict
+        A candidate (``pc_fraction``, ``predicted_spacing_um``).
+    pc : Material
+        The cement of the blend.
+
+    Returns
+    -------
+    list of str
+    """
+    out = []
+    if "pc_fraction" not in calibration:
+        return [f"the relation's calibration range is not known ({calibration['data']})"]
+    if pc.name != calibration["cement"]:
+        out.append(
+            f"another cement ({pc.name!r}) than the calibration's ({calibration['cement']!r})"
+        )
+    lo, hi = calibration["pc_fraction"]
+    if not lo - 1e-9 <= cand["pc_fraction"] <= hi + 1e-9:
+        out.append(
+            f"PC fraction {cand['pc_fraction']:.3f} outside the calibrated {lo:.2f}-{hi:.2f}"
+        )
+    lo, hi = calibration["spacing_um"]
+    x = cand["predicted_spacing_um"]
+    if not lo * (1 - 1e-9) <= x <= hi * (1 + 1e-9):
+        out.append(f"spacing {x:.2f} um outside the calibrated {lo:.2f}-{hi:.2f} um")
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class PCOptimum:
     """Result of :func:`optimize_pc`."""
@@ -223,11 +297,22 @@ def optimize_pc(spec: OptimizePCSpec, mats: list[Material]) -> PCOptimum:
     if spec.target_strength_mpa is not None:
         if spec.strength_intercept is not None:
             a, b = spec.strength_intercept, spec.strength_slope
-            relation = {"intercept": a, "slope": b, "source": "given"}
+            relation = {
+                "intercept": a,
+                "slope": b,
+                "source": "given",
+                "calibration": {"data": "given in the config; its range is not known"},
+            }
         else:
             fit = strength_relation(mats[ipc], spec.d_min, spec.k, spec.ratio_to_baseline)
             a, b = fit.intercept, fit.slope
-            relation = {**fit.to_dict(), "source": "paper's seven pastes, predicted spacing"}
+            relation = {
+                **fit.to_dict(),
+                "source": "paper's seven pastes, predicted spacing",
+                "calibration": calibration_range(
+                    mats[ipc], spec.d_min, spec.k, spec.ratio_to_baseline
+                ),
+            }
         if b >= 0:
             raise CempackError(
                 f"the strength relation's slope is {b:g}; strength must fall as "
@@ -264,6 +349,9 @@ def optimize_pc(spec: OptimizePCSpec, mats: list[Material]) -> PCOptimum:
                 "predicted_strength_mpa": None if strength is None else float(strength[r]),
             }
         )
+    if relation is not None:
+        for cand in cands:
+            cand["extrapolation"] = extrapolation(relation["calibration"], cand, mats[ipc])
     b0 = order[0]
     return PCOptimum(
         names=[m.name for m in mats],
