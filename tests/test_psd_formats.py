@@ -113,3 +113,26 @@ def test_preview_shows_what_was_detected(run_cli):
 def test_every_layout_is_detected_from_its_own_file():
     seen = {detect_format((DATA / c[0]).read_bytes().decode("cp1252"))[0] for c in CASES}
     assert seen == set(FORMATS)
+
+
+def test_retained_and_density_columns_chosen_by_flag(run_cli, tmp_path):
+    # two retained columns: ambiguous until --retained-col names one; passing = 100 - R
+    f = tmp_path / "sieves.csv"
+    f.write_text("Size (um);Retained A (%);Retained B (%)\n1;100;100\n10;50;60\n100;0;0\n")
+    code, _, err = run_cli("psd", f)
+    assert code == 2 and "--retained-col" in " ".join(err.split())
+    psd = read_instrument(f, value_col=2, value_kind="retained")
+    assert psd.passing_at(10.0) == pytest.approx(0.4)
+    code, out, err = run_cli("psd", f, "--retained-col", "Retained A", "--preview", "--json")
+    assert code == 0, err
+    assert json.loads(out)["passing_percent"] == pytest.approx([0.0, 50.0, 100.0])
+
+
+def test_q3_density_per_um_is_integrated(tmp_path):
+    # a constant q3 per um from 10 to 110 um: passing linear in d, half at 60 um
+    f = tmp_path / "lin.csv"
+    rows = "\n".join(f"{10 + 10 * k},1.0" for k in range(11))
+    f.write_text("Size (um),q3 per um\n" + rows + "\n")
+    psd = read_instrument(f)
+    assert psd.meta["value_kind"] == "density_lin"
+    assert psd.passing_at(60.0) == pytest.approx(0.5)

@@ -168,6 +168,15 @@ def psd_cmd(
     share_col: Annotated[
         str | None, typer.Option(help="Per-class volume share column (index or name).")
     ] = None,
+    retained_col: Annotated[
+        str | None, typer.Option(help="Cumulative retained (oversize) column (index or name).")
+    ] = None,
+    density_col: Annotated[
+        str | None,
+        typer.Option(
+            help="q3 density column (index or name), per log of size unless its header says per um."
+        ),
+    ] = None,
     unit: Annotated[str, typer.Option(help="auto, percent or fraction.")] = "auto",
     share_bound: Annotated[
         str, typer.Option(help="upper or lower class bound of a share row.")
@@ -192,7 +201,15 @@ def psd_cmd(
         return int(v) if v is not None and v.isdigit() else v
 
     flags = (size_col, passing_col, share_col, decimal, delimiter, size_unit)
-    if any(f is not None for f in flags) and fmt is None:
+    if retained_col is not None or density_col is not None:
+        from .psd_formats import _kind
+
+        which = retained_col if retained_col is not None else density_col
+        kind = "retained" if retained_col is not None else None
+        if kind is None:
+            kind = "density_lin" if _kind(str(which)) == "density_lin" else "density_log"
+        psd = read_instrument(file, fmt, value_col=col(which), value_kind=kind)
+    elif any(f is not None for f in flags) and fmt is None:
         psd = read_psd(
             file,
             size_col=col(size_col) if size_col is not None else 0,

@@ -254,7 +254,14 @@ def detect_format(text: str) -> tuple[str, list[str]]:
     return "spreadsheet", ["no instrument's column names; a plain table"]
 
 
-def read_instrument(path: str | Path, fmt: str | None = None, name: str = "") -> PSD:
+def read_instrument(
+    path: str | Path,
+    fmt: str | None = None,
+    name: str = "",
+    *,
+    value_col: int | str | None = None,
+    value_kind: str | None = None,
+) -> PSD:
     """Read a laser-diffraction export, detecting its layout (or ``fmt``, a key of
     :data:`FORMATS`).
 
@@ -266,6 +273,10 @@ def read_instrument(path: str | Path, fmt: str | None = None, name: str = "") ->
         The layout; detected if None.
     name : str, optional
         Name of the PSD (default: the sample name in the file, else the file stem).
+    value_col : int or str, optional
+        The column of the curve (index from 0 or header name) when the file has several.
+    value_kind : {'passing', 'retained', 'differential', 'density_log', 'density_lin'}, optional
+        What ``value_col`` holds (default: read from its header).
 
     Returns
     -------
@@ -303,7 +314,7 @@ def read_instrument(path: str | Path, fmt: str | None = None, name: str = "") ->
         if fmt == "mastersizer-wide":
             sizes, passing, meta = _wide(text)
         else:
-            sizes, passing, meta = _vertical(text, fmt)
+            sizes, passing, meta = _vertical(text, fmt, value_col, value_kind)
     except PSDError as exc:
         raise PSDError(f"{p} (read as {fmt}): {exc}") from None
     meta.update(format=fmt, clues=clues, encoding=encoding, source=str(p))
@@ -334,7 +345,12 @@ def _choose(kinds: list[str | None], header: list[str], kind: str, flag: str) ->
     return idx[0] if idx else None
 
 
-def _vertical(text: str, fmt: str) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+KINDS = ("passing", "retained", "differential", "density_log", "density_lin")
+
+
+def _vertical(
+    text: str, fmt: str, value_col: int | str | None = None, value_kind: str | None = None
+) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
     t = _table(text)
     labels = [
         (h + " " + (t.units[i] if i < len(t.units) else "")).strip() for i, h in enumerate(t.header)
@@ -347,21 +363,39 @@ def _vertical(text: str, fmt: str) -> tuple[np.ndarray, np.ndarray, dict[str, An
     a = np.array(t.rows, dtype=float)
     sizes = a[:, size_i] * _size_factor(labels[size_i])
     meta: dict[str, Any] = {"header": t.meta, "decimal": t.decimal, "size_column": labels[size_i]}
-    for kind, flag in (
-        ("passing", "--passing-col"),
-        ("retained", "--retained-col"),
-        ("differential", "--share-col"),
-        ("density_log", "--density-col"),
-        ("density_lin", "--density-col"),
-    ):
-        col = _choose(kinds, labels, kind, flag)
-        if col is not None and col != size_i:
-            break
+    if value_col is not None:
+        if isinstance(value_col, int) or str(value_col).isdigit():
+            col = int(value_col)
+            if not 0 <= col < len(labels):
+                raise PSDError(f"no column {col}; the table has {len(labels)} ({labels})")
+        else:
+            low = [lab.lower() for lab in labels]
+            hits = [i for i, lab in enumerate(low) if lab.startswith(str(value_col).lower())]
+            if not hits:
+                raise PSDError(f"no column named {value_col!r}; the columns are {labels}")
+            col = hits[0]
+        kind = value_kind or kinds[col]
+        if kind not in KINDS:
+            raise PSDError(
+                f"column {labels[col]!r} is not recognisably a curve; say what it holds "
+                "(--retained-col or --density-col, or --passing-col / --share-col)"
+            )
     else:
-        raise PSDError(
-            f"no column of passing, retained, per-class share or q3 density among {labels}; "
-            "name it with --passing-col or --share-col"
-        )
+        for kind, flag in (
+            ("passing", "--passing-col"),
+            ("retained", "--retained-col"),
+            ("differential", "--share-col"),
+            ("density_log", "--density-col"),
+            ("density_lin", "--density-col"),
+        ):
+            col = _choose(kinds, labels, kind, flag)
+            if col is not None and col != size_i:
+                break
+        else:
+            raise PSDError(
+                f"no column of passing, retained, per-class share or q3 density among {labels}; "
+                "name it with --passing-col, --share-col, --retained-col or --density-col"
+            )
     vals = a[:, col]
     ok = np.isfinite(sizes) & np.isfinite(vals)
     sizes, vals = sizes[ok], vals[ok]
