@@ -195,3 +195,27 @@ def test_tabular_commands_write_csv(run_cli, tmp_path, args, key, row):
     assert len(rows) >= 2 and all(len(r) == len(rows[0]) for r in rows)
     if key is not None:
         assert float(rows[row + 1][1]) == pytest.approx(data[key], rel=1e-5)
+
+
+def test_every_command_option_and_argument_has_help():
+    import typer.main
+
+    from cempack.cli import app
+
+    root = typer.main.get_command(app)
+    missing = []
+
+    def walk(cmd, path):
+        for name, sub in getattr(cmd, "commands", {}).items():
+            walk(sub, [*path, name])
+        if not getattr(cmd, "commands", None):
+            if not (cmd.help or "").strip():
+                missing.append(" ".join(path))
+            for p in cmd.params:
+                if p.name == "help":
+                    continue
+                if not (getattr(p, "help", None) or "").strip():
+                    missing.append(f"{' '.join(path)} {p.name}")
+
+    walk(root, ["cempack"])
+    assert missing == []

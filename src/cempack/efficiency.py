@@ -158,7 +158,7 @@ def strength_relation(
     return linear_fit(
         xs,
         [p.cs_mpa for p in pastes],
-        "predicted 100NN PC spacing [um]",
+        "predicted 100NN PC spacing [µm]",
         "compressive strength [MPa]",
     )
 

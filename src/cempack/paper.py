@@ -121,7 +121,7 @@ def strength_regressions(pastes: list[PaperPaste] | None = None) -> dict[str, Li
     cs = [p.cs_mpa for p in pastes]
     return {
         "nn100_um": linear_fit(
-            [p.nn100_um for p in pastes], cs, "100NN PC distance [um]", "compressive strength [MPa]"
+            [p.nn100_um for p in pastes], cs, "100NN PC distance [µm]", "compressive strength [MPa]"
         ),
         "wc": linear_fit([p.wc for p in pastes], cs, "w/c [-]", "compressive strength [MPa]"),
     }
@@ -324,7 +324,7 @@ def run_study(
 
         xs = np.array([r["simulation"]["mean_um"] for r in rows])
         cs = np.array([p.cs_mpa for p in pastes])
-        f = linear_fit(xs, cs, "simulated 100NN PC distance [um]", "compressive strength [MPa]")
+        f = linear_fit(xs, cs, "simulated 100NN PC distance [µm]", "compressive strength [MPa]")
         result["regressions"]["simulated_nn_um"] = dict(f.to_dict(), paper_r2=PAPER_R2["nn100_um"])
         fits["simulated_nn_um"] = f
     write_json(out / "paper.json", result)

@@ -16,12 +16,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from .errors import CempackError
 
 __all__ = [
     "plot_grading",
+    "plot_density",
     "plot_histograms",
     "plot_mean_std",
     "plot_cross_section",
@@ -33,12 +34,74 @@ __all__ = [
 ]
 
 
+def _label_points(ax: Any, x: NDArray, y: NDArray, labels: list[str]) -> None:
+    """Label points so that labels do not collide: each label takes the first of eight
+    offsets around its point whose box (in axes fractions, estimated from the text length)
+    overlaps no label placed before."""
+    x0, x1 = ax.get_xlim()
+    y0, y1 = ax.get_ylim()
+    u = (x - x0) / (x1 - x0 or 1)
+    v = (y - y0) / (y1 - y0 or 1)
+    placed: list[tuple[float, float, float, float]] = []
+    offsets = [(4, 4), (4, -10), (-4, 4), (-4, -10), (4, 12), (-4, 12), (4, -18), (-4, -18)]
+    for i in np.argsort(u):
+        w, h = 0.02 * len(labels[i]), 0.05
+        for dx, dy in offsets:
+            bx = u[i] + dx / 400 - (w if dx < 0 else 0)
+            by = v[i] + dy / 300
+            box = (bx, by, bx + w, by + h)
+            if all(
+                box[2] < b[0] or box[0] > b[2] or box[3] < b[1] or box[1] > b[3] for b in placed
+            ):
+                break
+        placed.append(box)
+        ax.annotate(
+            labels[i],
+            (x[i], y[i]),
+            fontsize=7,
+            xytext=(dx, dy),
+            textcoords="offset points",
+            ha="right" if dx < 0 else "left",
+        )
+
+
 def _axes(ax: Any, size: tuple[float, float] = (6, 4)) -> Any:
     """``ax``, or the axes of a new figure of ``size`` inches."""
     import matplotlib.pyplot as plt
 
     if ax is None:
         _, ax = plt.subplots(figsize=size)
+    return ax
+
+
+def plot_density(
+    psds: Sequence[Any], ax: Any = None, *, labels: Sequence[str] | None = None
+) -> Any:
+    """q3 densities per log of size, :math:`dQ_3 / d\\log_{10} d` (%), of PSDs, from their
+    cumulative curves (differences between tabulated sizes).
+
+    Parameters
+    ----------
+    psds : sequence of PSD
+        Curves to draw.
+    ax : matplotlib Axes, optional
+        Where to draw; a new figure if None.
+    labels : sequence of str, optional
+        Legend labels (default: the PSD names).
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    ax = _axes(ax, (7, 4.5))
+    for k, p in enumerate(psds):
+        q = np.diff(100 * p.passing) / np.diff(np.log10(p.sizes))
+        mid = np.sqrt(p.sizes[:-1] * p.sizes[1:])
+        ax.semilogx(mid, q, label=labels[k] if labels else p.name)
+    ax.set_xlabel("particle size [\u00b5m]")
+    ax.set_ylabel("q3 density dQ3/dlog d [%]")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
     return ax
 
 
@@ -65,9 +128,9 @@ def plot_histograms(results: list[Any], labels: list[str], ax: Any = None) -> An
         hh = h[i0:i1].reshape(-1, f).sum(axis=1) if i1 <= h.size else h[i0:i1]
         ee = e[i0 : i1 + 1 : f] if i1 <= h.size else e[i0 : i1 + 1]
         dens = hh / max(h.sum(), 1) / np.diff(ee)
-        ax.plot(0.5 * (ee[:-1] + ee[1:]), dens, label=f"{lab} (mean {res.mean:.2f} um)")
-    ax.set_xlabel(f"distance to the k = {results[0].k} nearest PC neighbours [um]")
-    ax.set_ylabel("probability density [1/um]")
+        ax.plot(0.5 * (ee[:-1] + ee[1:]), dens, label=f"{lab} (mean {res.mean:.2f} \u00b5m)")
+    ax.set_xlabel(f"distance to the k = {results[0].k} nearest PC neighbours [\u00b5m]")
+    ax.set_ylabel("probability density [1/\u00b5m]")
     ax.legend(fontsize=7)
     return ax
 
@@ -97,11 +160,18 @@ def plot_mean_std(
     """
     ax = _axes(ax, (7, 4))
     xs = np.arange(len(names))
-    ax.bar(xs, means, yerr=stds, capsize=3, color="0.7", label="simulated mean +- std")
+    m, sd = np.asarray(means, float), np.asarray(stds, float)
+    ax.errorbar(xs, m, yerr=sd, fmt="o", color="0.3", capsize=4, label="simulated mean +- std")
+    lo, hi = float(np.min(m - sd)), float(np.max(m + sd))
     if reference is not None:
-        ax.plot(xs, reference, "r_", ms=20, mew=2, label=reference_label)
+        ref = np.asarray(reference, float)
+        ax.plot(xs, ref, "r_", ms=20, mew=2, label=reference_label)
+        lo, hi = min(lo, float(ref.min())), max(hi, float(ref.max()))
+    pad = 0.08 * (hi - lo or 1.0)
+    ax.set_ylim(lo - pad, hi + pad)  # the range of the data, not from zero: differences show
     ax.set_xticks(xs, names, rotation=30, ha="right", fontsize=8)
-    ax.set_ylabel("100-NN PC distance [um]")
+    ax.grid(True, axis="y", alpha=0.3)
+    ax.set_ylabel("100-NN PC distance [\u00b5m]")
     ax.legend(fontsize=8)
     return ax
 
@@ -161,8 +231,8 @@ def plot_cross_section(
     ax.set_xlim(0, box_edge)
     ax.set_ylim(0, box_edge)
     ax.set_aspect("equal")
-    ax.set_xlabel("x [um]")
-    ax.set_ylabel("y [um]")
+    ax.set_xlabel("x [\u00b5m]")
+    ax.set_ylabel("y [\u00b5m]")
     ax.set_title(f"cross-section at z = {z:g} um")
     ax.legend(fontsize=7, loc="upper right")
     return ax
@@ -185,7 +255,7 @@ def plot_grading(
     ax : matplotlib Axes, optional
         Axes to draw into; a new figure is made when omitted.
     d_min : float, optional
-        Marks the lower cut of the packing simulation (paper: 6 um) with a vertical line.
+        Marks the lower cut of the packing simulation (paper: 6 \u00b5m) with a vertical line.
     labels : sequence of str, optional
         Legend labels (default: the PSD names).
     styles : sequence of dict, optional
@@ -203,14 +273,14 @@ def plot_grading(
     if d_min is not None:
         ax.axvline(d_min, color="0.3", ls=":", lw=1)
         ax.annotate(
-            f"d_min = {d_min:g} um",
+            f"d_min = {d_min:g} \u00b5m",
             (d_min, 50),
             rotation=90,
             va="center",
             ha="right",
             fontsize=8,
         )
-    ax.set_xlabel("particle size [um]")
+    ax.set_xlabel("particle size [\u00b5m]")
     ax.set_ylabel("cumulative passing by volume [%]")
     ax.set_ylim(0, 100)
     ax.grid(True, which="both", alpha=0.3)
@@ -241,8 +311,7 @@ def plot_fit(fit: Any, x: ArrayLike, y: ArrayLike, ax: Any = None, labels: Any =
     ax = _axes(ax, (5, 3.8))
     ax.plot(x, y, "o")
     if labels is not None:
-        for xi, yi, lab in zip(x, y, labels, strict=True):
-            ax.annotate(str(lab), (xi, yi), fontsize=7, xytext=(3, 3), textcoords="offset points")
+        _label_points(ax, np.asarray(x, float), np.asarray(y, float), [str(v) for v in labels])
     xs = np.linspace(x.min(), x.max(), 50)
     ax.plot(
         xs,
@@ -346,17 +415,45 @@ def plot_grid(grid: Any, ax: Any = None, free: Sequence[int] | None = None) -> A
     x = f[:, 1] + 0.5 * f[:, 2]
     y = f[:, 2] * math.sqrt(3) / 2
     tc = ax.tricontourf(x, y, grid.phi, levels=20, cmap="viridis")
-    plt.colorbar(tc, ax=ax, label=f"CPM packing density (K = {grid.K:g})")
+    plt.colorbar(tc, ax=ax, label=f"CPM packing density (K = {grid.K:g})", pad=0.12, shrink=0.8)
     best = int(np.argmax(grid.phi))
     ax.plot(x[best], y[best], "r*", ms=12, label=f"max {grid.phi[best]:.4f}")
     ax.plot([0, 1, 0.5, 0], [0, 0, math.sqrt(3) / 2, 0], "k-", lw=1)
-    for (px, py), k, ha in zip(
+    h = math.sqrt(3) / 2
+    for t in (0.2, 0.4, 0.6, 0.8):  # ticks: share of each free material (of the free part)
+        ax.plot([t, t - 0.015], [0, -0.026], "k-", lw=0.8)
+        ax.annotate(f"{t:.1f}", (t, -0.03), ha="center", va="top", fontsize=6)
+        px, py = 1 - 0.5 * t, h * t
+        ax.plot([px, px + 0.022], [py, py + 0.0], "k-", lw=0.8)
+        ax.annotate(f"{t:.1f}", (px + 0.025, py), ha="left", va="center", fontsize=6)
+        px, py = 0.5 * (1 - t), h * (1 - t)
+        ax.plot([px, px - 0.022], [py, py], "k-", lw=0.8)
+        ax.annotate(f"{1 - t:.1f}", (px - 0.025, py), ha="right", va="center", fontsize=6)
+    others = [k for k in range(len(grid.names)) if k not in var]
+    fixed = ", ".join(f"{grid.names[k]} {float(np.mean(grid.fractions[:, k])):.2f}" for k in others)
+    share = float(np.mean(grid.fractions[:, var].sum(axis=1)))
+    ax.set_title(
+        (f"fixed: {fixed}; " if fixed else "")
+        + f"the three free materials share {share:.2f} of the solids",
+        fontsize=8,
+        pad=22,
+    )
+    for (px, py), k, off in zip(
         [(0, 0), (1, 0), (0.5, math.sqrt(3) / 2)],
         var,
-        ["right", "left", "center"],
+        [(0, -22), (0, -22), (0, 8)],
         strict=True,
     ):
-        ax.annotate(grid.names[k], (px, py), ha=ha, va="top" if py == 0 else "bottom", fontsize=8)
+        ax.annotate(
+            grid.names[k],
+            (px, py),
+            xytext=off,
+            textcoords="offset points",
+            ha="center",
+            va="top" if py == 0 else "bottom",
+            fontsize=8,
+            fontweight="bold",
+        )
     ax.set_aspect("equal")
     ax.axis("off")
     ax.legend(loc="upper right", fontsize=8)

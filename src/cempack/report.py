@@ -14,17 +14,20 @@ def write_paper_figures(result, mats, pastes, fits, hist, out: Path, d_min: floa
     paper's 6 (mean +- std per mix) and 7 (strength against simulated spacing)."""
     import matplotlib.pyplot as plt
 
-    from .plots import plot_grading, plot_histograms, plot_mean_std, save_figure
+    from .plots import plot_density, plot_grading, plot_histograms, plot_mean_std, save_figure
     from .psd import blend
 
     files = {}
-    ax = plot_grading([m.psd for m in mats], d_min=d_min)
+    fig, (ax, ax_q) = plt.subplots(1, 2, figsize=(12, 4.5))
+    plot_grading([m.psd for m in mats], ax=ax, d_min=d_min)
     mix28 = result["pastes"][0]["cpm"]["densest_filler_blend"]
     bl = blend([m.psd for m in mats], [mix28[m.name] for m in mats], name="densest PC28 blend")
     ax.semilogx(bl.sizes, 100 * bl.passing, "k--", lw=2, label=bl.name)
     ax.legend(fontsize=8)
-    ax.set_title("Grading curves of the example materials (illustrative)")
-    save_figure(ax, out / "grading_curves.png")
+    ax.set_title("Grading curves of the example materials (illustrative)", fontsize=9)
+    plot_density([m.psd for m in mats] + [bl], ax=ax_q)
+    ax_q.set_title("q3 densities of the same curves", fontsize=9)
+    save_figure(fig, out / "grading_curves.png")
     files["grading"] = "grading_curves.png"
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
