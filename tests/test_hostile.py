@@ -353,6 +353,7 @@ def test_an_edited_config_is_not_taken_as_done(tmp_path):
     spec, base = load_sweep(_sweep_file(tmp_path, cfg, seeds=(0,)))
     first = run_sweep(spec, base, tmp_path / "o", scheduler="serial")
     assert first.n_ok == 1
+    assert (tmp_path / "o" / "results.csv").read_text().count("\n") == 2  # header + 1 row
     assert run_sweep(spec, base, tmp_path / "o", scheduler="serial").n_skipped == 1
     small_config(tmp_path, packing_density=0.3)  # same path, new content
     spec, base = load_sweep(_sweep_file(tmp_path, cfg, seeds=(0,)))

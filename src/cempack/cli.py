@@ -921,9 +921,13 @@ def run_cmd(
     json_: JsonOpt = False,
 ) -> None:
     """Population, packing, labels, PC spacing, summary and figures in one go."""
-    from .pipeline import run
+    from .io import load_run_config
+    from .pipeline import pack_options, run
 
     check_output_dir(out)
+    if not json_:
+        spec, mix, _ = load_run_config(config)
+        _estimate(mix, pack_options(spec.pack), max_memory)
     _use_agg()
     with _progress_bar("placing", not json_) as cb:
         res = run(
@@ -1011,9 +1015,14 @@ def sweep_cmd(
     workers: Annotated[
         int | None, typer.Option(min=1, help="LocalCluster worker processes (default: all cores).")
     ] = None,
+    csv_: Annotated[
+        Path | None,
+        typer.Option("--csv", help="Also copy the results table (results.csv) to this file."),
+    ] = None,
     json_: JsonOpt = False,
 ) -> None:
-    """Many packings on a Dask cluster: one task per packing, results.parquet, resumable."""
+    """Many packings on a Dask cluster: one task per packing, results.parquet and
+    results.csv, resumable."""
     from .sweep import load_sweep, run_sweep
 
     spec, base = load_sweep(sweep_file)
@@ -1028,6 +1037,11 @@ def sweep_cmd(
             res = run_sweep(spec, base, out, scheduler=scheduler, n_workers=workers, progress=cb)
     finally:
         signal.signal(signal.SIGTERM, old_term)
+    if csv_ is not None:
+        from .io import write_text
+
+        check_output_dir(csv_.parent)
+        write_text(csv_, (Path(res.results).parent / "results.csv").read_text(encoding="utf-8"))
     if json_:
         _emit_json(res.to_dict())
     else:
