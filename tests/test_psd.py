@@ -246,3 +246,20 @@ def test_example_instrument_export_parses(tmp_path):
     assert 5 < by_cum.d50 < 12
     with pytest.raises(PSDError, match="no such file"):
         read_psd(tmp_path / "missing.csv")
+
+
+def test_q3_density_plot_integrates_to_100_percent():
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)  # the test process only; the library sets none
+    import matplotlib.pyplot as plt
+
+    from cempack.plots import plot_density
+    from cempack.psd import from_rrsb
+
+    psd = from_rrsb(10.0, 1.0, 1.0, 100.0)
+    ax = plot_density([psd])
+    q = ax.lines[0].get_ydata()
+    # 80 sizes evenly spaced in log10 d from 1 to 100: the sum of q x dlog telescopes to 100 %
+    assert float(np.sum(q) * 2.0 / 79) == pytest.approx(100.0)
+    plt.close(ax.figure)

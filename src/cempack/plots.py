@@ -78,7 +78,7 @@ def plot_density(
     psds: Sequence[Any], ax: Any = None, *, labels: Sequence[str] | None = None
 ) -> Any:
     """q3 densities per log of size, :math:`dQ_3 / d\\log_{10} d` (%), of PSDs, from their
-    cumulative curves (differences between tabulated sizes).
+    cumulative curves (differences on 80 sizes evenly spaced in log d).
 
     Parameters
     ----------
@@ -95,8 +95,11 @@ def plot_density(
     """
     ax = _axes(ax, (7, 4.5))
     for k, p in enumerate(psds):
-        q = np.diff(100 * p.passing) / np.diff(np.log10(p.sizes))
-        mid = np.sqrt(p.sizes[:-1] * p.sizes[1:])
+        # on an even log grid: a blend's tabulated sizes are the union of its materials',
+        # unevenly spaced, and differences between them would zigzag
+        x = np.geomspace(p.sizes[0], p.sizes[-1], 80)
+        q = np.diff(100 * p.passing_at(x)) / np.diff(np.log10(x))
+        mid = np.sqrt(x[:-1] * x[1:])
         ax.semilogx(mid, q, label=labels[k] if labels else p.name)
     ax.set_xlabel("particle size [\u00b5m]")
     ax.set_ylabel("q3 density dQ3/dlog d [%]")
