@@ -224,3 +224,20 @@ def test_a_config_error_quotes_the_fields_description(tmp_path):
     cfg.write_text('[pack]\npacking_density = 1.5\nmix = "m.toml"\n')
     with pytest.raises(ConfigError, match=r"pack\.packing_density' \(solid volume fraction"):
         load_pack_config(cfg)
+
+
+def test_the_command_line_starts_without_the_numerical_stack():
+    # `cempack --help` and `--version` must not pay for numba, scipy or numpy (issue 16: start
+    # in 0.3 s); checked in a fresh interpreter
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, cempack.cli; "
+        "print(','.join(m for m in ('numba', 'scipy', 'numpy', 'matplotlib') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""
+    import cempack
+
+    assert callable(cempack.pack_spheres) and "knn_spacing" in dir(cempack)  # lazily loaded

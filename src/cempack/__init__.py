@@ -20,11 +20,35 @@ from __future__ import annotations
 
 from ._version import __version__
 from .errors import CempackError, ConfigError, JammingError, PSDError
-from .materials import Material, Mix
-from .packing import pack_spheres, verify_packing
-from .pipeline import Result, run
-from .psd import PSD, read_psd
-from .spacing import knn_spacing
+
+# the rest of the public API is imported on first use (PEP 562), so that `import cempack`
+# and the command line start without loading numba, scipy and the kernels
+_LAZY = {
+    "Material": ".materials",
+    "Mix": ".materials",
+    "pack_spheres": ".packing",
+    "verify_packing": ".packing",
+    "Result": ".pipeline",
+    "run": ".pipeline",
+    "PSD": ".psd",
+    "read_psd": ".psd",
+    "knn_spacing": ".spacing",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'cempack' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "pack_spheres",

@@ -18,9 +18,9 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from ._defaults import K_NEIGHBOURS
 from .errors import CempackError
 from .limits import check_output_dir
-from .spacing.statistics import K_NEIGHBOURS
 
 app = typer.Typer(
     name="cempack",

@@ -47,6 +47,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import gammaln
 
+from .._defaults import K_NEIGHBOURS  # neighbours per PC particle (paper, section 7)
 from ..errors import CempackError
 from .neighbours import NeighbourQuery
 
@@ -61,8 +62,6 @@ __all__ = [
     "K_NEIGHBOURS",
 ]
 
-#: Neighbours per PC particle in the paper (section 7).
-K_NEIGHBOURS = 100
 #: Histogram bins from 0 to the box diagonal (about 0.09 um wide in a 1000 um box).
 N_BINS = 20_000
 

@@ -1,0 +1,5 @@
+"""Defaults the command line needs before it imports the library (no imports of its own, so
+that `cempack --help` starts without numpy, scipy or numba)."""
+
+#: PC neighbours per PC particle of the spacing statistics (the paper's 100).
+K_NEIGHBOURS = 100
