@@ -445,3 +445,11 @@ def test_library_import_changes_no_environment():
     import cempack.sweep  # noqa: F401
 
     assert os.environ == env
+
+
+@pytest.mark.parametrize("args", [["--seed", "-1"], ["--nope"], []])
+def test_usage_errors_under_json_are_json_too(run_cli, tmp_path, args):
+    cfg = [] if args == [] else [str(small_config(tmp_path))]
+    code, out, _ = run_cli("pack", *cfg, *args, "--json")
+    assert code == 2
+    assert json.loads(out)["error"]

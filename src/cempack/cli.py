@@ -1313,8 +1313,20 @@ class _null:
 
 def main() -> None:
     """Entry point: run the app, turning cempack errors into one line and exit code 2."""
+    # the usage error class of the click typer runs on (typer may vendor its own click)
+    usage_error = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError")
     try:
-        app()
+        if "--json" in sys.argv[1:]:  # usage errors too as JSON on stdout
+            try:
+                rv = app(standalone_mode=False)
+            except usage_error as exc:
+                _fail(exc.format_message())
+            except typer.Abort:
+                raise KeyboardInterrupt from None
+            if isinstance(rv, int) and rv:
+                sys.exit(rv)
+        else:
+            app()
     except CempackError as exc:
         _fail(str(exc))
     except FileNotFoundError as exc:
