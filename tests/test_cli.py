@@ -160,6 +160,9 @@ def test_paper_study_writes_report(run_cli, tmp_path):
     assert "simulated_nn_um" in saved["regressions"]
     report = (tmp_path / "report.md").read_text()
     assert "Packing simulation" in report and "Discussion" in report
+    t = saved["timings_s"]  # per stage; the stages add up to no more than the total
+    assert t["placement"] > 0 and t["spacing"] > 0 and "Where the time went" in report
+    assert sum(v for k, v in t.items() if k != "total") <= t["total"] * 1.001
 
 
 def test_version_and_compaction_index_by_process(run_cli):

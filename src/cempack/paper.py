@@ -209,6 +209,8 @@ def run_study(
     Writes ``paper.json``, ``report.md`` and figures into ``out_dir``; returns paper.json's
     content. ``progress(text)`` is called as each paste starts.
     """
+    import time
+
     import numpy as np
 
     from ._version import __version__
@@ -217,6 +219,9 @@ def run_study(
     from .paste import cement_spacing_factor_paper
     from .pipeline import pc_spacing, run_pack, versions
 
+    t_start = time.perf_counter()
+    stages = {"design_and_cpm": 0.0, "population": 0.0, "placement": 0.0, "labels": 0.0}
+    stages.update(spacing=0.0, figures_and_report=0.0)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     pastes = paper_pastes()
@@ -224,8 +229,10 @@ def run_study(
     rows = []
     hist = {}
     for p in pastes:
+        t0 = time.perf_counter()
         design = reproduce_paste(p)
         best = maximize_packing(mats, K, fixed={0: p.pc_fraction})
+        stages["design_and_cpm"] += time.perf_counter() - t0
         row = {
             "mix": p.mix,
             "series": p.series,
@@ -259,6 +266,8 @@ def run_study(
                     progress(f"{p.mix}, seed {s}")
                 opts = paper_pack_options(p, seed=s, box_edge=box_edge, d_min=d_min)
                 packed = run_pack(mix, **opts)
+                for key in ("population", "placement", "labels"):
+                    stages[key] += packed.timings[key]
                 pk = packed.packing
                 entry = {
                     "seed": s,
@@ -274,9 +283,11 @@ def run_study(
                     "seconds": packed.timings["total"],
                 }
                 if not pk.jammed:  # never report spacing from an incomplete packing
+                    t0 = time.perf_counter()
                     sp = pc_spacing(
                         pk.positions, pk.radii, packed.is_pc, pk.box_edge, pk.boundary, k
                     )
+                    stages["spacing"] += time.perf_counter() - t0
                     entry["spacing"] = sp.to_dict()
                     if s == 0:
                         hist[p.mix] = sp
@@ -327,11 +338,16 @@ def run_study(
         f = linear_fit(xs, cs, "simulated 100NN PC distance [µm]", "compressive strength [MPa]")
         result["regressions"]["simulated_nn_um"] = dict(f.to_dict(), paper_r2=PAPER_R2["nn100_um"])
         fits["simulated_nn_um"] = f
-    write_json(out / "paper.json", result)
     from .report import write_paper_figures, write_paper_report
 
+    write_json(out / "paper.json", result)  # the numbers first, whatever the figures do
+    t0 = time.perf_counter()
     figs = write_paper_figures(result, mats, pastes, fits, hist, out, d_min)
+    stages["figures_and_report"] = time.perf_counter() - t0
+    stages["total"] = time.perf_counter() - t_start
+    result["timings_s"] = stages  # per stage, summed over the pastes ("Where the time went")
     write_text(out / "report.md", write_paper_report(result, figs))
+    write_json(out / "paper.json", result)
     return result
 
 

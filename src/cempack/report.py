@@ -187,6 +187,17 @@ def write_paper_report(r: dict, figs: dict) -> str:
                 "`box_edge` several times `d_max` samples them better.",
                 "",
             ]
+    if "timings_s" in r:
+        t = r["timings_s"]
+        lines += [
+            "## Where the time went",
+            "",
+            "| stage | seconds |",
+            "|---|---|",
+            *[f"| {k.replace('_', ' ')} | {v:.1f} |" for k, v in t.items() if k != "total"],
+            f"| **total** (with start-up of the study) | **{t['total']:.1f}** |",
+            "",
+        ]
     lines += [
         "## Strength regressions",
         "",
