@@ -453,3 +453,45 @@ def test_usage_errors_under_json_are_json_too(run_cli, tmp_path, args):
     code, out, _ = run_cli("pack", *cfg, *args, "--json")
     assert code == 2
     assert json.loads(out)["error"]
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["optimize", str(EXAMPLES / "optimize" / "fillers_at_pc28.toml"), "--save-mix", "{d}"],
+        [
+            "batch",
+            str(EXAMPLES / "mixes" / "pc28_five_materials.toml"),
+            "--wc",
+            "0.4",
+            "--xlsx",
+            "{d}",
+        ],
+        ["cpm", str(EXAMPLES / "mixes" / "pc28_five_materials.toml"), "--csv", "{d}"],
+    ],
+)
+def test_an_output_file_that_is_a_folder_is_one_sentence(run_cli, tmp_path, args):
+    msg = one_sentence(*run_cli(*[a.format(d=tmp_path) for a in args])[::2])
+    assert "is a folder" in msg
+
+
+def test_material_new_names_the_option_that_is_wrong(run_cli, tmp_path, monkeypatch):
+    monkeypatch.setenv("CEMPACK_MATERIALS", str(tmp_path))
+    f = Path(__file__).parent / "data" / "instruments" / "horiba_la960.txt"
+    msg = one_sentence(
+        *run_cli(
+            "material",
+            "new",
+            f,
+            "--name",
+            "x",
+            "--role",
+            "cement",
+            "--density",
+            "31",
+            "--beta",
+            "0.6",
+        )[::2]
+    )
+    assert "--density" in msg and "31" in msg
+    assert list(tmp_path.iterdir()) == []  # nothing written

@@ -1,10 +1,12 @@
-"""The temporary name every output is written to before it is renamed into place (no
-imports of cempack, so that any module can use it)."""
+"""The temporary name every output is written to before it is renamed into place (it imports
+nothing of cempack but its errors, so that any module can use it)."""
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
+
+from .errors import CempackError
 
 
 def atomic_path(path: str | Path) -> Path:
@@ -21,4 +23,6 @@ def atomic_path(path: str | Path) -> Path:
     Path
     """
     p = Path(path)
+    if p.is_dir():
+        raise CempackError(f"{str(p)!r} is a folder; give the name of a file to write")
     return p.with_name(f".{p.name}.{os.getpid()}.tmp{p.suffix}")

@@ -366,17 +366,33 @@ def material_new_cmd(
     head = psd.meta.get("header", {})
     where = ", ".join(f"{k}: {v}" for k, v in list(head.items())[:3])
     note = f"PSD from {psd_file.name} ({psd.meta['format']}{'; ' + where if where else ''})"
-    doc = material_document(
-        psd,
-        name=name,
-        role=role,
-        density=density,
-        beta=beta,
-        packing_density=packing_density,
-        K=k,
-        k_value=k_value,
-        note=note,
-    )
+    flags = {
+        "material.density": "--density",
+        "material.role": "--role",
+        "material.name": "--name",
+        "material.k_value": "--k-value",
+        "material.packing.beta": "--beta",
+        "material.packing.measured": "--packing-density",
+        "material.packing.K": "--K",
+        "material.packing": "--beta / --packing-density",
+    }
+    try:
+        doc = material_document(
+            psd,
+            name=name,
+            role=role,
+            density=density,
+            beta=beta,
+            packing_density=packing_density,
+            K=k,
+            k_value=k_value,
+            note=note,
+        )
+    except CempackError as exc:  # name the option, not the file key
+        msg = str(exc).replace("the new material: ", "")
+        for key, flag in sorted(flags.items(), key=lambda kv: -len(kv[0])):
+            msg = msg.replace(f"field '{key}'", flag)
+        raise CempackError(msg) from None
     if out is None:
         stem = re.sub(r"[^A-Za-z0-9]+", "_", name).strip("_").lower() or "material"
         out = user_materials_dir() / f"{stem}.toml"
