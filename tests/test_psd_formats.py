@@ -136,3 +136,18 @@ def test_q3_density_per_um_is_integrated(tmp_path):
     psd = read_instrument(f)
     assert psd.meta["value_kind"] == "density_lin"
     assert psd.passing_at(60.0) == pytest.approx(0.5)
+
+
+def test_a_material_file_reads_an_export_by_format(tmp_path):
+    import shutil
+
+    from cempack.io import load_material
+
+    shutil.copy(DATA / "horiba_la960.txt", tmp_path / "lot7.txt")
+    (tmp_path / "cem.toml").write_text(
+        '[material]\nname = "CEM lot 7"\ndensity = 3.15\nrole = "cement"\n'
+        "[material.packing]\nbeta = 0.6\n"
+        '[material.psd]\nfile = "lot7.txt"\nformat = "auto"\n'
+    )
+    m = load_material(tmp_path / "cem.toml")
+    assert m.psd.d50 == pytest.approx(8 * 2**0.5) and m.psd.meta["format"] == "horiba"
