@@ -11,9 +11,13 @@ vary; the tasks are their cartesian product (or an explicit list)::
     write_particles = false
 
 Each task packs one mix (population, placement, labels) and computes its PC spacing. The
-client writes each finished task to ``DIR/tasks/<task id>.json`` as it arrives, so an
-interrupted sweep (Ctrl-C, a killed worker) loses no finished result, and running the same
-sweep again skips the tasks already done. ``DIR/results.parquet`` has one row per task:
+client writes each finished task to ``DIR/tasks/<task id>.json`` as it arrives (to a
+temporary name, then renamed), so an interrupted sweep (Ctrl-C, a killed worker or client)
+loses no finished result, and running the same sweep again skips the tasks already done. A
+task id is the hash of what the task computes (:func:`task_key`: resolved options, material
+and PSD data, k, version), so an edited config or material file is run again; a task file
+that cannot be read counts as not done. ``DIR/results.parquet`` (and ``results.csv``) has one
+row per task:
 inputs, realised N and solid fraction, spacing statistics, timings and status; a failing
 task is recorded with its error and does not stop the others.
 
