@@ -270,7 +270,7 @@ def psd_cmd(
         ]
     )
     if d_min is not None:
-        rows.append([f"volume below d_min = {d_min:g} um", res["truncation"]["removed_below"]])
+        rows.append([f"volume below d_min = {d_min:g} \u00b5m", res["truncation"]["removed_below"]])
     _table(f"PSD {file.name}", ["quantity", "value"], rows, csv=csv_, show=not json_)
     if json_:
         _emit_json(res)
@@ -965,14 +965,14 @@ def run_cmd(
         f"{res.summary['realised_solid_fraction']:.4f}; {sp.n:,} PC particles"
     )
     console.print(
-        f"{sp.k}-NN PC distance: mean {sp.mean:.3f} um, std {sp.std:.3f} um "
+        f"{sp.k}-NN PC distance: mean {sp.mean:.3f} \u00b5m, std {sp.std:.3f} \u00b5m "
         f"(spread of per-particle means {sp.spread:.3f}); Poisson baseline "
-        f"{sp.baseline:.3f} um (ratio {sp.ratio_to_baseline:.3f})"
+        f"{sp.baseline:.3f} \u00b5m (ratio {sp.ratio_to_baseline:.3f})"
     )
     if sp.guarded is not None:
         console.print(
             f"guard zone: {sp.n_guarded:,} particles kept, mean "
-            f"{sp.guarded['mean_um']:.3f} um, std {sp.guarded['std_um']:.3f} um"
+            f"{sp.guarded['mean_um']:.3f} \u00b5m, std {sp.guarded['std_um']:.3f} \u00b5m"
         )
     _warn(res.summary)
     console.print(f"wrote {out}")
@@ -1115,7 +1115,7 @@ def optimize_pc_cmd(
     console.print(f"least PC: [bold]{opt.pc_fraction:.2f}[/bold] ({blend_txt})")
     console.print(
         f"packing density {opt.packing_density:.4f}; predicted {spec.k}-NN PC "
-        f"spacing {opt.predicted_spacing_um:.2f} um"
+        f"spacing {opt.predicted_spacing_um:.2f} \u00b5m"
         + (
             f"; predicted strength {opt.predicted_strength_mpa:.1f} MPa"
             if opt.predicted_strength_mpa is not None
@@ -1147,7 +1147,7 @@ def optimize_pc_cmd(
             continue
         txt = (
             f"candidate {v['candidate']} (PC {c['pc_fraction']:.2f}): simulated spacing "
-            f"{v['simulated_spacing_um']:.2f} um over {v['seeds_ok']} seeds (predicted "
+            f"{v['simulated_spacing_um']:.2f} \u00b5m over {v['seeds_ok']} seeds (predicted "
             f"{c['predicted_spacing_um']:.2f})"
         )
         if "strength_from_simulated_spacing_mpa" in v:
