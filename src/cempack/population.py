@@ -266,6 +266,24 @@ def _container(
     return L, edges, d_hi
 
 
+def _class_volumes(
+    mix: Mix, packing_density: float, L: float, edges: NDArray, truncation: str
+) -> tuple[NDArray, NDArray]:
+    """Solid volume (um3) per size class (rows, coarse to fine) and material (columns) of a
+    population in a box of edge ``L``, and each material's passing at the class edges."""
+    if truncation not in ("drop", "renormalize"):
+        raise CempackError(f"truncation must be 'drop' or 'renormalize', got {truncation!r}")
+    vol = np.zeros((edges.size - 1, len(mix.materials)))
+    qs = np.zeros((len(mix.materials), edges.size))
+    for m, (mat, f) in enumerate(zip(mix.materials, mix.fractions, strict=True)):
+        q = mat.psd.passing_at(edges)
+        vol_k = packing_density * L**3 * f * (q[:-1] - q[1:])
+        if truncation == "renormalize" and q[0] - q[-1] > 0:
+            vol_k = vol_k / (q[0] - q[-1])
+        vol[:, m], qs[m] = vol_k, q
+    return vol, qs
+
+
 def estimate_counts(
     mix: Mix,
     packing_density: float,
@@ -306,14 +324,10 @@ def estimate_counts(
     >>> bool(abs(n.sum() - build_population(Mix([m], [1.0]), 0.6, box_edge=200.0).n) < 50)
     True
     """
-    L, edges, d_hi = _container(mix, packing_density, box_edge, d_min, d_max, classes_per_decade)
+    L, edges, _ = _container(mix, packing_density, box_edge, d_min, d_max, classes_per_decade)
+    vol, _ = _class_volumes(mix, packing_density, L, edges, truncation)
     v1 = np.pi / 6 * np.sqrt(edges[:-1] * edges[1:]) ** 3
-    out = np.zeros(len(mix.materials))
-    for m, (mat, f) in enumerate(zip(mix.materials, mix.fractions, strict=True)):
-        q = mat.psd.passing_at(edges)
-        scale = 1.0 / (q[0] - q[-1]) if truncation == "renormalize" and q[0] > q[-1] else 1.0
-        out[m] = float(np.sum(packing_density * L**3 * f * (q[:-1] - q[1:]) / v1)) * scale
-    return out
+    return np.sum(vol / v1[:, None], axis=0)
 
 
 def build_population(
@@ -362,12 +376,10 @@ def build_population(
     Population
     """
     L, edges, d_hi = _container(mix, packing_density, box_edge, d_min, d_max, classes_per_decade)
-    if truncation not in ("drop", "renormalize"):
-        raise CempackError(f"truncation must be 'drop' or 'renormalize', got {truncation!r}")
     if diameters not in ("representative", "continuous"):
         raise CempackError(f"diameters must be 'representative' or 'continuous', got {diameters!r}")
     n_cls, n_mat = edges.size - 1, len(mix.materials)
-    V = L**3
+    vol, qs = _class_volumes(mix, packing_density, L, edges, truncation)
     counts = np.zeros((n_cls, n_mat), dtype=np.int64)
     target = np.zeros(n_mat)
     realised = np.zeros(n_mat)
@@ -375,11 +387,8 @@ def build_population(
     rng = np.random.default_rng(seed)
     radii_parts, cls_parts, mat_parts = [], [], []
     class_d = np.sqrt(edges[:-1] * edges[1:])
-    for m, (mat, f) in enumerate(zip(mix.materials, mix.fractions, strict=True)):
-        q = mat.psd.passing_at(edges)
-        vol_k = packing_density * V * f * (q[:-1] - q[1:])
-        if truncation == "renormalize" and q[0] - q[-1] > 0:
-            vol_k = vol_k / (q[0] - q[-1])
+    for m, mat in enumerate(mix.materials):
+        q, vol_k = qs[m], vol[:, m]
         removed[m] = (float(q[-1]), float(1.0 - q[0]))  # below d_min, above d_max
         target[m] = vol_k.sum()
         carry = 0.0
