@@ -1280,25 +1280,16 @@ def _warn(summary: dict) -> None:
 def _estimate(mix: Any, opts: dict, max_memory: float | None) -> None:
     """Before a packing: particles per material, memory and a rough time (refused above the
     memory budget before anything is printed)."""
-    from .limits import check_memory
-    from .pipeline import estimate_pack_bytes
-    from .population import estimate_counts
+    from .pipeline import check_pack_memory
 
-    n = estimate_counts(
-        mix,
-        opts["packing_density"],
-        box_edge=opts.get("box_edge"),
-        d_min=opts.get("d_min", 6.0),
-        d_max=opts.get("d_max"),
-        classes_per_decade=opts.get("classes_per_decade", 10),
-        truncation=opts.get("truncation", "drop"),
+    keys = ("box_edge", "d_min", "d_max", "classes_per_decade", "truncation", "algorithm")
+    n, need = check_pack_memory(
+        mix, opts["packing_density"], **{k: opts[k] for k in keys}, max_memory_gb=max_memory
     )
     total = float(n.sum())
     per = ", ".join(f"{m.name} {c:,.0f}" for m, c in zip(mix.materials, n, strict=True))
-    need = estimate_pack_bytes(total, opts.get("algorithm", "rsa"))
-    check_memory(need, f"packing mix {mix.name!r} (about {total:,.0f} particles)", max_memory)
     gb = need / 1e9
-    rate = 1e5 if opts.get("algorithm", "rsa") == "rsa" else 3e4
+    rate = 1e5 if opts["algorithm"] == "rsa" else 3e4
     err_console.print(
         f"about {total:,.0f} particles ({escape(per)}), {gb:.2g} GB of memory, roughly "
         f"{max(total / rate, 1):.0f} s at {rate:,.0f} particles per second on 2 cores "

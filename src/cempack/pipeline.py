@@ -39,6 +39,7 @@ __all__ = [
     "run_pack",
     "run_pack_config",
     "estimate_pack_bytes",
+    "check_pack_memory",
     "write_pack_outputs",
     "versions",
     "Result",
@@ -189,6 +190,56 @@ def estimate_pack_bytes(n: float, algorithm: str = "rsa") -> float:
     return BYTES_PER_PARTICLE.get(algorithm, BYTES_PER_PARTICLE["dense"]) * n + 4.0 * axis**3
 
 
+def check_pack_memory(
+    mix: Mix,
+    packing_density: float,
+    *,
+    box_edge: float | None = None,
+    d_min: float = D_MIN,
+    d_max: float | None = None,
+    classes_per_decade: int = DEFAULT_CLASSES_PER_DECADE,
+    truncation: str = "drop",
+    algorithm: str = "rsa",
+    max_memory_gb: float | None = None,
+) -> tuple[NDArray[np.float64], float]:
+    """Count the particles of a packing and estimate its memory before anything is
+    allocated; refuse (:func:`cempack.limits.check_memory`) above the budget.
+
+    Parameters
+    ----------
+    mix : Mix
+        The dry blend.
+    packing_density : float
+        Solid volume fraction of the paste.
+    box_edge, d_min, d_max, classes_per_decade, truncation, algorithm
+        As for :func:`run_pack`.
+    max_memory_gb : float, optional
+        Memory budget (:func:`cempack.limits.memory_budget`).
+
+    Returns
+    -------
+    counts : ndarray
+        Expected particles per material (:func:`cempack.population.estimate_counts`).
+    bytes : float
+        Estimated peak memory (:func:`estimate_pack_bytes`).
+    """
+    counts = estimate_counts(
+        mix,
+        packing_density,
+        box_edge=box_edge,
+        d_min=d_min,
+        d_max=d_max,
+        classes_per_decade=classes_per_decade,
+        truncation=truncation,
+    )
+    n = float(counts.sum())
+    need = estimate_pack_bytes(n, algorithm)
+    check_memory(
+        need, f"packing mix {mix.name!r} (about {n:,.0f} particles, {algorithm})", max_memory_gb
+    )
+    return counts, need
+
+
 def run_pack(
     mix: Mix,
     packing_density: float,
@@ -282,21 +333,16 @@ def run_pack(
     }
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**63:
         raise CempackError(f"seed must be a whole number from 0 to 2**63 - 1, got {seed!r}")
-    n_est = float(
-        estimate_counts(
-            mix,
-            packing_density,
-            box_edge=box_edge,
-            d_min=d_min,
-            d_max=d_max,
-            classes_per_decade=classes_per_decade,
-            truncation=truncation,
-        ).sum()
-    )
-    check_memory(
-        estimate_pack_bytes(n_est, algorithm),
-        f"packing mix {mix.name!r} (about {n_est:,.0f} particles, {algorithm})",
-        max_memory_gb,
+    check_pack_memory(
+        mix,
+        packing_density,
+        box_edge=box_edge,
+        d_min=d_min,
+        d_max=d_max,
+        classes_per_decade=classes_per_decade,
+        truncation=truncation,
+        algorithm=algorithm,
+        max_memory_gb=max_memory_gb,
     )
     seeds = np.random.SeedSequence(int(seed)).spawn(3)
     t0 = time.perf_counter()
