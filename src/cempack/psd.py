@@ -41,6 +41,7 @@ __all__ = [
     "geometric_edges",
     "blend",
     "read_psd",
+    "read_export_text",
     "parse_psd_table",
     "from_rrsb",
     "from_lognormal",
@@ -683,6 +684,31 @@ def read_psd(path: str | Path, **options: Any) -> PSD:
     PSDError
         Naming the file, line and value of the first problem found.
     """
+    p = Path(path)
+    text, _ = read_export_text(p)
+    return parse_psd_table(text, source=str(p), **options)
+
+
+def read_export_text(path: str | Path) -> tuple[str, str]:
+    """The text of a PSD file or instrument export and its encoding: a regular file of
+    bounded size (:func:`cempack.limits.read_input_bytes`), UTF-8 with or without a BOM, else
+    cp1252 (Windows instrument software; a micro sign as byte 0xB5).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    (str, str)
+        The text and ``'utf-8'`` or ``'cp1252'``.
+
+    Raises
+    ------
+    PSDError
+        Not a regular file, too large, or not text (NUL bytes).
+    """
     from .limits import read_input_bytes
 
     p = Path(path)
@@ -691,12 +717,12 @@ def read_psd(path: str | Path, **options: Any) -> PSD:
     except CempackError as exc:
         raise PSDError(str(exc)) from None
     try:
-        text = data.decode("utf-8-sig")
+        text, encoding = data.decode("utf-8-sig"), "utf-8"
     except UnicodeDecodeError:
-        text = data.decode("cp1252", errors="replace")  # instrument exports on Windows
+        text, encoding = data.decode("cp1252", errors="replace"), "cp1252"
     if "\x00" in text:
         raise PSDError(f"{p}: not a text PSD export (it holds NUL bytes)")
-    return parse_psd_table(text, source=str(p), **options)
+    return text, encoding
 
 
 # ---------------------------------------------------------------------- models and fits

@@ -42,9 +42,9 @@ from typing import Any
 import numpy as np
 
 from .errors import CempackError, PSDError
-from .psd import PSD
+from .psd import PSD, read_export_text
 
-__all__ = ["FORMATS", "read_instrument", "detect_format", "decode_export"]
+__all__ = ["FORMATS", "read_instrument", "detect_format"]
 
 #: The layouts :func:`read_instrument` knows, with a one-line description each.
 FORMATS = {
@@ -61,24 +61,6 @@ _UNIT = re.compile(
     r"^[\s(\[]*(um|µm|μm|mm|nm|%|vol(ume)?\.?\s*%|number\s*%|micron)?[\s)\]]*$", re.I
 )
 _NUM = re.compile(r"^[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?$")
-
-
-def decode_export(data: bytes) -> tuple[str, str]:
-    """Text of an export and the encoding used: UTF-8 (a BOM dropped), else cp1252.
-
-    Parameters
-    ----------
-    data : bytes
-        The file's bytes.
-
-    Returns
-    -------
-    (str, str)
-    """
-    try:
-        return data.decode("utf-8-sig"), "utf-8"
-    except UnicodeDecodeError:
-        return data.decode("cp1252", errors="replace"), "cp1252"
 
 
 def _delimiter(lines: list[str]) -> str:
@@ -292,16 +274,8 @@ def read_instrument(
     >>> f = Path(cempack.__file__).parents[2] / "tests/data/instruments/horiba_la960.txt"
     >>> psd = read_instrument(f)  # doctest: +SKIP
     """
-    from .limits import read_input_bytes
-
     p = Path(path)
-    try:
-        data = read_input_bytes(p, "PSD export")
-    except CempackError as exc:
-        raise PSDError(str(exc)) from None
-    text, encoding = decode_export(data)
-    if "\x00" in text:
-        raise PSDError(f"{p}: not a text export (it holds NUL bytes)")
+    text, encoding = read_export_text(p)
     if fmt is None:
         fmt, clues = detect_format(text)
     else:
