@@ -122,7 +122,9 @@ class BatchSheet:
         w.writerow([])
         for k, v in self._ratios():
             w.writerow([k, f"{v:.6g}" if isinstance(v, float) else v])
-        return _atomic_write(Path(path), buf.getvalue().encode("utf-8"))
+        from .io import write_text
+
+        return write_text(path, buf.getvalue())
 
     def write_xlsx(self, path: str | Path) -> Path:
         """The sheet as an Excel workbook (openpyxl): the table, then the ratios.
@@ -170,14 +172,6 @@ class BatchSheet:
             ("excess water dm3/m3", self.excess_water_dm3),
             ("air", self.air),
         ]
-
-
-def _atomic_write(p: Path, data: bytes) -> Path:
-    p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = atomic_path(p)
-    tmp.write_bytes(data)
-    os.replace(tmp, p)
-    return p
 
 
 def _check(name: str, value: float, lo: float, hi: float, *, lo_open: bool = False) -> float:

@@ -376,7 +376,8 @@ def to_json(data: Any) -> str:
 
 
 def write_text(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` atomically (a temporary file, then a rename).
+    """Write ``text`` to ``path`` atomically (a temporary file, then a rename), as UTF-8
+    whatever the locale (tables carry the micro sign, materials their own names).
 
     Parameters
     ----------
@@ -392,7 +393,7 @@ def write_text(path: str | Path, text: str) -> Path:
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     tmp = atomic_path(p)
-    tmp.write_text(text)
+    tmp.write_text(text, encoding="utf-8")
     os.replace(tmp, p)
     return p
 
