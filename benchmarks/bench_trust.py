@@ -17,24 +17,14 @@ Run: ``python benchmarks/bench_trust.py [--part saturation jamming timing lognor
 from __future__ import annotations
 
 import argparse
-import itertools
 import time
 
 import numpy as np
 from _common import write
-from scipy.spatial import Voronoi, cKDTree
+from scipy.spatial import cKDTree
 
 from cempack.packing import contact_network, pack_spheres, verify_packing
-
-
-def free_voronoi_vertices(pos: np.ndarray, r: float, L: float) -> int:
-    shifts = np.array(list(itertools.product((-1, 0, 1), repeat=3)), float) * L
-    pts = (pos[None] + shifts[:, None]).reshape(-1, 3)
-    pts = pts[np.all((pts > -0.3 * L) & (pts < 1.3 * L), axis=1)]
-    v = Voronoi(pts).vertices
-    v = v[np.all((v >= 0) & (v < L), axis=1)]
-    d, _ = cKDTree(pos, boxsize=L).query(np.mod(v, L))
-    return int(np.sum(d >= 2 * r))
+from cempack.packing.verify import free_voronoi_vertices
 
 
 def saturation(seeds: int = 8) -> dict:
@@ -51,7 +41,7 @@ def saturation(seeds: int = 8) -> dict:
                 "criterion": p.jam["criterion"],
                 "proven": p.jam["proven"],
                 "unresolved_volume_um3": p.stats["unresolved_volume_um3"],
-                "spheres_that_still_fit": free_voronoi_vertices(p.positions, r, L),
+                "spheres_that_still_fit": len(free_voronoi_vertices(p.positions, r, L)),
                 "seconds": time.perf_counter() - t,
             }
         )

@@ -340,25 +340,6 @@ def naive_cell_has_room(lo, hi, centres, radii):
     return False
 
 
-def free_voronoi_vertices(positions, radius, box_edge):
-    """Voronoi vertices of equal spheres in a periodic box where one more sphere still fits.
-
-    The point of space farthest from every centre is a Voronoi vertex, so an empty answer
-    proves saturation; scipy's Qhull and a cKDTree, nothing of cempack's.
-    """
-    import numpy as np
-    from scipy.spatial import Voronoi, cKDTree
-
-    pos, L = np.asarray(positions, float), float(box_edge)
-    shifts = np.array(list(itertools.product((-1, 0, 1), repeat=3)), float) * L
-    pts = (pos[None] + shifts[:, None]).reshape(-1, 3)
-    pts = pts[np.all((pts > -0.3 * L) & (pts < 1.3 * L), axis=1)]
-    v = Voronoi(pts).vertices
-    v = v[np.all((v >= 0) & (v < L), axis=1)]
-    d, _ = cKDTree(pos, boxsize=L).query(np.mod(v, L))
-    return v[d >= 2 * radius]
-
-
 # ---------------------------------------------------------------------- relaxation
 class NaiveSplitmix:
     """splitmix64 written out with Python integers (the stream of cempack's kernels)."""

@@ -8,9 +8,9 @@ import pytest
 from cempack.errors import CempackError, JammingError
 from cempack.packing import _rsa_kernels as K
 from cempack.packing import pack_spheres, verify_packing
+from cempack.packing.verify import free_voronoi_vertices
 
 from .naive import (
-    free_voronoi_vertices,
     naive_cell_has_room,
     naive_nearest_neighbour_distances,
     naive_overlapping_pairs,

@@ -68,6 +68,7 @@ from .core import (
     numba_threads,
     thread_count,
 )
+from .relax import NEAR_CONTACT_GAP
 from .rsa import pack_rsa
 from .verify import contact_network
 
@@ -83,8 +84,6 @@ MAX_STEPS = 200_000
 #: (:func:`cempack.packing.verify.contact_network`): the jamming point is bracketed to 1e-4
 #: in radius and the last jammed state overlaps by up to about 3e-4.
 CONTACT_GAP = 1e-3
-#: Relative gap of a near contact in ``stats['near_contact_fraction']`` (1 % of contact).
-NEAR_CONTACT_GAP = 0.01
 
 #: Relative inflation of the radii during minimisation (the safety margin of exactness).
 EPS = 1e-4

@@ -12,7 +12,13 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
-__all__ = ["PackingCheck", "verify_packing", "ContactNetwork", "contact_network"]
+__all__ = [
+    "PackingCheck",
+    "verify_packing",
+    "ContactNetwork",
+    "contact_network",
+    "free_voronoi_vertices",
+]
 
 
 @dataclass(frozen=True)
@@ -201,7 +207,7 @@ def contact_network(
     if not periodic and n:
         lim = r[:, None] * (1 + 2 * gap)
         wall = np.sum((x < lim) | (x > L - lim), axis=1)
-    touching = (np.bincount(i, minlength=n) + np.bincount(j, minlength=n) + wall) > 0
+    contacts = np.bincount(i, minlength=n) + np.bincount(j, minlength=n) + wall
     alive = np.ones(n, dtype=bool)
     while True:
         keep = alive[i] & alive[j]
@@ -210,7 +216,6 @@ def contact_network(
         if not out.any():
             break
         alive &= ~out
-    contacts = np.bincount(i, minlength=n) + np.bincount(j, minlength=n) + wall
     m = int(alive.sum())
     keep = alive[i] & alive[j]
     z = float((2 * keep.sum() + wall[alive].sum()) / m) if m else 0.0
@@ -221,5 +226,39 @@ def contact_network(
         rattler=~alive,
         rattler_fraction=float(1 - m / n) if n else 0.0,
         contact_number=z,
-        near_contact_fraction=float(touching.mean()) if n else 0.0,
+        near_contact_fraction=float((contacts > 0).mean()) if n else 0.0,
     )
+
+
+def free_voronoi_vertices(positions: ArrayLike, radius: float, box_edge: float) -> np.ndarray:
+    """Voronoi vertices of equal spheres in a periodic box where one more sphere still fits.
+
+    The point of space farthest from every centre is a Voronoi vertex, so an empty answer
+    proves saturation (scipy's Qhull and a cKDTree, nothing of the placement's).
+
+    Parameters
+    ----------
+    positions : array_like (N, 3)
+        Centres (um), in [0, box_edge).
+    radius : float
+        The spheres' radius (um).
+    box_edge : float
+        Edge of the periodic cube (um).
+
+    Returns
+    -------
+    ndarray (M, 3)
+        The vertices at least 2 x radius from every centre.
+    """
+    import itertools
+
+    from scipy.spatial import Voronoi
+
+    pos, L = np.asarray(positions, float), float(box_edge)
+    shifts = np.array(list(itertools.product((-1, 0, 1), repeat=3)), float) * L
+    pts = (pos[None] + shifts[:, None]).reshape(-1, 3)
+    pts = pts[np.all((pts > -0.3 * L) & (pts < 1.3 * L), axis=1)]
+    v = Voronoi(pts).vertices
+    v = v[np.all((v >= 0) & (v < L), axis=1)]
+    d, _ = cKDTree(pos, boxsize=L).query(np.mod(v, L))
+    return v[d >= 2 * radius]
