@@ -108,19 +108,41 @@ def band_of(r, band_R):
     return b
 
 
-@nb.njit(cache=True)
-def insert(j, pos, rad, grid):
-    """Register placed sphere j in the :class:`LinkedGrid` of its size band."""
+@nb.njit(cache=True, inline="always")
+def _cell_of(j, pos, rad, grid):
+    """Size band of sphere j and its cell in the :class:`LinkedGrid`."""
     b = band_of(rad[j], grid.band_R)
     cs = grid.band_cs[b]
     n = grid.band_n[b]
     ix = min(max(int(pos[j, 0] / cs), 0), n - 1)
     iy = min(max(int(pos[j, 1] / cs), 0), n - 1)
     iz = min(max(int(pos[j, 2] / cs), 0), n - 1)
-    cell = grid.band_off[b] + (iz * n + iy) * n + ix
+    return b, grid.band_off[b] + (iz * n + iy) * n + ix
+
+
+@nb.njit(cache=True)
+def insert(j, pos, rad, grid):
+    """Register placed sphere j in the :class:`LinkedGrid` of its size band."""
+    b, cell = _cell_of(j, pos, rad, grid)
     grid.nxt[j] = grid.head[cell]
     grid.head[cell] = j
     grid.band_count[b] += 1
+
+
+@nb.njit(cache=True)
+def take_out(j, pos, rad, grid):
+    """Unlink sphere j from the :class:`LinkedGrid` (the inverse of :func:`insert`; its
+    position must be the one it was inserted at)."""
+    b, cell = _cell_of(j, pos, rad, grid)
+    k = grid.head[cell]
+    if k == j:
+        grid.head[cell] = grid.nxt[j]
+    else:
+        while grid.nxt[k] != j:
+            k = grid.nxt[k]
+        grid.nxt[k] = grid.nxt[j]
+    grid.nxt[j] = -1
+    grid.band_count[b] -= 1
 
 
 @nb.njit(cache=True)

@@ -11,33 +11,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ._primitives import band_of, insert, overlaps, rand01, randint
-
-
-@nb.njit(cache=True, inline="always")
-def _cell(j, pos, rad, grid):
-    b = band_of(rad[j], grid.band_R)
-    cs = grid.band_cs[b]
-    n = grid.band_n[b]
-    ix = min(max(int(pos[j, 0] / cs), 0), n - 1)
-    iy = min(max(int(pos[j, 1] / cs), 0), n - 1)
-    iz = min(max(int(pos[j, 2] / cs), 0), n - 1)
-    return b, grid.band_off[b] + (iz * n + iy) * n + ix
-
-
-@nb.njit(cache=True)
-def take_out(j, pos, rad, grid):
-    """Unlink sphere j from its cell of the :class:`LinkedGrid` (the inverse of ``insert``)."""
-    b, cell = _cell(j, pos, rad, grid)
-    k = grid.head[cell]
-    if k == j:
-        grid.head[cell] = grid.nxt[j]
-    else:
-        while grid.nxt[k] != j:
-            k = grid.nxt[k]
-        grid.nxt[k] = grid.nxt[j]
-    grid.nxt[j] = -1
-    grid.band_count[b] -= 1
+from ._primitives import insert, overlaps, rand01, randint, take_out
 
 
 @nb.njit(cache=True)
