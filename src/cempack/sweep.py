@@ -364,12 +364,12 @@ def check_scheduler_address(address: str) -> str:
     return address
 
 
-def _client(scheduler: str | None, n_workers: int | None):
+def _client(address: str | None, n_workers: int | None):
+    """A client of the scheduler at ``address`` (checked by :func:`run_sweep`), or of a new
+    LocalCluster on 127.0.0.1 if None."""
     from distributed import Client, LocalCluster
 
-    address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS")
     if address:
-        check_scheduler_address(address)
         try:
             return Client(address, timeout=f"{CONNECT_TIMEOUT_S}s"), None
         except (OSError, TimeoutError) as exc:
