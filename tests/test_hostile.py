@@ -301,7 +301,12 @@ def test_a_jammed_packing_is_measured_only_when_asked(run_cli, tmp_path):
     msg = one_sentence(*run_cli("spacing", out, "--k", "5")[::2])
     assert "jammed" in msg and "--allow-jammed" in msg
     code, stdout, _ = run_cli("spacing", out, "--k", "5", "--allow-jammed", "--json")
-    assert code == 0 and json.loads(stdout)["from_jammed_packing"] is True
+    sp = json.loads(stdout)
+    assert code == 0 and sp["from_jammed_packing"] is True
+    # the histogram the web app draws holds every one of the n x k pooled distances
+    h = sp["histogram"]
+    assert sum(h["counts"]) == sp["n_particles"] * 5
+    assert len(h["bin_edges_um"]) == len(h["counts"]) + 1
 
 
 # ---------------------------------------------------------------------- presentation

@@ -37,6 +37,24 @@ def test_against_brute_force(periodic):
         assert res.guarded["mean_um"] == pytest.approx(ref[keep].mean(), rel=1e-12)
 
 
+@pytest.mark.parametrize("bins", [1, 7, 80, 10**6])
+def test_the_coarse_histogram_counts_the_brute_force_distances(bins):
+    """What the web app draws: the fine histogram merged; np.histogram of the brute-force
+    distances in the same bins gives the same counts."""
+    rng = np.random.default_rng(4)
+    x = rng.random((120, 3)) * 30.0
+    res = knn_spacing(x, 8, box_edge=30.0)
+    h = res.coarse_histogram(bins)
+    edges = np.array(h["bin_edges_um"])
+    ref = np.array(naive_knn_distances(x.tolist(), 8))
+    assert len(h["counts"]) <= max(bins, 1) and sum(h["counts"]) == ref.size
+    assert np.isin(edges, res.bin_edges).all()
+    assert edges[0] <= ref.min() and ref.max() <= edges[-1]
+    np.testing.assert_array_equal(h["counts"], np.histogram(ref, bins=edges)[0])
+    with pytest.raises(ValueError, match="bins"):
+        res.coarse_histogram(0)
+
+
 def test_surface_gaps():
     rng = np.random.default_rng(2)
     x = rng.random((80, 3)) * 40

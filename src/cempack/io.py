@@ -441,6 +441,61 @@ def write_toml(path: str | Path, data: dict[str, Any]) -> Path:
     return write_text(path, tomli_w.dumps(drop_none(data)))
 
 
+def write_mix_file(
+    out: str | Path,
+    components: list[tuple[str | Path, float]],
+    *,
+    name: str,
+    K: float,
+    classes_per_decade: int,
+) -> Path:
+    """Write a mix file (``[mix]``) of material files and solid volume fractions, the material
+    paths relative to the mix file so that the folder can be moved as a whole.
+
+    Components of fraction 0 are left out; the fractions, rounded to 10 decimals, are made to
+    sum to exactly 1 on the last component kept. The mix is validated by loading it back.
+
+    Parameters
+    ----------
+    out : str or Path
+        The mix file to write.
+    components : list of (path, fraction)
+        Material TOML files and their fractions of the solids (summing to 1).
+    name : str
+        Name of the mix.
+    K : float
+        Compaction index recorded with the mix.
+    classes_per_decade : int
+        CPM size classes per decade.
+
+    Returns
+    -------
+    Path
+    """
+    out = Path(out)
+    comps = []
+    for path, f in components:
+        rel = os.path.relpath(Path(path).resolve(), out.parent.resolve())
+        if float(f) > 0:
+            comps.append({"material": Path(rel).as_posix(), "fraction": round(float(f), 10)})
+    if not comps:
+        raise CempackError(f"mix {name!r}: every fraction is 0")
+    total = sum(c["fraction"] for c in comps)
+    comps[-1]["fraction"] = round(comps[-1]["fraction"] + 1.0 - total, 10)
+    doc = {
+        "mix": {
+            "name": name,
+            "K": float(K),
+            "classes_per_decade": int(classes_per_decade),
+            "components": comps,
+        }
+    }
+    validate(MixFile, doc, f"mix {name!r}")
+    path = write_toml(out, doc)
+    load_mix(path)
+    return path
+
+
 # ---------------------------------------------------------------------- particle files
 def write_particles(
     path: str | Path,

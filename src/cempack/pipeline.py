@@ -240,6 +240,59 @@ def check_pack_memory(
     return counts, need
 
 
+#: Rough placement rates (particles per second on 2 cores) of the time estimate.
+PARTICLES_PER_SECOND = {"rsa": 1e5, "dense": 3e4, "auto": 3e4}
+
+
+def estimate_pack(
+    mix: Mix,
+    packing_density: float,
+    *,
+    algorithm: str = "rsa",
+    max_memory_gb: float | None = None,
+    **options: Any,
+) -> dict[str, Any]:
+    """What a packing will take, before it runs: particles per material, memory and a
+    rough time (:func:`check_pack_memory`, which refuses above the memory budget).
+
+    Parameters
+    ----------
+    mix : Mix
+        The dry blend.
+    packing_density : float
+        Solid volume fraction of the paste.
+    algorithm : str
+        As for :func:`run_pack`.
+    max_memory_gb : float, optional
+        Memory budget.
+    **options
+        ``box_edge``, ``d_min``, ``d_max``, ``classes_per_decade``, ``truncation``.
+
+    Returns
+    -------
+    dict
+        ``n_particles``, ``per_material`` ({name: count}), ``bytes``, ``seconds`` (at
+        :data:`PARTICLES_PER_SECOND`; longer near jamming) and ``rate``.
+    """
+    keys = ("box_edge", "d_min", "d_max", "classes_per_decade", "truncation")
+    n, need = check_pack_memory(
+        mix,
+        packing_density,
+        algorithm=algorithm,
+        max_memory_gb=max_memory_gb,
+        **{k: options[k] for k in keys if k in options},
+    )
+    rate = PARTICLES_PER_SECOND.get(algorithm, 3e4)
+    total = float(n.sum())
+    return {
+        "n_particles": total,
+        "per_material": {m.name: float(c) for m, c in zip(mix.materials, n, strict=True)},
+        "bytes": need,
+        "seconds": max(total / rate, 1.0),
+        "rate": rate,
+    }
+
+
 def run_pack(
     mix: Mix,
     packing_density: float,
@@ -830,6 +883,7 @@ def spacing_of_files(
         )
     sp = pc_spacing(pos, rad, is_pc, L, boundary, k, surface=surface)
     summary["spacing"] = sp.to_dict()
+    summary["spacing"]["histogram"] = sp.coarse_histogram()
     if summary["jammed"]:
         summary["spacing"]["from_jammed_packing"] = True
     write_json(summary_path, summary)

@@ -285,6 +285,27 @@ class PSD:
             removed_above=1.0 - q_hi,
         )
 
+    def density_log(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The volume density per decade of size, ``q3lg = dQ3 / dlog10(d)``, per interval
+        of the tabulated curve (where ``Q3`` is linear in ``log d``, so ``q3lg`` is constant).
+
+        Returns
+        -------
+        centres : ndarray
+            Geometric centre of each interval (um).
+        q3lg : ndarray
+            Volume fraction per decade of size in that interval (integrates to 1 over
+            ``log10 d``).
+
+        Examples
+        --------
+        >>> c, q = PSD([1.0, 10.0, 100.0], [0.0, 0.5, 1.0]).density_log()
+        >>> c.round(3).tolist(), q.tolist()
+        ([3.162, 31.623], [0.5, 0.5])
+        """
+        centres = np.sqrt(self.sizes[1:] * self.sizes[:-1])
+        return centres, np.diff(self.passing) / np.diff(np.log10(self.sizes))
+
     def plot(self, ax: Any = None, **kwargs: Any) -> Any:
         """Plot the grading curve (percent passing on a log size axis); returns the axes.
 

@@ -302,6 +302,33 @@ class SpacingResult:
         walk(self.to_dict(), prefix)
         return out
 
+    def coarse_histogram(self, bins: int = 80) -> dict[str, list[float]]:
+        """:attr:`histogram` merged into at most about ``bins`` bins over the distances that
+        occur (the fine bins summed in equal groups, so nothing is re-counted or lost).
+
+        Parameters
+        ----------
+        bins : int
+            Bins wanted over the occupied range (from the first to the last non-empty bin).
+
+        Returns
+        -------
+        dict
+            ``bin_edges_um`` (a subset of :attr:`bin_edges`) and ``counts``, which sum to
+            the same ``n x k`` distances as :attr:`histogram`.
+        """
+        if bins < 1:
+            raise ValueError(f"bins must be >= 1, got {bins}")
+        nz = np.flatnonzero(self.histogram)
+        if nz.size == 0:
+            return {"bin_edges_um": self.bin_edges[:2].tolist(), "counts": [0]}
+        lo, hi = int(nz[0]), int(nz[-1]) + 1
+        group = max(1, -(-(hi - lo) // bins))
+        hi = min(lo + group * (-(-(hi - lo) // group)), self.histogram.size)
+        counts = np.add.reduceat(self.histogram[lo:hi], np.arange(0, hi - lo, group))
+        edges = np.append(self.bin_edges[lo:hi:group], self.bin_edges[hi])
+        return {"bin_edges_um": edges.tolist(), "counts": counts.tolist()}
+
     def plot(self, ax: Any = None, label: str | None = None) -> Any:
         """Histogram of the pooled distances (:func:`cempack.plots.plot_histograms`).
 
