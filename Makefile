@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 OUT ?= out/paper
 
-.PHONY: run test lint bench clean
+.PHONY: run test serve lint bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -15,11 +15,19 @@ $(VENV)/.installed: $(BIN)/python pyproject.toml
 	touch $@
 
 $(VENV)/.installed-test: $(BIN)/python pyproject.toml
-	$(BIN)/python -m pip install --quiet -e ".[test]"
+	$(BIN)/python -m pip install --quiet -e ".[test,app]"
+	touch $@ $(VENV)/.installed $(VENV)/.installed-app
+
+$(VENV)/.installed-app: $(BIN)/python pyproject.toml
+	$(BIN)/python -m pip install --quiet -e ".[app]"
 	touch $@ $(VENV)/.installed
 
 run: $(VENV)/.installed
 	$(BIN)/cempack paper --out $(OUT)
+
+# the web app on http://127.0.0.1:8000/, its state in ./cempack-project (docs/app.md)
+serve: $(VENV)/.installed-app
+	$(BIN)/cempack serve
 
 test: $(VENV)/.installed-test
 	$(BIN)/python -m ruff check src tests benchmarks

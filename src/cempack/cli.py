@@ -720,29 +720,21 @@ def optimize_cmd(
 
 
 def _write_mix(out: Path, config: Path, spec: Any, fractions: Any, which: str) -> Path:
-    """A mix file of a blend of an optimisation's materials (paths relative to ``out``)."""
-    import os
-
-    from .io import resolve_material_path, write_toml
+    """A mix file of a blend of an optimisation's materials (:func:`cempack.io.write_mix_file`)."""
+    from .io import resolve_material_path, write_mix_file
 
     check_output_dir(out.parent)
-    comps = []
-    for i, (m, f) in enumerate(zip(spec.materials, fractions, strict=True)):
-        path = resolve_material_path(m.material, config.parent, f"optimize.materials[{i}]")
-        rel = os.path.relpath(path.resolve(), out.parent.resolve())
-        if float(f) > 0:
-            comps.append({"material": Path(rel).as_posix(), "fraction": round(float(f), 10)})
-    total = sum(c["fraction"] for c in comps)
-    comps[-1]["fraction"] = round(comps[-1]["fraction"] + 1.0 - total, 10)
-    doc = {
-        "mix": {
-            "name": f"{config.stem} ({which})",
-            "K": spec.K,
-            "classes_per_decade": spec.classes_per_decade,
-            "components": comps,
-        }
-    }
-    return write_toml(out, doc)
+    paths = [
+        resolve_material_path(m.material, config.parent, f"optimize.materials[{i}]")
+        for i, m in enumerate(spec.materials)
+    ]
+    return write_mix_file(
+        out,
+        list(zip(paths, fractions, strict=True)),
+        name=f"{config.stem} ({which})",
+        K=spec.K,
+        classes_per_decade=spec.classes_per_decade,
+    )
 
 
 @app.command("paste")
@@ -1163,6 +1155,27 @@ def optimize_pc_cmd(
         )
 
 
+@app.command("serve")
+def serve_cmd(
+    host: Annotated[
+        str, typer.Option(help="Address to listen on (not loopback: a token is needed).")
+    ] = "127.0.0.1",
+    port: Annotated[int, typer.Option(help="TCP port.")] = 8000,
+    project: Annotated[
+        Path, typer.Option(help="Project folder: materials, mixes, batch sheets, runs.")
+    ] = Path("cempack-project"),
+    token: Annotated[
+        str | None,
+        typer.Option(help="Access token (default: random when not on loopback)."),
+    ] = None,
+) -> None:
+    """The workflow in a browser: import exports, materials, blends, batch sheets,
+    packings and the paper's study (needs the 'app' extra; docs/app.md)."""
+    from .app import serve
+
+    serve(host=host, port=port, project=project, token=token)
+
+
 @contextmanager
 def _progress_bar(label: str, enabled: bool):
     """A rich progress bar with ETA; yields a callback(n_done, n_total) or None.
@@ -1280,20 +1293,21 @@ def _warn(summary: dict) -> None:
 def _estimate(mix: Any, opts: dict, max_memory: float | None) -> None:
     """Before a packing: particles per material, memory and a rough time (refused above the
     memory budget before anything is printed)."""
-    from .pipeline import check_pack_memory
+    from .pipeline import estimate_pack
 
-    keys = ("box_edge", "d_min", "d_max", "classes_per_decade", "truncation", "algorithm")
-    n, need = check_pack_memory(
-        mix, opts["packing_density"], **{k: opts[k] for k in keys}, max_memory_gb=max_memory
+    keys = ("box_edge", "d_min", "d_max", "classes_per_decade", "truncation")
+    e = estimate_pack(
+        mix,
+        opts["packing_density"],
+        algorithm=opts["algorithm"],
+        max_memory_gb=max_memory,
+        **{k: opts[k] for k in keys},
     )
-    total = float(n.sum())
-    per = ", ".join(f"{m.name} {c:,.0f}" for m, c in zip(mix.materials, n, strict=True))
-    gb = need / 1e9
-    rate = 1e5 if opts["algorithm"] == "rsa" else 3e4
+    per = ", ".join(f"{name} {c:,.0f}" for name, c in e["per_material"].items())
     err_console.print(
-        f"about {total:,.0f} particles ({escape(per)}), {gb:.2g} GB of memory, roughly "
-        f"{max(total / rate, 1):.0f} s at {rate:,.0f} particles per second on 2 cores "
-        "(longer near jamming)",
+        f"about {e['n_particles']:,.0f} particles ({escape(per)}), {e['bytes'] / 1e9:.2g} GB of "
+        f"memory, roughly {e['seconds']:.0f} s at {e['rate']:,.0f} particles per second on 2 "
+        "cores (longer near jamming)",
         highlight=False,
         soft_wrap=True,
     )

@@ -1,0 +1,436 @@
+"""``cempack serve`` in a real headless Chromium (Debian's ``chromium``, driven by Playwright).
+
+The server is started through the ``cempack`` entry point on a free loopback port, on a
+fresh project folder. The walk is the technologist's: three instrument exports in, three
+materials, the CPM-densest blend at 25 % PC saved as a mix, the batch sheet downloaded as
+xlsx and checked against ``cempack batch``, a small packing run and its PC spacing checked
+against ``cempack spacing`` on the same files. Then bad uploads, a reload mid-job and
+cancel, and the access token off loopback.
+
+Screenshots of every page go to ``$CEMPACK_SCREENSHOTS`` when it is set (docs/screenshots
+was made so), else to a temporary folder.
+
+Without Chromium or Playwright these tests are skipped, except under CI (``CI`` set), where
+``.ci/run`` installs them and a missing browser is a failure.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import socket
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+DATA = Path(__file__).parent / "data" / "instruments"
+EXPORTS = {  # file: (material name, role, density)
+    "horiba_la960.txt": ("CEM I 52.5 R", "cement", 3.15),
+    "mastersizer3000_vertical.csv": ("GGBS", "slag", 2.9),
+    "microtrac_s3500.csv": ("LF limestone", "limestone", 2.71),
+}
+CLI = str(Path(sys.executable).with_name("cempack"))
+FLAGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--disable-quic",
+]
+
+
+def _need(reason: str) -> None:
+    if os.environ.get("CI"):
+        pytest.fail(f"{reason} (CI must run the browser tests: .ci/run installs chromium)")
+    pytest.skip(reason)
+
+
+def _chromium() -> str:
+    path = shutil.which("chromium") or shutil.which("chromium-browser")
+    if path is None:
+        _need("Debian's chromium is not installed")
+    return path
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _start(project: Path, *args: str) -> tuple[subprocess.Popen, int, list[str]]:
+    port = _free_port()
+    proc = subprocess.Popen(
+        [CLI, "serve", "--port", str(port), "--project", str(project), *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        # NiceGUI runs in its own test mode when it sees pytest's variable; a user's
+        # server does not, and neither does this one
+        env={k: v for k, v in os.environ.items() if k != "PYTEST_CURRENT_TEST"},
+    )
+    lines: list[str] = []
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 60:
+        if proc.poll() is not None:
+            raise AssertionError("the server stopped: " + (proc.stdout.read() or ""))
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=0.5):
+                break
+        except OSError:
+            time.sleep(0.2)
+    else:
+        proc.kill()
+        raise AssertionError("the server did not listen within 60 s")
+    while len(lines) < 2:  # the project line and the address line
+        lines.append(proc.stdout.readline().strip())
+    return proc, port, lines
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    proc.terminate()
+    try:
+        proc.wait(10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    _chromium()
+    project = tmp_path_factory.mktemp("project")
+    proc, port, _ = _start(project)
+    yield f"http://127.0.0.1:{port}", project, proc
+    _stop(proc)
+
+
+@pytest.fixture(scope="module")
+def browser():
+    chromium = _chromium()
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        _need("playwright is not installed (pip install -e '.[test,app]')")
+    with sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=chromium, args=FLAGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture
+def page(browser):
+    ctx = browser.new_context(viewport={"width": 1200, "height": 800}, accept_downloads=True)
+    pg = ctx.new_page()
+    pg.set_default_timeout(30_000)
+    yield pg
+    ctx.close()
+
+
+@pytest.fixture(scope="module")
+def shots(tmp_path_factory):
+    d = os.environ.get("CEMPACK_SCREENSHOTS")
+    folder = Path(d) if d else tmp_path_factory.mktemp("screenshots")
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+def _shot(page, shots: Path, name: str) -> None:
+    page.wait_for_timeout(600)  # plots draw after the page settles
+    path = shots / f"{name}.png"
+    page.screenshot(path=str(path), full_page=True)
+    if os.environ.get("CEMPACK_SCREENSHOTS"):  # for docs/: 128 colours, a third of the size
+        from PIL import Image
+
+        Image.open(path).convert("RGB").quantize(colors=128).save(path, optimize=True)
+
+
+def _choose(page, scope, testid: str, option: str) -> None:
+    """Pick ``option`` in a Quasar select."""
+    scope.get_by_test_id(testid).click()
+    page.get_by_role("option", name=option, exact=True).click()
+
+
+def _cli_json(*args: str) -> dict:
+    r = subprocess.run([CLI, *args, "--json"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return json.loads(r.stdout)
+
+
+def test_a_technologist_reaches_a_batch_sheet_and_a_packing(server, page, shots, tmp_path):
+    url, project, proc = server
+    # --- import three exports, make three materials
+    page.goto(f"{url}/import")
+    page.locator("input[type=file]").set_input_files([str(DATA / f) for f in EXPORTS])
+    for fname, (name, role, density) in EXPORTS.items():
+        card = page.get_by_test_id(f"upload-{fname}")
+        card.wait_for()
+        assert "layout detected" in card.get_by_test_id("preview").inner_text()
+        card.get_by_test_id("mat-name").fill(name)
+        _choose(page, card, "mat-role", role)
+        card.get_by_test_id("mat-density").fill(str(density))
+        card.get_by_test_id("mat-beta").fill("0.6")
+        card.get_by_test_id("mat-save").click()
+        card.get_by_test_id("saved").wait_for()
+    _shot(page, shots, "import")
+    from cempack.io import load_material, load_mix
+
+    mats = sorted(load_material(f).name for f in (project / "materials").glob("*.toml"))
+    assert mats == sorted(v[0] for v in EXPORTS.values())
+
+    page.goto(f"{url}/materials")
+    for name, _, _ in EXPORTS.values():
+        page.get_by_text(name, exact=True).wait_for()
+    _shot(page, shots, "materials")
+
+    # --- the CPM-densest blend at 25 % PC, saved as a mix
+    page.goto(f"{url}/blend")
+    page.get_by_test_id("blend-pc").fill("0.25")
+    page.get_by_test_id("blend-find").click()
+    densest = page.get_by_test_id("densest")
+    densest.wait_for(timeout=60_000)
+    page.get_by_test_id("mix-name").fill("PC25 densest")
+    page.get_by_test_id("mix-save").click()
+    page.get_by_test_id("mix-saved").wait_for()
+    _shot(page, shots, "blend")
+    mix_file = project / "mixes" / "pc25_densest.toml"
+    mix, K = load_mix(mix_file)
+    shares = dict(zip((m.name for m in mix.materials), mix.fractions, strict=True))
+    assert shares["CEM I 52.5 R"] == pytest.approx(0.25)
+    # the library's own search on the same materials gives the same blend
+    from cempack.optimize import combination_grid
+
+    lib = [load_material(f) for f in sorted((project / "materials").glob("*.toml"))]
+    pc = next(i for i, m in enumerate(lib) if m.role == "cement")
+    grid = combination_grid(lib, 0.01, K, fixed={pc: 0.25})
+    best = {m.name: f for m, f in zip(lib, grid.fractions[0], strict=True) if f > 0}
+    assert shares == pytest.approx(best)
+    for name, f in best.items():
+        assert f"{name} {f:.3f}" in densest.inner_text()
+
+    # --- the batch sheet, downloaded as xlsx, against cempack batch
+    page.goto(f"{url}/batch")
+    page.get_by_test_id("batch-wc").fill("0.45")
+    page.get_by_test_id("batch-air").fill("0.02")
+    page.get_by_test_id("batch-sp").fill("1.0")
+    page.get_by_test_id("batch-volume").fill("20")
+    page.get_by_test_id("batch-go").click()
+    page.get_by_test_id("batch-table").wait_for()
+    with page.expect_download() as dl:
+        page.get_by_test_id("dl-xlsx").click()
+    xlsx = tmp_path / "sheet.xlsx"
+    dl.value.save_as(xlsx)
+    _shot(page, shots, "batch")
+    from openpyxl import load_workbook
+
+    ws = load_workbook(xlsx).active
+    got = {r[0]: r for r in ws.iter_rows(min_row=3, values_only=True) if r and r[0]}
+    ref = _cli_json(
+        "batch", str(mix_file), "--wc", "0.45", "--air", "0.02", "--sp", "1.0", "--volume", "20"
+    )
+    assert ref["rows"]
+    for row in ref["rows"]:
+        cells = got[row["constituent"]]
+        assert cells[2] == pytest.approx(row["kg_per_m3"], rel=1e-12)
+        assert cells[4] == pytest.approx(row["kg_per_batch"], rel=1e-12)
+    assert got["w/c"][1] == pytest.approx(ref["wc"], rel=1e-12)
+
+    # --- a small packing, its PC spacing against cempack spacing on the same files
+    page.goto(f"{url}/packing")
+    page.get_by_test_id("pack-box").fill("200")
+    page.get_by_test_id("pack-dmin").fill("6")
+    est = page.get_by_test_id("pack-estimate")
+    page.wait_for_function(
+        "document.querySelector('[data-testid=pack-estimate]').innerText.includes('particles')"
+    )
+    assert "GB of memory" in est.inner_text()
+    page.get_by_test_id("pack-run").click()
+    page.wait_for_url(re.compile(r"job=pack-"))
+    status = page.get_by_test_id("job-status")
+    page.wait_for_function(
+        "document.querySelector('[data-testid=job-status]').innerText.match(/: (done|failed)/)",
+        timeout=240_000,
+    )
+    assert ": done" in status.inner_text(), status.inner_text()
+    page.get_by_test_id("spacing-table").wait_for()
+    shown = float(page.get_by_test_id("spacing-mean").inner_text())
+    _shot(page, shots, "packing")
+    jid = page.url.split("job=")[1]
+    ref = _cli_json("spacing", str(project / "runs" / jid / "packing"), "--k", "100")
+    assert shown == pytest.approx(ref["mean_um"], rel=1e-5)
+    assert np.isfinite(ref["poisson_baseline_um"])
+
+    page.goto(f"{url}/study")
+    page.get_by_test_id("study-run").wait_for()
+    _shot(page, shots, "study")
+    page.goto(url)
+    assert "3 materials, 1 mixes, 1 runs" in page.get_by_test_id("project").inner_text()
+    _shot(page, shots, "start")
+    assert proc.poll() is None
+
+
+def test_bad_uploads_give_a_message_and_the_server_keeps_serving(server, page, tmp_path):
+    url, project, proc = server
+    binary = tmp_path / "scan.csv"
+    binary.write_bytes(bytes(range(256)) * 40)
+    numbers = tmp_path / "notes.csv"
+    numbers.write_text("size,passing\nfine,most\ncoarse,all\n", encoding="utf-8")
+    big = tmp_path / "huge.csv"
+    with open(big, "wb") as fh:
+        fh.truncate(50 * 2**20)
+    before = set((project / "uploads").iterdir())
+    page.goto(f"{url}/import")
+    for f, words in ((binary, "scan.csv"), (numbers, "notes.csv"), (big, "refused")):
+        page.locator("input[type=file]").set_input_files(str(f))
+        page.get_by_test_id("error").filter(has_text=words).first.wait_for()
+    assert len(page.get_by_test_id("error").all()) == 3
+    assert set((project / "uploads").iterdir()) == before  # nothing kept of the bad files
+    # a good file still goes through, and the other pages still answer
+    page.locator("input[type=file]").set_input_files(str(DATA / "sympatec_helos.csv"))
+    page.get_by_test_id("upload-sympatec_helos.csv").wait_for()
+    page.goto(f"{url}/materials")
+    page.get_by_text("Materials").first.wait_for()
+    assert proc.poll() is None
+    # a body announced over the limit is refused before the app reads a byte of it
+    import http.client
+
+    host, port = url.removeprefix("http://").split(":")
+    conn = http.client.HTTPConnection(host, int(port), timeout=30)
+    conn.putrequest("POST", "/_nicegui/client/x/upload/y")
+    conn.putheader("Content-Length", str(50 * 2**20))
+    conn.endheaders()
+    assert conn.getresponse().status == 413
+    conn.close()
+
+
+def _a_mix(project: Path) -> None:
+    """A mix in the project when the walk above has not made one (this test run alone)."""
+    from cempack.app.project import Project
+    from cempack.io import material_document
+    from cempack.psd_formats import read_instrument
+
+    p = Project(project)
+    if p.mixes():
+        return
+    stems = []
+    for fname, (name, role, density) in EXPORTS.items():
+        doc = material_document(
+            read_instrument(DATA / fname), name=name, role=role, density=density, beta=0.6
+        )
+        stems.append(p.save_material(doc).stem)
+    p.save_mix(
+        "PC25", list(zip(stems, (0.25, 0.15, 0.6), strict=True)), K=9.0, classes_per_decade=10
+    )
+
+
+def test_a_reload_mid_job_reattaches_and_cancel_stops_it(server, browser, page):
+    url, project, proc = server
+    _a_mix(project)
+    page.goto(f"{url}/packing")
+    page.get_by_test_id("pack-box").fill("700")
+    page.get_by_test_id("pack-dmin").fill("3")
+    page.get_by_test_id("pack-seed").fill("7")
+    page.wait_for_function(
+        "document.querySelector('[data-testid=pack-estimate]').innerText.includes('particles')"
+    )
+    page.get_by_test_id("pack-run").click()
+    page.wait_for_url(re.compile(r"job=pack-"))
+    jid = page.url.split("job=")[1]
+    page.wait_for_function(
+        "document.querySelector('[data-testid=job-status]').innerText.includes('running')"
+    )
+    page.reload()
+    page.wait_for_function(
+        "document.querySelector('[data-testid=job-status]').innerText.includes('running')"
+    )
+    assert jid in page.get_by_test_id("job-status").inner_text()
+    # another tab finds the run in the list and attaches to it
+    other = browser.new_page()
+    other.goto(f"{url}/packing")
+    other.get_by_role("link", name=jid).click()
+    other.wait_for_function(
+        "document.querySelector('[data-testid=job-status]').innerText.includes('running')"
+    )
+    other.get_by_test_id("job-cancel").click()
+    for pg in (other, page):
+        pg.wait_for_function(
+            "document.querySelector('[data-testid=job-status]').innerText.includes('cancelled')",
+            timeout=30_000,
+        )
+    other.close()
+    job = json.loads((project / "runs" / jid / "job.json").read_text(encoding="utf-8"))
+    with pytest.raises(ProcessLookupError):
+        os.kill(job["pid"], 0)
+    assert not (project / "runs" / jid / "packing" / "summary.json").exists()
+
+
+def test_off_loopback_a_token_is_needed(tmp_path):
+    _chromium()
+    proc, port, lines = _start(tmp_path / "p", "--host", "0.0.0.0")
+    try:
+        token = re.search(r"\?token=(\S+)", lines[1]).group(1)
+        with pytest.raises(urllib.error.HTTPError) as err:
+            urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=10)
+        assert err.value.code == 403
+        with pytest.raises(urllib.error.HTTPError):
+            urllib.request.urlopen(f"http://127.0.0.1:{port}/?token=wrong{token}", timeout=10)
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/?token={token}", timeout=10) as r:
+            assert r.status == 200
+            cookie = r.headers["set-cookie"]
+        req = urllib.request.Request(
+            f"http://127.0.0.1:{port}/import", headers={"Cookie": cookie.split(";")[0]}
+        )
+        with urllib.request.urlopen(req, timeout=10) as r:
+            assert r.status == 200
+    finally:
+        _stop(proc)
+
+
+def test_the_study_and_a_sweep_run_from_the_page(server, page, shots):
+    url, project, proc = server
+    page.goto(f"{url}/study")
+    page.get_by_test_id("study-sim").click()  # the analytic part only: seconds
+    page.get_by_test_id("study-run").click()
+    page.wait_for_url(re.compile(r"job=study-"))
+    page.wait_for_function(
+        "document.querySelector('[data-testid=job-status]').innerText.match(/: (done|failed)/)",
+        timeout=240_000,
+    )
+    assert ": done" in page.get_by_test_id("job-status").inner_text()
+    report = page.get_by_test_id("report")
+    report.wait_for()
+    jid = page.url.split("job=")[1]
+    written = (project / "runs" / jid / "study" / "report.md").read_text(encoding="utf-8")
+    first = next(ln for ln in written.splitlines() if ln.startswith("# "))
+    assert first.lstrip("# ").strip() in report.inner_text()
+    # a sweep of one paste and two seeds on a local Dask cluster of one worker
+    page.goto(f"{url}/study")
+    page.get_by_test_id("sweep-pastes").click()
+    page.get_by_role("option", name="M_C26_0.60", exact=True).click()  # leaves M_C28_0.60
+    page.keyboard.press("Escape")
+    page.get_by_test_id("sweep-seeds").fill("2")
+    page.get_by_test_id("sweep-box").fill("150")
+    page.get_by_test_id("sweep-workers").fill("1")
+    page.get_by_test_id("sweep-run").click()
+    page.wait_for_url(re.compile(r"job=sweep-"))
+    page.wait_for_function(
+        "document.querySelector('[data-testid=job-status]').innerText.match(/: (done|failed)/)",
+        timeout=300_000,
+    )
+    assert ": done" in page.get_by_test_id("job-status").inner_text()
+    table = page.get_by_test_id("sweep-table")
+    table.wait_for()
+    text = table.inner_text()
+    assert text.count("M_C28_0.60") == 2 and "M_C26_0.60" not in text
+    _shot(page, shots, "sweep")
