@@ -7,8 +7,10 @@ import csv
 import json
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
-from cempack.batch import batch_sheet
+from cempack.batch import batch_sheet, wc_for_water
 from cempack.errors import CempackError
 from cempack.materials import Material, Mix
 from cempack.paste import paste_from_wc
@@ -118,3 +120,41 @@ def test_cli_writes_csv_and_xlsx_with_the_same_numbers(run_cli, tmp_path):
     )
     code, _, err = run_cli("batch", mix, "--wc", "-1")
     assert code == 2 and "w/c" in err
+
+
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    water=st.floats(20.0, 700.0),
+    air=st.floats(0.0, 0.1),
+    sp=st.floats(0.0, 2.0),
+    pc_share=st.floats(0.1, 0.9),
+)
+def test_a_sheet_given_by_its_water_holds_that_water(pc_quartz, water, air, sp, pc_share):
+    """wc_for_water inverts batch_sheet: the sheet at that w/c holds the water asked for."""
+    pc, quartz = pc_quartz
+    mix = Mix([pc, quartz], [pc_share, 1 - pc_share])
+    try:
+        wc = wc_for_water(mix, water, air, sp_percent=sp)
+    except CempackError as exc:  # a paste with that much water has w/c beyond 5
+        assert "above the 5" in str(exc)
+        return
+    s = batch_sheet(mix, wc, air, sp_percent=sp)
+    assert s.water_total_kg == pytest.approx(water, rel=1e-10)
+
+
+@pytest.mark.parametrize("water", [0.0, -5.0, 980.0, 2000.0, float("nan")])
+def test_an_impossible_water_content_is_named(pc_quartz, water):
+    pc, quartz = pc_quartz
+    with pytest.raises(CempackError, match=r"water \(--water\)"):
+        wc_for_water(Mix([pc, quartz], [0.3, 0.7]), water, air=0.02)
+
+
+def test_the_cli_takes_water_or_wc_but_not_both(run_cli, tmp_path):
+    mix = EXAMPLES / "mixes" / "pc20_quartz.toml"
+    code, out, _ = run_cli("batch", mix, "--water", "250", "--air", "0.02", "--json")
+    assert code == 0 and json.loads(out)["water_total_kg"] == pytest.approx(250.0)
+    for args in (("--water", "250", "--wc", "0.5"), ()):
+        code, _, err = run_cli("batch", mix, *args)
+        assert code == 2 and "either --wc or --water" in err

@@ -41,7 +41,7 @@ from .cpm import DEFAULT_K
 from .errors import CempackError
 from .materials import Mix
 
-__all__ = ["BatchSheet", "batch_sheet"]
+__all__ = ["BatchSheet", "batch_sheet", "wc_for_water"]
 
 WATER_DENSITY = 1.0  # kg/dm3
 
@@ -183,6 +183,72 @@ def _check(name: str, value: float, lo: float, hi: float, *, lo_open: bool = Fal
             f"most {hi:g}, got {value!r}"
         )
     return float(value)
+
+
+def wc_for_water(
+    mix: Mix,
+    water_kg: float,
+    air: float = 0.0,
+    *,
+    sp_percent: float = 0.0,
+    sp_solids: float = 0.3,
+    sp_density: float = 1.06,
+) -> float:
+    """The w/c at which one m3 of paste of ``mix`` holds ``water_kg`` of water in all (the
+    admixture's water counted), for a batch sheet specified by its water content.
+
+    With ``c1`` the cement mass per dm3 of solids, ``p`` the dosage, ``F`` the admixture's
+    solids share and ``rho`` its density, :func:`batch_sheet` sets the solid volume to
+    ``V_s = A / (B + c1 w/c)`` with ``A = 1000 (1 - air)`` and ``B = 1 + c1 p (1/rho - (1 - F))``,
+    and the water to ``W = w/c c1 V_s``. Solved for w/c: ``w/c = W B / (c1 (A - W))``.
+
+    Parameters
+    ----------
+    mix : Mix
+        The dry blend (it must hold Portland cement).
+    water_kg : float
+        Total water per m3 of paste (kg), between 0 and the paste's volume less its air.
+    air, sp_percent, sp_solids, sp_density
+        As for :func:`batch_sheet`.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> from cempack.paper import load_paper_materials
+    >>> from cempack.materials import Mix
+    >>> pc, *_, quartz = load_paper_materials()
+    >>> mix = Mix([pc, quartz], [0.28, 0.72])
+    >>> wc = wc_for_water(mix, 300.0, air=0.015)
+    >>> round(batch_sheet(mix, wc, air=0.015).water_total_kg, 9)
+    300.0
+    """
+    air = _check("air (--air)", air, 0.0, 0.5)
+    A = 1000.0 * (1.0 - air)
+    W = _check("water (--water)", water_kg, 0.0, A * WATER_DENSITY, lo_open=True)
+    if W >= A * WATER_DENSITY:
+        raise CempackError(
+            f"water (--water) {water_kg:g} kg fills the whole {A:g} dm3 of paste left by the "
+            "air; no room for solids"
+        )
+    p = _check("superplasticiser dosage (--sp)", sp_percent, 0.0, 10.0) / 100.0
+    F = _check("superplasticiser solids (--sp-solids)", sp_solids, 0.0, 1.0)
+    rho_sp = _check("superplasticiser density (--sp-density)", sp_density, 0.5, 3.0, lo_open=True)
+    c1 = sum(
+        f * m.density for m, f in zip(mix.materials, mix.fractions, strict=True) if m.is_cement
+    )
+    if c1 <= 0:
+        raise CempackError(f"mix {mix.name!r} holds no Portland cement (role 'cement'): no w/c")
+    B = 1.0 + c1 * p * (1.0 / rho_sp - (1.0 - F))
+    wc = W * B / (c1 * (A - W / WATER_DENSITY))
+    if wc > 5.0:
+        raise CempackError(
+            f"water (--water) {W:g} kg gives w/c {wc:.3g} with this little cement, above the 5 "
+            "a batch sheet accepts"
+        )
+    return wc
 
 
 def batch_sheet(

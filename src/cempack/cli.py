@@ -464,7 +464,13 @@ def material_list_cmd(
 @app.command("batch")
 def batch_cmd(
     mix_file: Annotated[Path, typer.Argument(help="Mix TOML file (or a run config with [mix]).")],
-    wc: Annotated[float, typer.Option("--wc", help="Water/cement ratio by mass (all water).")],
+    wc: Annotated[
+        float | None, typer.Option("--wc", help="Water/cement ratio by mass (all water).")
+    ] = None,
+    water: Annotated[
+        float | None,
+        typer.Option("--water", help="Or the total water in kg per m3 of paste (instead of --wc)."),
+    ] = None,
     air: Annotated[
         float, typer.Option(help="Air, volume fraction of the paste (0.02 = 2 %).")
     ] = 0.0,
@@ -492,12 +498,18 @@ def batch_cmd(
 ) -> None:
     """Batch sheet: kg per m3 of paste of every constituent and of water, w/c, w/b, fresh
     density, and the solid fraction against the CPM packing density."""
-    from .batch import batch_sheet
+    from .batch import batch_sheet, wc_for_water
     from .cpm import compaction_index_for
     from .io import load_mix
 
+    if (wc is None) == (water is None):
+        raise CempackError("give either --wc or --water (the total water per m3), not both")
     mix, K = load_mix(mix_file)
     K = K if k is None else compaction_index_for(k)
+    if water is not None:
+        wc = wc_for_water(
+            mix, water, air, sp_percent=sp, sp_solids=sp_solids, sp_density=sp_density
+        )
     sheet = batch_sheet(
         mix,
         wc,
