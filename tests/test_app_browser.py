@@ -245,6 +245,16 @@ def test_a_technologist_reaches_a_batch_sheet_and_a_packing(server, page, shots,
         assert cells[2] == pytest.approx(row["kg_per_m3"], rel=1e-12)
         assert cells[4] == pytest.approx(row["kg_per_batch"], rel=1e-12)
     assert got["w/c"][1] == pytest.approx(ref["wc"], rel=1e-12)
+    # the same mix specified by its water content instead of w/c
+    page.get_by_test_id("batch-by").get_by_text("by water").click()
+    page.get_by_test_id("batch-water").fill("250")
+    page.get_by_test_id("batch-go").click()
+    ref = _cli_json("batch", str(mix_file), "--water", "250", "--air", "0.02", "--sp", "1.0")
+    ratios = page.get_by_test_id("batch-ratios")
+    ratios.wait_for()
+    assert f"w/c {ref['wc']:.3f}," in ratios.inner_text()
+    water_row = next(r for r in ref["rows"] if r["role"] == "water")
+    assert f"{water_row['kg_per_m3']:.5g}" in page.get_by_test_id("batch-table").inner_text()
 
     # --- a small packing, its PC spacing against cempack spacing on the same files
     page.goto(f"{url}/packing")
@@ -414,6 +424,14 @@ def test_the_study_and_a_sweep_run_from_the_page(server, page, shots):
     written = (project / "runs" / jid / "study" / "report.md").read_text(encoding="utf-8")
     first = next(ln for ln in written.splitlines() if ln.startswith("# "))
     assert first.lstrip("# ").strip() in report.inner_text()
+    figures = re.findall(r"!\[[^\]]*\]\(([^)]+\.png)\)", written)
+    imgs = report.locator("img")
+    assert figures and imgs.count() == len(figures)
+    page.wait_for_function(
+        "[...document.querySelectorAll('[data-testid=report] img')]"
+        ".every(i => i.complete && i.naturalWidth > 0)"
+    )
+    _shot(page, shots, "report")
     # a sweep of one paste and two seeds on a local Dask cluster of one worker
     page.goto(f"{url}/study")
     page.get_by_test_id("sweep-pastes").click()
@@ -434,3 +452,33 @@ def test_the_study_and_a_sweep_run_from_the_page(server, page, shots):
     text = table.inner_text()
     assert text.count("M_C28_0.60") == 2 and "M_C26_0.60" not in text
     _shot(page, shots, "sweep")
+
+
+def test_a_restarted_server_loses_nothing(server, page):
+    """Last in this file: the server is stopped and a new one started on the same folder."""
+    from cempack.app.project import Project
+
+    url, project, proc = server
+    _a_mix(project)
+    _stop(proc)
+    runs = sorted(d.name for d in (project / "runs").iterdir())
+    proc2, port, _ = _start(project)
+    try:
+        url2 = f"http://127.0.0.1:{port}"
+        page.goto(f"{url2}/materials")
+        for row in Project(project).materials():
+            page.get_by_text(row["name"], exact=True).first.wait_for()
+        page.goto(f"{url2}/packing")
+        for jid in (r for r in runs if r.startswith("pack-")):
+            page.get_by_role("link", name=jid).wait_for()
+        done = [
+            r
+            for r in runs
+            if r.startswith("pack-")
+            and '"done"' in (project / "runs" / r / "state.json").read_text()
+        ]
+        if done:  # a finished packing shows its result again
+            page.goto(f"{url2}/packing?job={done[0]}")
+            page.get_by_test_id("spacing-table").wait_for()
+    finally:
+        _stop(proc2)

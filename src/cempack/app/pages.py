@@ -714,7 +714,11 @@ def batch_page() -> None:
             ).classes("w-72"),
             "batch-mix",
         )
+        by = _tid(ui.toggle({"wc": "by w/c", "water": "by water"}, value="wc"), "batch-by")
         wc = _tid(ui.number("w/c", value=0.45), "batch-wc")
+        water = _tid(ui.number("water [kg/m3]", value=None), "batch-water")
+        wc.bind_visibility_from(by, "value", value="wc")
+        water.bind_visibility_from(by, "value", value="water")
         air = _tid(ui.number("air (fraction of the paste)", value=0.02), "batch-air")
         sp = _tid(ui.number("superplasticiser [% of PC]", value=0.0), "batch-sp")
         vol = _tid(ui.number("batch volume [L]", value=20.0), "batch-volume")
@@ -728,7 +732,7 @@ def batch_page() -> None:
     out = ui.column().classes("w-full")
 
     def compute() -> None:
-        from ..batch import batch_sheet
+        from ..batch import batch_sheet, wc_for_water
         from ..cpm import compaction_index_for
         from ..io import load_mix
 
@@ -737,8 +741,11 @@ def batch_page() -> None:
             path = _p().mix_path(mix.value)
             m, Km = load_mix(path)
             Kv = Km if K.value == "(the mix's)" else compaction_index_for(K.value)
+            w_c = wc.value
+            if by.value == "water":
+                w_c = wc_for_water(m, water.value, air.value, sp_percent=sp.value)
             sheet = batch_sheet(
-                m, wc.value, air.value, sp_percent=sp.value, batch_litres=vol.value, K=Kv
+                m, w_c, air.value, sp_percent=sp.value, batch_litres=vol.value, K=Kv
             )
         except (CempackError, TypeError) as exc:
             _error(str(exc) if isinstance(exc, CempackError) else "fill in every field", out)
@@ -758,7 +765,7 @@ def batch_page() -> None:
             )
             for w in sheet.warnings:
                 _tid(ui.label(f"warning: {w}").classes("text-orange-9"), "batch-warning")
-            stem = f"{mix.value}_wc{wc.value:g}_air{air.value:g}_sp{sp.value:g}"
+            stem = f"{mix.value}_wc{sheet.wc:.3f}_air{air.value:g}_sp{sp.value:g}"
             folder = _p().folder("batches")
 
             def download(kind: str) -> None:
