@@ -156,6 +156,14 @@ def _shot(page, shots: Path, name: str) -> None:
         Image.open(path).convert("RGB").quantize(colors=128).save(path, optimize=True)
 
 
+def _until(page, testid: str, pattern: str, timeout: float = 30_000) -> None:
+    """Wait until the element's text matches ``pattern`` (retried, also while the page
+    reloads and the element is not there yet)."""
+    from playwright.sync_api import expect
+
+    expect(page.get_by_test_id(testid)).to_contain_text(re.compile(pattern), timeout=timeout)
+
+
 def _choose(page, scope, testid: str, option: str) -> None:
     """Pick ``option`` in a Quasar select."""
     scope.get_by_test_id(testid).click()
@@ -261,17 +269,12 @@ def test_a_technologist_reaches_a_batch_sheet_and_a_packing(server, page, shots,
     page.get_by_test_id("pack-box").fill("200")
     page.get_by_test_id("pack-dmin").fill("6")
     est = page.get_by_test_id("pack-estimate")
-    page.wait_for_function(
-        "document.querySelector('[data-testid=pack-estimate]').innerText.includes('particles')"
-    )
+    _until(page, "pack-estimate", r"particles")
     assert "GB of memory" in est.inner_text()
     page.get_by_test_id("pack-run").click()
     page.wait_for_url(re.compile(r"job=pack-"))
     status = page.get_by_test_id("job-status")
-    page.wait_for_function(
-        "document.querySelector('[data-testid=job-status]').innerText.match(/: (done|failed)/)",
-        timeout=240_000,
-    )
+    _until(page, "job-status", r": (done|failed)", timeout=240_000)
     assert ": done" in status.inner_text(), status.inner_text()
     page.get_by_test_id("spacing-table").wait_for()
     shown = float(page.get_by_test_id("spacing-mean").inner_text())
@@ -351,33 +354,22 @@ def test_a_reload_mid_job_reattaches_and_cancel_stops_it(server, browser, page):
     page.get_by_test_id("pack-box").fill("700")
     page.get_by_test_id("pack-dmin").fill("3")
     page.get_by_test_id("pack-seed").fill("7")
-    page.wait_for_function(
-        "document.querySelector('[data-testid=pack-estimate]').innerText.includes('particles')"
-    )
+    _until(page, "pack-estimate", r"particles")
     page.get_by_test_id("pack-run").click()
     page.wait_for_url(re.compile(r"job=pack-"))
     jid = page.url.split("job=")[1]
-    page.wait_for_function(
-        "document.querySelector('[data-testid=job-status]').innerText.includes('running')"
-    )
+    _until(page, "job-status", r"running")
     page.reload()
-    page.wait_for_function(
-        "document.querySelector('[data-testid=job-status]').innerText.includes('running')"
-    )
+    _until(page, "job-status", r"running")
     assert jid in page.get_by_test_id("job-status").inner_text()
     # another tab finds the run in the list and attaches to it
     other = browser.new_page()
     other.goto(f"{url}/packing")
     other.get_by_role("link", name=jid).click()
-    other.wait_for_function(
-        "document.querySelector('[data-testid=job-status]').innerText.includes('running')"
-    )
+    _until(other, "job-status", r"running")
     other.get_by_test_id("job-cancel").click()
     for pg in (other, page):
-        pg.wait_for_function(
-            "document.querySelector('[data-testid=job-status]').innerText.includes('cancelled')",
-            timeout=30_000,
-        )
+        _until(pg, "job-status", r"cancelled", timeout=30_000)
     other.close()
     job = json.loads((project / "runs" / jid / "job.json").read_text(encoding="utf-8"))
     with pytest.raises(ProcessLookupError):
@@ -413,10 +405,7 @@ def test_the_study_and_a_sweep_run_from_the_page(server, page, shots):
     page.get_by_test_id("study-sim").click()  # the analytic part only: seconds
     page.get_by_test_id("study-run").click()
     page.wait_for_url(re.compile(r"job=study-"))
-    page.wait_for_function(
-        "document.querySelector('[data-testid=job-status]').innerText.match(/: (done|failed)/)",
-        timeout=240_000,
-    )
+    _until(page, "job-status", r": (done|failed)", timeout=240_000)
     assert ": done" in page.get_by_test_id("job-status").inner_text()
     report = page.get_by_test_id("report")
     report.wait_for()
@@ -442,10 +431,7 @@ def test_the_study_and_a_sweep_run_from_the_page(server, page, shots):
     page.get_by_test_id("sweep-workers").fill("1")
     page.get_by_test_id("sweep-run").click()
     page.wait_for_url(re.compile(r"job=sweep-"))
-    page.wait_for_function(
-        "document.querySelector('[data-testid=job-status]').innerText.match(/: (done|failed)/)",
-        timeout=300_000,
-    )
+    _until(page, "job-status", r": (done|failed)", timeout=300_000)
     assert ": done" in page.get_by_test_id("job-status").inner_text()
     table = page.get_by_test_id("sweep-table")
     table.wait_for()
