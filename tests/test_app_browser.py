@@ -146,10 +146,10 @@ def shots(tmp_path_factory):
     return folder
 
 
-def _shot(page, shots: Path, name: str) -> None:
+def _shot(page, shots: Path, name: str, full_page: bool = True) -> None:
     page.wait_for_timeout(600)  # plots draw after the page settles
     path = shots / f"{name}.png"
-    page.screenshot(path=str(path), full_page=True)
+    page.screenshot(path=str(path), full_page=full_page)
     if os.environ.get("CEMPACK_SCREENSHOTS"):  # for docs/: 128 colours, a third of the size
         from PIL import Image
 
@@ -420,7 +420,8 @@ def test_the_study_and_a_sweep_run_from_the_page(server, page, shots):
         "[...document.querySelectorAll('[data-testid=report] img')]"
         ".every(i => i.complete && i.naturalWidth > 0)"
     )
-    _shot(page, shots, "report")
+    report.scroll_into_view_if_needed()
+    _shot(page, shots, "report", full_page=False)  # the report is long: its first screen
     # a sweep of one paste and two seeds on a local Dask cluster of one worker
     page.goto(f"{url}/study")
     page.get_by_test_id("sweep-pastes").click()

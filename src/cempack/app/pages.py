@@ -1052,7 +1052,13 @@ def _study_result(s: dict[str, Any], folder: Path) -> None:
     import re
 
     text = re.sub(r"\]\((?!https?:)([^)]+\.png)\)", lambda m: f"]({base}/{m.group(1)})", text)
-    _tid(ui.markdown(text).classes("w-full"), "report")
+    # code-friendly: mix names such as M_C28_0.60 are not emphasis
+    ui.add_css(
+        ".report h1 {font-size: 1.9rem; line-height: 2.3rem} "
+        ".report h2 {font-size: 1.45rem; line-height: 1.9rem}"
+    )
+    md = ui.markdown(text, extras=["fenced-code-blocks", "tables", "code-friendly"])
+    _tid(md.classes("w-full report"), "report")
 
 
 def _sweep_result(s: dict[str, Any], folder: Path) -> None:
