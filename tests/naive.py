@@ -167,6 +167,34 @@ def naive_knn_distances(points, k, box_edge=None):
     return out
 
 
+def naive_knn_stats(points, radii, k, box_edge, surface, edges):
+    """Twin of ``spacing._knn_kernels.knn_stats`` by brute force: per point the mean,
+    variance and k-th (by centre) of its k values (centre distances, or the surface gaps of
+    the k nearest by centre), the guard-zone test, and histograms counted bin by bin."""
+    nbins = len(edges) - 1
+    mean, var, kth, keep = [], [], [], []
+    hist, hist_g = [0] * nbins, [0] * nbins
+    for i, p in enumerate(points):
+        near = sorted((math.dist(p, q), j) for j, q in enumerate(points) if j != i)[:k]
+        vals = [d - radii[i] - radii[j] if surface else d for d, j in near]
+        mu = sum(vals) / k
+        mean.append(mu)
+        var.append(sum((v - mu) ** 2 for v in vals) / k)
+        kth.append(vals[-1])
+        wall = min(min(p), min(box_edge - c for c in p))
+        kept = wall >= near[-1][0]
+        keep.append(kept)
+        for v in vals:
+            for b in range(nbins):
+                last = b == nbins - 1
+                if edges[b] <= v < edges[b + 1] or (last and v == edges[b + 1]):
+                    hist[b] += 1
+                    if kept:
+                        hist_g[b] += 1
+                    break
+    return mean, var, kth, keep, hist, hist_g
+
+
 def naive_pairs_within(positions, radii, skin, box_edge=None):
     """All pairs (i, j), i < j, with centre distance < r_i + r_j + skin (minimum image if
     ``box_edge``): the twin of the dense packing's Verlet list."""

@@ -10,7 +10,7 @@ import pytest
 from cempack.errors import CempackError
 from cempack.spacing import knn_cross_spacing, knn_spacing, poisson_mean_knn_distance
 
-from .naive import naive_knn_distances
+from .naive import naive_knn_distances, naive_knn_stats
 
 
 @pytest.mark.parametrize("periodic", [False, True])
@@ -53,6 +53,41 @@ def test_the_coarse_histogram_counts_the_brute_force_distances(bins):
     np.testing.assert_array_equal(h["counts"], np.histogram(ref, bins=edges)[0])
     with pytest.raises(ValueError, match="bins"):
         res.coarse_histogram(0)
+
+
+@pytest.mark.parametrize(
+    ("n", "k", "cells", "h0", "clustered", "surface"),
+    [
+        (60, 5, 4, 1, False, False),
+        (90, 12, 6, 1, True, True),
+        (40, 39, 3, 1, False, True),
+        (120, 7, 1, 1, False, False),
+        (150, 20, 9, 2, True, False),
+    ],
+)
+def test_the_cell_kernel_is_its_naive_twin(n, k, cells, h0, clustered, surface):
+    """knn_stats against brute force: cubes that grow, a grid of one cell, a cluster of
+    points in one corner (far from the walls and the other points), surface gaps."""
+    from cempack.spacing._knn_kernels import build_cells, knn_stats
+
+    rng = np.random.default_rng(n + k)
+    L = 20.0
+    x = rng.random((n, 3)) * L
+    if clustered:
+        x[: n // 2] = 0.5 + rng.random((n // 2, 3))
+    r = 0.05 + 0.2 * rng.random(n)
+    edges = np.linspace(-1.0 if surface else 0.0, L * math.sqrt(3.0), 41)
+    c = L / cells
+    order, start = build_cells(x, 0.0, c, cells)
+    xs, rs = x[order], r[order]
+    got = knn_stats(xs, rs, start, 0.0, c, cells, k, h0, surface, L, True, edges, 3)
+    ref = naive_knn_stats(xs.tolist(), rs.tolist(), k, L, surface, edges.tolist())
+    for a, b in zip(got[:3], ref[:3], strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12)
+    np.testing.assert_array_equal(got[3], ref[3])
+    np.testing.assert_array_equal(got[4], ref[4])
+    np.testing.assert_array_equal(got[5], ref[5])
+    assert got[4].sum() == n * k
 
 
 def test_surface_gaps():
@@ -148,3 +183,43 @@ def test_spacing_refuses_impossible_particles(change, match):
         r = r[:10]
     with pytest.raises(CempackError, match=match):
         knn_spacing(x, k=5, box_edge=10.0, radii=r)
+
+
+def test_the_cell_kernel_grows_its_buffer_past_one_crowded_cell():
+    """4,500 points in one cell (more than the first buffer of 4,096 candidates), checked
+    against scipy's k-d tree."""
+    from scipy.spatial import cKDTree
+
+    from cempack.spacing._knn_kernels import build_cells, knn_stats
+
+    rng = np.random.default_rng(9)
+    x = rng.random((4500, 3)) * 10.0
+    order, start = build_cells(x, 0.0, 10.0, 1)
+    xs = x[order]
+    edges = np.linspace(0.0, 10.0 * math.sqrt(3.0), 101)
+    mean, var, kth, *_ = knn_stats(
+        xs, np.ones(4500), start, 0.0, 10.0, 1, 8, 1, False, 10.0, False, edges, 2
+    )
+    d, _ = cKDTree(xs).query(xs, k=9)
+    np.testing.assert_allclose(mean, d[:, 1:].mean(axis=1), rtol=1e-12)
+    np.testing.assert_allclose(kth, d[:, -1], rtol=1e-12)
+
+
+@pytest.mark.parametrize("surface", [False, True])
+def test_cells_and_tree_give_the_same_statistics(surface):
+    """The two methods of knn_spacing on the same particles in a box with walls."""
+    rng = np.random.default_rng(11)
+    x = rng.random((3000, 3)) * 100.0
+    r = 0.2 + rng.random(3000)
+    a = knn_spacing(x, 30, box_edge=100.0, radii=r, surface=surface, method="cells")
+    b = knn_spacing(x, 30, box_edge=100.0, radii=r, surface=surface, method="tree", chunk=700)
+    np.testing.assert_allclose(a.per_particle_mean, b.per_particle_mean, rtol=1e-12)
+    np.testing.assert_allclose(a.per_particle_std, b.per_particle_std, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(a.kth_distance, b.kth_distance, rtol=1e-12)
+    assert a.n_guarded == b.n_guarded
+    np.testing.assert_array_equal(a.histogram, b.histogram)
+    assert a.guarded["mean_um"] == pytest.approx(b.guarded["mean_um"], rel=1e-12)
+    with pytest.raises(CempackError, match="method"):
+        knn_spacing(x, 3, box_edge=100.0, method="kd")
+    with pytest.raises(CempackError, match="periodic"):
+        knn_spacing(x, 3, box_edge=100.0, periodic=True, method="cells")

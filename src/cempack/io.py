@@ -535,11 +535,22 @@ def write_particles(
     return p
 
 
-def read_particles(path: str | Path) -> dict[str, Any]:
+def read_particles(path: str | Path, *, material: bool = True) -> dict[str, Any]:
     """Read a particle file written by :func:`write_particles` (Parquet or CSV).
 
-    Returns a dict with ``positions`` (N, 3), ``radii``, ``material`` (names), ``is_pc`` and
-    ``metadata`` (the stored JSON, if any).
+    Parameters
+    ----------
+    path : str or Path
+        ``particles.parquet`` or ``particles.csv``.
+    material : bool
+        Also read the material name of every particle (a Python string each: most of the
+        reading time of a large Parquet file; the spacing does not need it).
+
+    Returns
+    -------
+    dict
+        ``positions`` (N, 3), ``radii``, ``material`` (names; None unless asked for),
+        ``is_pc`` and ``metadata`` (the stored JSON, if any).
     """
     p = Path(path)
     if not p.is_file():
@@ -557,19 +568,26 @@ def read_particles(path: str | Path) -> dict[str, Any]:
     import pyarrow.parquet as pq
 
     try:
-        t = pq.read_table(p)
+        schema = pq.read_schema(p)
+        names = [c for c in ("x", "y", "z", "r", "is_pc", "material") if c in schema.names]
+        t = pq.read_table(p, columns=names if material else [c for c in names if c != "material"])
     except Exception as exc:  # pyarrow raises several types for a bad file
         raise CempackError(f"{p}: not a readable Parquet particle file ({exc})") from None
     for c in ("x", "y", "z", "r", "is_pc"):
         if c not in t.column_names:
             raise CempackError(f"{p}: particle file lacks column {c!r}")
-    meta = t.schema.metadata or {}
+    meta = schema.metadata or {}
+    names_of = None
+    if material:
+        names_of = (
+            np.asarray(t["material"].to_pylist())
+            if "material" in t.column_names
+            else np.full(t.num_rows, "")
+        )
     return {
         "positions": np.column_stack([t[c].to_numpy() for c in ("x", "y", "z")]),
         "radii": t["r"].to_numpy(),
-        "material": np.asarray(t["material"].to_pylist())
-        if "material" in t.column_names
-        else np.full(t.num_rows, ""),
+        "material": names_of,
         "is_pc": t["is_pc"].to_numpy(zero_copy_only=False),
         "metadata": json.loads(meta[b"cempack"]) if b"cempack" in meta else {},
     }

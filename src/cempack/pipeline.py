@@ -845,7 +845,7 @@ def spacing_of_files(
         )
     if missing:
         raise CempackError(f"{summary_path}: lacks {', '.join(missing)} (not a complete summary)")
-    parts = read_particles(d / "particles.parquet")
+    parts = read_particles(d / "particles.parquet", material=False)
     meta = parts["metadata"]
     pos, rad, is_pc = parts["positions"], parts["radii"], parts["is_pc"]
     L, boundary = summary["box_edge_um"], summary["boundary"]

@@ -106,7 +106,7 @@ def run_pack_job(folder: Path, project: Path, params: dict[str, Any]) -> dict[st
     write_pack_outputs(run, out, config=config, summary=summary)
     cb.text("measuring the PC spacing")
     spacing = spacing_of_files(out, int(params.get("k", 100)), allow_jammed=True)
-    parts = read_particles(out / "particles.parquet")
+    parts = read_particles(out / "particles.parquet", material=False)
     write_json(
         folder / "slab.json",
         _slab(parts["positions"], parts["radii"], parts["is_pc"], run.packing.box_edge),

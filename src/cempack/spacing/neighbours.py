@@ -13,7 +13,6 @@ from collections.abc import Iterator
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial import cKDTree
 
 from ..errors import CempackError
 
@@ -55,6 +54,8 @@ class NeighbourQuery:
         self.periodic = bool(periodic)
         self.points = np.mod(x, self.box_edge) if periodic else x
         self.workers = workers if workers is not None else (os.cpu_count() or 1)
+        from scipy.spatial import cKDTree  # imported when a tree is built (periodic boxes)
+
         self.tree = cKDTree(self.points, boxsize=self.box_edge if periodic else None)
 
     @property

@@ -348,6 +348,51 @@ class SpacingResult:
         return plot_histograms([self], [label or f"k = {self.k}"], ax=ax)
 
 
+def _cell_stats(
+    x: NDArray,
+    r: NDArray | None,
+    k: int,
+    L: float | None,
+    surface: bool,
+    guard: bool,
+    edges: NDArray,
+    workers: int | None,
+) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray, NDArray]:
+    """:func:`cempack.spacing._knn_kernels.knn_stats` on a cell grid of about one point per
+    cell over the box (or the points' bounding cube), results in the points' order."""
+    import numba
+
+    from ._knn_kernels import build_cells, knn_stats
+
+    n = x.shape[0]
+    lo = 0.0 if L is not None else float(x.min())
+    extent = L if L is not None else max(float(x.max()) - lo, 1e-12)
+    spacing = extent / n ** (1.0 / 3.0)
+    nc = max(1, min(int(extent / spacing), 1024))
+    c = extent / nc
+    kth_guess = spacing * (k / (4.0 / 3.0 * math.pi)) ** (1.0 / 3.0)
+    h0 = max(1, math.ceil(kth_guess / c))
+    order, start = build_cells(x, lo, c, nc)
+    xs = np.ascontiguousarray(x[order])
+    rs = np.ascontiguousarray(r[order]) if r is not None else np.zeros(n)
+    old = numba.get_num_threads()
+    if workers is not None:
+        numba.set_num_threads(max(1, min(int(workers), numba.config.NUMBA_NUM_THREADS)))
+    try:
+        groups = 8 * numba.get_num_threads()
+        mean, var, kth, keep, hist, hist_g = knn_stats(
+            xs, rs, start, lo, c, nc, k, h0, surface, L or 0.0, guard, edges, groups
+        )
+    finally:
+        numba.set_num_threads(old)
+    out = []
+    for a in (mean, var, kth, keep):
+        b = np.empty_like(a)
+        b[order] = a
+        out.append(b)
+    return out[0], out[1], out[2], out[3], hist, hist_g
+
+
 def knn_spacing(
     positions: ArrayLike,
     k: int = K_NEIGHBOURS,
@@ -360,6 +405,7 @@ def knn_spacing(
     class_labels: list[str] | None = None,
     chunk: int = 20_000,
     workers: int | None = None,
+    method: str = "auto",
 ) -> SpacingResult:
     """Distances from each particle to its ``k`` nearest neighbours among the same particles
     (paper, section 7; docs/spacing.md).
@@ -385,7 +431,11 @@ def knn_spacing(
     chunk : int
         Particles per query, bounding memory (chunk x (k + 1) distances at a time).
     workers : int, optional
-        Threads for the tree queries (default: all cores).
+        Threads (default: numba's for the cell list, all cores for the tree).
+    method : {'auto', 'cells', 'tree'}
+        ``cells``: the cell-list kernel (:mod:`cempack.spacing._knn_kernels`), statistics
+        in the same pass; ``tree``: scipy's k-d tree, ``chunk`` points at a time; ``auto``:
+        cells for walls or no box, the tree for a periodic box.
 
     Returns
     -------
@@ -421,8 +471,6 @@ def knn_spacing(
             raise CempackError(f"{r.size} radii for {n} positions")
         if not np.all(np.isfinite(r)) or np.any(r <= 0):
             raise CempackError("radii must be positive and finite")
-    query = NeighbourQuery(x, L, periodic, workers)
-
     mean_i = np.empty(n)
     var_i = np.empty(n)
     kth = np.empty(n)
@@ -435,7 +483,19 @@ def knn_spacing(
     guard_keep = np.zeros(n, dtype=bool)
     hist_g = np.zeros(N_BINS, dtype=np.int64)
     use_guard = L is not None and not periodic
-    for s, d, idx in query.chunks(k, chunk=chunk, exclude_self=True):
+    if method not in ("auto", "cells", "tree"):
+        raise CempackError(f"method must be 'auto', 'cells' or 'tree', got {method!r}")
+    if method == "cells" and periodic:
+        raise CempackError("the cell-list kernel has walls, not a periodic box: method='tree'")
+    cells = method == "cells" or (method == "auto" and not periodic)
+    if cells:  # the cell-list kernel, statistics in the same pass
+        mean_i, var_i, kth, guard_keep, hist, hist_g = _cell_stats(
+            x, r, k, L, surface, use_guard, edges, workers
+        )
+        if not use_guard:
+            hist_g[:] = 0
+    query = None if cells else NeighbourQuery(x, L, periodic, workers)
+    for s, d, idx in query.chunks(k, chunk=chunk, exclude_self=True) if query else ():
         rows = slice(s, s + d.shape[0])
         dk_centre = d[:, -1].copy()
         if surface:
