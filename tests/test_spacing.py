@@ -55,6 +55,19 @@ def test_the_coarse_histogram_counts_the_brute_force_distances(bins):
         res.coarse_histogram(0)
 
 
+def _run_kernel(knn_stats, xs, rs, start, c, nc, k, h0, surface, L, guard, edges):
+    """knn_stats over every point, in three ranges (as the threads share them out)."""
+    n, nb = len(xs), len(edges) - 1
+    mean, var, kth, keep = np.empty(n), np.empty(n), np.empty(n), np.zeros(n, dtype=bool)
+    hist, hist_g = np.zeros(nb, dtype=np.int64), np.zeros(nb, dtype=np.int64)
+    for q0, q1 in ((0, n // 3), (n // 3, n // 2), (n // 2, n)):
+        knn_stats(
+            xs, rs, start, 0.0, c, nc, k, h0, surface, L, guard, edges, q0, q1,
+            mean, var, kth, keep, hist, hist_g,
+        )  # fmt: skip
+    return mean, var, kth, keep, hist, hist_g
+
+
 @pytest.mark.parametrize(
     ("n", "k", "cells", "h0", "clustered", "surface"),
     [
@@ -80,7 +93,7 @@ def test_the_cell_kernel_is_its_naive_twin(n, k, cells, h0, clustered, surface):
     c = L / cells
     order, start = build_cells(x, 0.0, c, cells)
     xs, rs = x[order], r[order]
-    got = knn_stats(xs, rs, start, 0.0, c, cells, k, h0, surface, L, True, edges, 3)
+    got = _run_kernel(knn_stats, xs, rs, start, c, cells, k, h0, surface, L, True, edges)
     ref = naive_knn_stats(xs.tolist(), rs.tolist(), k, L, surface, edges.tolist())
     for a, b in zip(got[:3], ref[:3], strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12)
@@ -197,8 +210,8 @@ def test_the_cell_kernel_grows_its_buffer_past_one_crowded_cell():
     order, start = build_cells(x, 0.0, 10.0, 1)
     xs = x[order]
     edges = np.linspace(0.0, 10.0 * math.sqrt(3.0), 101)
-    mean, var, kth, *_ = knn_stats(
-        xs, np.ones(4500), start, 0.0, 10.0, 1, 8, 1, False, 10.0, False, edges, 2
+    mean, var, kth, *_ = _run_kernel(
+        knn_stats, xs, np.ones(4500), start, 10.0, 1, 8, 1, False, 10.0, False, edges
     )
     d, _ = cKDTree(xs).query(xs, k=9)
     np.testing.assert_allclose(mean, d[:, 1:].mean(axis=1), rtol=1e-12)

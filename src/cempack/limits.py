@@ -28,6 +28,7 @@ __all__ = [
     "memory_budget",
     "check_memory",
     "check_output_dir",
+    "available_cpus",
 ]
 
 #: Largest input file read (bytes): configs, PSD exports and tables are kilobytes.
@@ -199,3 +200,17 @@ def check_output_dir(path: str | Path) -> Path:
             f"cannot write to the output folder {str(p)!r}: {exc.strerror or exc}"
         ) from None
     return p
+
+
+def available_cpus() -> int:
+    """The CPUs this process may run on (its affinity mask where the system has one, so a
+    container or ``taskset`` limit is seen), else ``os.cpu_count()``.
+
+    Returns
+    -------
+    int
+    """
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1

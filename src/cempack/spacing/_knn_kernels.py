@@ -18,28 +18,20 @@ Their slow twin is ``tests.naive.naive_knn_stats``.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 __all__ = ["build_cells", "knn_stats"]
 
 
-@njit(cache=True)
 def build_cells(x, lo, c, nc):
     """Cell of each point (``nc`` cells of edge ``c`` per axis from ``lo``), the order that
-    sorts the points by cell, and the start of each cell's run in that order."""
-    n = x.shape[0]
-    cell = np.empty(n, np.int64)
-    for i in range(n):
-        a = min(max(int((x[i, 0] - lo) / c), 0), nc - 1)
-        b = min(max(int((x[i, 1] - lo) / c), 0), nc - 1)
-        d = min(max(int((x[i, 2] - lo) / c), 0), nc - 1)
-        cell[i] = (a * nc + b) * nc + d
-    order = np.argsort(cell, kind="mergesort")
-    start = np.zeros(nc * nc * nc + 1, np.int64)
-    for i in range(n):
-        start[cell[i] + 1] += 1
-    for j in range(nc * nc * nc):
-        start[j + 1] += start[j]
+    sorts the points by cell, and the start of each cell's run in that order (numpy: no
+    kernel to compile)."""
+    ijk = np.clip(((np.asarray(x) - lo) / c).astype(np.int64), 0, nc - 1)
+    cell = (ijk[:, 0] * nc + ijk[:, 1]) * nc + ijk[:, 2]
+    order = np.argsort(cell, kind="stable")
+    start = np.zeros(nc**3 + 1, dtype=np.int64)
+    np.cumsum(np.bincount(cell, minlength=nc**3), out=start[1:])
     return order, start
 
 
@@ -83,21 +75,32 @@ def _bin(v, edges, nbins, lo, norm):
     return i
 
 
-@njit(cache=True)
-def _points_of(g, groups, nblk, block, n):
-    """The points of work group ``g``: blocks ``g``, ``g + groups``, ... of ``block`` points."""
-    out = np.empty(((nblk + groups - 1) // groups) * block, np.int64)
-    m = 0
-    for blk in range(g, nblk, groups):
-        for q in range(blk * block, min(n, blk * block + block)):
-            out[m] = q
-            m += 1
-    return out[:m]
-
-
-@njit(parallel=True, cache=True)
-def knn_stats(xs, rs, start, lo, c, nc, k, h0, surface, L, guard, edges, groups):
-    """The k-NN statistics of every point of ``xs`` (sorted by cell) among the others.
+@njit(nogil=True, cache=True)
+def knn_stats(
+    xs,
+    rs,
+    start,
+    lo,
+    c,
+    nc,
+    k,
+    h0,
+    surface,
+    L,
+    guard,
+    edges,
+    q0,
+    q1,
+    mean,
+    var,
+    kth,
+    keep,
+    hist,
+    hist_g,
+):
+    """The k-NN statistics of the points ``q0 .. q1 - 1`` of ``xs`` (sorted by cell) among
+    all the others, written into the outputs (the GIL released: threads run ranges side by
+    side, each with its own histograms).
 
     Parameters
     ----------
@@ -124,125 +127,111 @@ def knn_stats(xs, rs, start, lo, c, nc, k, h0, surface, L, guard, edges, groups)
         at most its distance to the nearest wall).
     edges : (nbins + 1,) float64
         Uniform histogram edges.
-    groups : int
-        Work groups (a few per thread), each with its own histograms, summed at the end.
-
-    Returns
-    -------
+    q0, q1 : int
+        The range of points done by this call.
     mean, var, kth : (N,) float64
-        Per point: mean and variance of its k values, and the value of its k-th nearest
-        neighbour by centre.
+        Written for the range: mean and variance of each point's k values, and the value of
+        its k-th nearest neighbour by centre.
     keep : (N,) bool
-        Kept by the guard zone.
+        Written for the range: kept by the guard zone.
     hist, hist_g : (nbins,) int64
-        All values pooled, and those of the kept points.
+        Incremented: all values, and those of the kept points.
     """
-    n = xs.shape[0]
     nbins = edges.size - 1
     e0 = edges[0]
     norm = nbins / (edges[-1] - edges[0])
-    hist_t = np.zeros((groups, nbins), np.int64)
-    hist_gt = np.zeros((groups, nbins), np.int64)
-    mean = np.empty(n)
-    var = np.empty(n)
-    kth = np.empty(n)
-    keep = np.zeros(n, np.bool_)
-    block = 64
-    nblk = (n + block - 1) // block
-    for tid in prange(groups):  # group tid takes blocks tid, tid + groups, ...
-        cap = 4096
-        buf = np.empty(cap)
-        ib = np.empty(cap, np.int64)
-        val = np.empty(k)
-        for q in _points_of(tid, groups, nblk, block, n):
-            px, py, pz = xs[q, 0], xs[q, 1], xs[q, 2]
-            ca = min(max(int((px - lo) / c), 0), nc - 1)
-            cb = min(max(int((py - lo) / c), 0), nc - 1)
-            cc = min(max(int((pz - lo) / c), 0), nc - 1)
-            h = h0
+    cap = 4096
+    buf = np.empty(cap)
+    ib = np.empty(cap, np.int64)
+    val = np.empty(k)
+    for q in range(q0, q1):
+        px, py, pz = xs[q, 0], xs[q, 1], xs[q, 2]
+        ca = min(max(int((px - lo) / c), 0), nc - 1)
+        cb = min(max(int((py - lo) / c), 0), nc - 1)
+        cc = min(max(int((pz - lo) / c), 0), nc - 1)
+        h = h0
+        m = 0
+        while True:
+            a0, a1 = max(ca - h, 0), min(ca + h, nc - 1)
+            b0, b1 = max(cb - h, 0), min(cb + h, nc - 1)
+            c0, c1 = max(cc - h, 0), min(cc + h, nc - 1)
+            whole = a0 == 0 and a1 == nc - 1 and b0 == 0 and b1 == nc - 1
+            whole = whole and c0 == 0 and c1 == nc - 1
+            g = 1e300  # guaranteed radius: nearest face of the cube inside the grid
+            if a0 > 0:
+                g = min(g, px - (lo + a0 * c))
+            if a1 < nc - 1:
+                g = min(g, lo + (a1 + 1) * c - px)
+            if b0 > 0:
+                g = min(g, py - (lo + b0 * c))
+            if b1 < nc - 1:
+                g = min(g, lo + (b1 + 1) * c - py)
+            if c0 > 0:
+                g = min(g, pz - (lo + c0 * c))
+            if c1 < nc - 1:
+                g = min(g, lo + (c1 + 1) * c - pz)
             m = 0
-            while True:
-                a0, a1 = max(ca - h, 0), min(ca + h, nc - 1)
-                b0, b1 = max(cb - h, 0), min(cb + h, nc - 1)
-                c0, c1 = max(cc - h, 0), min(cc + h, nc - 1)
-                whole = a0 == 0 and a1 == nc - 1 and b0 == 0 and b1 == nc - 1
-                whole = whole and c0 == 0 and c1 == nc - 1
-                g = 1e300  # guaranteed radius: nearest face of the cube inside the grid
-                if a0 > 0:
-                    g = min(g, px - (lo + a0 * c))
-                if a1 < nc - 1:
-                    g = min(g, lo + (a1 + 1) * c - px)
-                if b0 > 0:
-                    g = min(g, py - (lo + b0 * c))
-                if b1 < nc - 1:
-                    g = min(g, lo + (b1 + 1) * c - py)
-                if c0 > 0:
-                    g = min(g, pz - (lo + c0 * c))
-                if c1 < nc - 1:
-                    g = min(g, lo + (c1 + 1) * c - pz)
-                m = 0
-                for a in range(a0, a1 + 1):
-                    for b in range(b0, b1 + 1):
-                        base = (a * nc + b) * nc
-                        s0 = start[base + c0]
-                        s1 = start[base + c1 + 1]
-                        if m + (s1 - s0) > cap:
-                            cap = 2 * (m + s1 - s0)
-                            nb = np.empty(cap)
-                            ni = np.empty(cap, np.int64)
-                            nb[:m] = buf[:m]
-                            ni[:m] = ib[:m]
-                            buf = nb
-                            ib = ni
-                        for j in range(s0, s1):
-                            if j == q:
-                                continue
-                            dx = xs[j, 0] - px
-                            dy = xs[j, 1] - py
-                            dz = xs[j, 2] - pz
-                            buf[m] = dx * dx + dy * dy + dz * dz
-                            ib[m] = j
-                            m += 1
-                if m >= k:
-                    _select(buf, ib, m, k)
-                    mx = 0.0
-                    for t in range(k):
-                        mx = max(mx, buf[t])
-                    if mx <= g * g or whole:
-                        break
-                elif whole:
+            for a in range(a0, a1 + 1):
+                for b in range(b0, b1 + 1):
+                    base = (a * nc + b) * nc
+                    s0 = start[base + c0]
+                    s1 = start[base + c1 + 1]
+                    if m + (s1 - s0) > cap:
+                        cap = 2 * (m + s1 - s0)
+                        nb = np.empty(cap)
+                        ni = np.empty(cap, np.int64)
+                        nb[:m] = buf[:m]
+                        ni[:m] = ib[:m]
+                        buf = nb
+                        ib = ni
+                    for j in range(s0, s1):
+                        if j == q:
+                            continue
+                        dx = xs[j, 0] - px
+                        dy = xs[j, 1] - py
+                        dz = xs[j, 2] - pz
+                        buf[m] = dx * dx + dy * dy + dz * dz
+                        ib[m] = j
+                        m += 1
+            if m >= k:
+                _select(buf, ib, m, k)
+                mx = 0.0
+                for t in range(k):
+                    mx = max(mx, buf[t])
+                if mx <= g * g or whole:
                     break
-                h += 1
-            dk2 = -1.0
-            tk = 0
-            for t in range(k):
-                if buf[t] > dk2:  # the k-th nearest by centre
-                    dk2 = buf[t]
-                    tk = t
-                d = np.sqrt(buf[t])
-                if surface:
-                    d = d - rs[q] - rs[ib[t]]
-                val[t] = d
-            s = 0.0
-            for t in range(k):
-                s += val[t]
-            mu = s / k
-            s2 = 0.0
-            for t in range(k):
-                s2 += (val[t] - mu) * (val[t] - mu)
-            mean[q] = mu
-            var[q] = s2 / k
-            kth[q] = val[tk]
-            kept = False
-            if guard:
-                wall = min(px, py, pz, L - px, L - py, L - pz)
-                kept = wall >= np.sqrt(dk2)
-                keep[q] = kept
-            for t in range(k):
-                if val[t] < e0 or val[t] > edges[nbins]:  # as numpy.histogram: left out
-                    continue
-                i = _bin(val[t], edges, nbins, e0, norm)
-                hist_t[tid, i] += 1
-                if kept:
-                    hist_gt[tid, i] += 1
-    return mean, var, kth, keep, hist_t.sum(axis=0), hist_gt.sum(axis=0)
+            elif whole:
+                break
+            h += 1
+        dk2 = -1.0
+        tk = 0
+        for t in range(k):
+            if buf[t] > dk2:  # the k-th nearest by centre
+                dk2 = buf[t]
+                tk = t
+            d = np.sqrt(buf[t])
+            if surface:
+                d = d - rs[q] - rs[ib[t]]
+            val[t] = d
+        s = 0.0
+        for t in range(k):
+            s += val[t]
+        mu = s / k
+        s2 = 0.0
+        for t in range(k):
+            s2 += (val[t] - mu) * (val[t] - mu)
+        mean[q] = mu
+        var[q] = s2 / k
+        kth[q] = val[tk]
+        kept = False
+        if guard:
+            wall = min(px, py, pz, L - px, L - py, L - pz)
+            kept = wall >= np.sqrt(dk2)
+            keep[q] = kept
+        for t in range(k):
+            if val[t] < e0 or val[t] > edges[nbins]:  # as numpy.histogram: left out
+                continue
+            i = _bin(val[t], edges, nbins, e0, norm)
+            hist[i] += 1
+            if kept:
+                hist_g[i] += 1

@@ -359,8 +359,9 @@ def _cell_stats(
     workers: int | None,
 ) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray, NDArray]:
     """:func:`cempack.spacing._knn_kernels.knn_stats` on a cell grid of about one point per
-    cell over the box (or the points' bounding cube), results in the points' order."""
-    import numba
+    cell over the box (or the points' bounding cube), on ``workers`` threads (default: the
+    CPUs this process may run on), results in the points' order."""
+    from concurrent.futures import ThreadPoolExecutor
 
     from ._knn_kernels import build_cells, knn_stats
 
@@ -375,21 +376,37 @@ def _cell_stats(
     order, start = build_cells(x, lo, c, nc)
     xs = np.ascontiguousarray(x[order])
     rs = np.ascontiguousarray(r[order]) if r is not None else np.zeros(n)
-    old = numba.get_num_threads()
-    if workers is not None:
-        numba.set_num_threads(max(1, min(int(workers), numba.config.NUMBA_NUM_THREADS)))
-    try:
-        groups = 8 * numba.get_num_threads()
-        mean, var, kth, keep, hist, hist_g = knn_stats(
-            xs, rs, start, lo, c, nc, k, h0, surface, L or 0.0, guard, edges, groups
-        )
-    finally:
-        numba.set_num_threads(old)
+    from ..limits import available_cpus
+
+    threads = max(1, int(workers) if workers is not None else available_cpus())
+    mean, var, kth = np.empty(n), np.empty(n), np.empty(n)
+    keep = np.zeros(n, dtype=bool)
+    # a few ranges per thread, so that a thread with costly points (near the walls) does
+    # not hold the others up; each range has its own histograms
+    bounds = np.linspace(0, n, 4 * threads + 1).astype(np.int64)
+    nb = edges.size - 1
+    hists = np.zeros((bounds.size - 1, 2, nb), dtype=np.int64)
+    L_ = L if L is not None else 0.0
+
+    def one(i: int) -> None:
+        knn_stats(
+            xs, rs, start, lo, c, nc, k, h0, surface, L_, guard, edges,
+            bounds[i], bounds[i + 1], mean, var, kth, keep, hists[i, 0], hists[i, 1],
+        )  # fmt: skip
+
+    if threads == 1:
+        for i in range(bounds.size - 1):
+            one(i)
+    else:
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            list(pool.map(one, range(bounds.size - 1)))
     out = []
     for a in (mean, var, kth, keep):
         b = np.empty_like(a)
         b[order] = a
         out.append(b)
+    hist = hists[:, 0].sum(axis=0)
+    hist_g = hists[:, 1].sum(axis=0)
     return out[0], out[1], out[2], out[3], hist, hist_g
 
 
@@ -431,7 +448,7 @@ def knn_spacing(
     chunk : int
         Particles per query, bounding memory (chunk x (k + 1) distances at a time).
     workers : int, optional
-        Threads (default: numba's for the cell list, all cores for the tree).
+        Threads (default: the CPUs this process may run on, :func:`available_cpus`).
     method : {'auto', 'cells', 'tree'}
         ``cells``: the cell-list kernel (:mod:`cempack.spacing._knn_kernels`), statistics
         in the same pass; ``tree``: scipy's k-d tree, ``chunk`` points at a time; ``auto``:
