@@ -37,8 +37,9 @@ lint: $(VENV)/.installed-test
 	$(BIN)/python -m ruff check src tests benchmarks
 	$(BIN)/python -m ruff format --check src tests benchmarks
 
+# every performance benchmark, one after the other: benchmarks/results/bench.json and bench.md
 bench: $(VENV)/.installed
-	$(BIN)/python benchmarks/bench_optimize.py
+	$(BIN)/python benchmarks/run_all.py
 
 clean:
 	rm -rf $(VENV) out benchmarks/results .pytest_cache
