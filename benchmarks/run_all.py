@@ -1,6 +1,6 @@
 """Every performance benchmark in one go: ``make bench``.
 
-Run: ``python benchmarks/run_all.py [--only NAME ...] [--with-trust]``. Runs each benchmark
+Run: ``python benchmarks/run_all.py [--only NAME ...] [--with dense trust]``. Runs each benchmark
 script as its own process (one after the other, so they do not compete for the cores),
 then writes
 
@@ -30,9 +30,12 @@ BENCHMARKS = [
     ("pack", ["bench_pack.py", "--no-small"], "pack.json"),
     ("threads", ["bench_threads.py", "M_C28_0.60"], "threads.json"),
     ("spacing", ["bench_spacing.py", "M_C28_0.60"], "spacing.json"),
-    ("dense", ["bench_dense.py", "--models-only"], "dense.json"),
 ]
-TRUST = ("trust", ["bench_trust.py"], "trust.json")
+#: Long ones (each many minutes on 2 cores), run on request.
+LONG = {
+    "dense": ("dense", ["bench_dense.py", "--models-only"], "dense.json"),
+    "trust": ("trust", ["bench_trust.py"], "trust.json"),
+}
 
 
 def _versions() -> dict:
@@ -69,9 +72,12 @@ def _commit() -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", nargs="*", help="run only these benchmarks")
-    ap.add_argument("--with-trust", action="store_true", help="also the physics checks")
+    ap.add_argument(
+        "--with", nargs="*", default=[], choices=sorted(LONG), dest="long",
+        help="also these long ones (the dense models, the physics checks)",
+    )  # fmt: skip
     args = ap.parse_args(argv)
-    todo = BENCHMARKS + ([TRUST] if args.with_trust else [])
+    todo = BENCHMARKS + [LONG[n] for n in args.long]
     if args.only:
         todo = [b for b in todo if b[0] in args.only]
     from cempack.limits import available_cpus

@@ -441,6 +441,48 @@ def test_the_study_and_a_sweep_run_from_the_page(server, page, shots):
     _shot(page, shots, "sweep")
 
 
+def test_materials_are_edited_and_deleted_on_the_page(server, page):
+    from cempack.app.project import Project
+    from cempack.io import material_document
+    from cempack.psd_formats import read_instrument
+
+    url, project, proc = server
+    _a_mix(project)
+    p = Project(project)
+    spare = p.save_material(
+        material_document(
+            read_instrument(DATA / "beckman_ls13320.csv"), name="Spare filler", role="inert",
+            density=2.6, beta=0.55,
+        )
+    ).stem  # fmt: skip
+    used = next(s for s in (r["stem"] for r in p.materials()) if p.mixes_using(s))
+    page.goto(f"{url}/materials")
+    card = page.get_by_test_id(f"material-{spare}")
+    card.get_by_test_id("edit").click()
+    page.get_by_test_id("edit-density").fill("2.75")
+    page.get_by_test_id("edit-save").click()
+    card.get_by_text("2.75 g/cm3").wait_for()
+    assert p.material_doc(spare)["material"]["density"] == 2.75
+    # a bad edit is refused with its message and writes nothing
+    card.get_by_test_id("edit").click()
+    page.get_by_test_id("edit-density").fill("-1")
+    page.get_by_test_id("edit-save").click()
+    page.get_by_test_id("error").filter(has_text="density").first.wait_for()
+    page.keyboard.press("Escape")
+    assert p.material_doc(spare)["material"]["density"] == 2.75
+    # a material a mix uses is not deleted; the spare one is
+    page.goto(f"{url}/materials")
+    page.get_by_test_id(f"material-{used}").get_by_test_id("delete").click()
+    page.get_by_test_id("delete-yes").click()
+    page.get_by_test_id("error").filter(has_text="used by the mix").first.wait_for()
+    assert p.material_path(used).is_file()
+    page.goto(f"{url}/materials")
+    page.get_by_test_id(f"material-{spare}").get_by_test_id("delete").click()
+    page.get_by_test_id("delete-yes").click()
+    page.get_by_test_id(f"material-{spare}").wait_for(state="detached")
+    assert not p.material_path(spare).exists()
+
+
 def test_a_restarted_server_loses_nothing(server, page):
     """Last in this file: the server is stopped and a new one started on the same folder."""
     from cempack.app.project import Project

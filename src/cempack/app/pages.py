@@ -376,6 +376,16 @@ def materials_page() -> None:
                         "delete",
                     )
 
+    def _apply(change: Any, msg: Any, dlg: Any) -> None:
+        """Make a change to the library; its error on the dialog, else close and re-list."""
+        try:
+            change()
+        except CempackError as exc:
+            _error(str(exc), msg)
+            return
+        dlg.close()
+        listing.refresh()
+
     def edit(r: dict) -> None:
         doc = _p().material_doc(r["stem"])
         m = doc["material"]
@@ -403,13 +413,11 @@ def materials_page() -> None:
                 new.pop("k_value", None)
                 if kval.value is not None:
                     new["k_value"] = kval.value
-                try:
-                    _p().save_material({**doc, "material": new}, replace=r["stem"])
-                except CempackError as exc:
-                    _error(str(exc), msg)
-                    return
-                dlg.close()
-                listing.refresh()
+                _apply(
+                    lambda: _p().save_material({**doc, "material": new}, replace=r["stem"]),
+                    msg,
+                    dlg,
+                )
 
             with ui.row():
                 _tid(ui.button("Save", on_click=save), "edit-save")
@@ -422,13 +430,7 @@ def materials_page() -> None:
             msg = ui.column()
 
             def yes() -> None:
-                try:
-                    _p().delete_material(r["stem"])
-                except CempackError as exc:
-                    _error(str(exc), msg)
-                    return
-                dlg.close()
-                listing.refresh()
+                _apply(lambda: _p().delete_material(r["stem"]), msg, dlg)
 
             with ui.row():
                 _tid(ui.button("Delete", on_click=yes).props("color=negative"), "delete-yes")

@@ -138,6 +138,10 @@ class Project:
             i += 1
         return self.inside(cand)
 
+    def _toml(self, kind: str, stem: str) -> Path:
+        """``KIND/STEM.toml``, the stem sanitised, inside the project."""
+        return self.inside(self.folder(kind) / f"{safe_name(stem)}.toml")
+
     # ------------------------------------------------------------------ uploads
     def save_upload(self, name: str, data: bytes) -> Path:
         """Keep an uploaded export under ``uploads/`` (a sanitised, unused name).
@@ -194,7 +198,7 @@ class Project:
         stem : str
             The file name without ``.toml``.
         """
-        return self.inside(self.folder("materials") / f"{safe_name(stem)}.toml")
+        return self._toml("materials", stem)
 
     def save_material(self, doc: dict[str, Any], *, replace: str | None = None) -> Path:
         """Write a material document (:func:`cempack.io.material_document`).
@@ -320,7 +324,7 @@ class Project:
         stem : str
             The file name without ``.toml``.
         """
-        return self.inside(self.folder("mixes") / f"{safe_name(stem)}.toml")
+        return self._toml("mixes", stem)
 
     def save_mix(
         self,
