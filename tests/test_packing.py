@@ -282,3 +282,20 @@ def test_voxel_grid_grows_with_the_number_of_spheres_up_to_its_cap():
     assert voxel_grid(1000.0, 1.68, 1.0, False, 10_000)[:2] == (250, 4.0)
     assert voxel_grid(1000.0, 1.68, 1.0, False, 2_000_000)[:2] == (500, 2.0)
     assert voxel_grid(1000.0, 0.01, 0.0, False, 10**9)[0] == MAX_VOXEL_AXIS
+
+
+def test_threads_default_to_the_cpus_the_process_may_use(monkeypatch):
+    """A process limited to one CPU (a container, taskset) packs on one thread by default;
+    given explicitly, the thread count is kept."""
+    import numba
+
+    import cempack.limits
+    from cempack.packing.core import thread_count
+
+    monkeypatch.setattr(cempack.limits, "available_cpus", lambda: 1)
+    assert thread_count(None) == 1
+    p = pack_spheres([3.0] * 30, 40.0, seed=2)
+    assert p.stats["threads"] == 1
+    assert thread_count(numba.config.NUMBA_NUM_THREADS) == numba.config.NUMBA_NUM_THREADS
+    monkeypatch.setattr(cempack.limits, "available_cpus", lambda: 64)
+    assert thread_count(None) == numba.get_num_threads()

@@ -231,7 +231,9 @@ def linked_grid(r_max: float, r_min: float, L: float, n: int) -> LinkedGrid:
 
 
 def thread_count(threads: int | None) -> int:
-    """numba threads to use: ``threads``, or numba's current number if None.
+    """numba threads to use: ``threads``, or if None numba's current number, at most the
+    CPUs this process may run on (:func:`cempack.limits.available_cpus`: a container or
+    ``taskset`` limit is kept to, instead of overcommitting the cores it was given).
 
     Parameters
     ----------
@@ -242,7 +244,9 @@ def thread_count(threads: int | None) -> int:
     -------
     int
     """
-    n = nb.get_num_threads() if threads is None else int(threads)
+    from ..limits import available_cpus
+
+    n = min(nb.get_num_threads(), available_cpus()) if threads is None else int(threads)
     if not 1 <= n <= nb.config.NUMBA_NUM_THREADS:
         raise CempackError(f"threads must be in 1..{nb.config.NUMBA_NUM_THREADS}, got {threads!r}")
     return n
