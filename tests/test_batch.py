@@ -126,7 +126,7 @@ def test_cli_writes_csv_and_xlsx_with_the_same_numbers(run_cli, tmp_path):
     max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
 @given(
-    water=st.floats(20.0, 700.0),
+    water=st.floats(5.0, 700.0),
     air=st.floats(0.0, 0.1),
     sp=st.floats(0.0, 2.0),
     pc_share=st.floats(0.1, 0.9),
@@ -137,8 +137,8 @@ def test_a_sheet_given_by_its_water_holds_that_water(pc_quartz, water, air, sp, 
     mix = Mix([pc, quartz], [pc_share, 1 - pc_share])
     try:
         wc = wc_for_water(mix, water, air, sp_percent=sp)
-    except CempackError as exc:  # a paste with that much water has w/c beyond 5
-        assert "above the 5" in str(exc)
+    except CempackError as exc:  # w/c beyond 5, or less water than the admixture brings
+        assert str(exc).startswith("water (--water)")
         return
     s = batch_sheet(mix, wc, air, sp_percent=sp)
     assert s.water_total_kg == pytest.approx(water, rel=1e-10)

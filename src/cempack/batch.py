@@ -243,6 +243,12 @@ def wc_for_water(
         raise CempackError(f"mix {mix.name!r} holds no Portland cement (role 'cement'): no w/c")
     B = 1.0 + c1 * p * (1.0 / rho_sp - (1.0 - F))
     wc = W * B / (c1 * (A - W / WATER_DENSITY))
+    sp_water = (1.0 - F) * p * c1 * A / (B + c1 * wc)  # (1 - F) x dosage x cement mass
+    if sp_water > W:
+        raise CempackError(
+            f"water (--water) {W:g} kg is less than the {sp_water:.1f} kg the "
+            "superplasticiser brings; lower --sp or raise --water"
+        )
     if wc > 5.0:
         raise CempackError(
             f"water (--water) {W:g} kg gives w/c {wc:.3g} with this little cement, above the 5 "
