@@ -253,6 +253,16 @@ def test_a_technologist_reaches_a_batch_sheet_and_a_packing(server, page, shots,
         assert cells[2] == pytest.approx(row["kg_per_m3"], rel=1e-12)
         assert cells[4] == pytest.approx(row["kg_per_batch"], rel=1e-12)
     assert got["w/c"][1] == pytest.approx(ref["wc"], rel=1e-12)
+    with page.expect_download() as dl:
+        page.get_by_test_id("dl-csv").click()
+    sheet_csv = tmp_path / "sheet.csv"
+    dl.value.save_as(sheet_csv)
+    import csv
+
+    with open(sheet_csv, encoding="utf-8", newline="") as fh:
+        rows = {r[0]: r for r in csv.reader(fh) if r}
+    for row in ref["rows"]:  # the CSV keeps 6 significant digits
+        assert float(rows[row["constituent"]][2]) == pytest.approx(row["kg_per_m3"], rel=1e-5)
     # the same mix specified by its water content instead of w/c
     page.get_by_test_id("batch-by").get_by_text("by water").click()
     page.get_by_test_id("batch-water").fill("250")
@@ -358,7 +368,7 @@ def test_a_reload_mid_job_reattaches_and_cancel_stops_it(server, browser, page):
     page.get_by_test_id("pack-run").click()
     page.wait_for_url(re.compile(r"job=pack-"))
     jid = page.url.split("job=")[1]
-    _until(page, "job-status", r"running")
+    _until(page, "job-status", r"running - placing: [\d,]+ of [\d,]+ particles")
     page.reload()
     _until(page, "job-status", r"running")
     assert jid in page.get_by_test_id("job-status").inner_text()
