@@ -106,6 +106,12 @@ def _curve_figure(traces: list[dict], title: str, ytitle: str, log_y: bool = Fal
     }
 
 
+def _mix_select(mixes: list[dict], testid: str) -> Any:
+    """A choice of the project's mixes, the newest file name last and chosen."""
+    sel = ui.select({r["stem"]: r["name"] for r in mixes}, value=mixes[-1]["stem"], label="mix")
+    return _tid(sel.classes("w-72"), testid)
+
+
 # ---------------------------------------------------------------------- home
 @ui.page("/")
 def home_page() -> None:
@@ -710,12 +716,7 @@ def batch_page() -> None:
         ui.link("Blend", "/blend")
         return
     with ui.row().classes("items-end"):
-        mix = _tid(
-            ui.select(
-                {r["stem"]: r["name"] for r in mixes}, value=mixes[-1]["stem"], label="mix"
-            ).classes("w-72"),
-            "batch-mix",
-        )
+        mix = _mix_select(mixes, "batch-mix")
         by = _tid(ui.toggle({"wc": "by w/c", "water": "by water"}, value="wc"), "batch-by")
         wc = _tid(ui.number("w/c", value=0.45), "batch-wc")
         water = _tid(ui.number("water [kg/m3]", value=None), "batch-water")
@@ -951,12 +952,7 @@ def packing_page(job: str | None = None) -> None:
         ui.label("No mixes yet: make one on the Blend page.")
         return
     with ui.row().classes("items-end"):
-        mix = _tid(
-            ui.select(
-                {r["stem"]: r["name"] for r in mixes}, value=mixes[-1]["stem"], label="mix"
-            ).classes("w-72"),
-            "pack-mix",
-        )
+        mix = _mix_select(mixes, "pack-mix")
         pd = _tid(ui.number("solid fraction of the paste", value=0.60), "pack-pd")
         box = _tid(ui.number(f"box edge [{UM}]", value=200.0), "pack-box")
         dmin = _tid(ui.number(f"d_min [{UM}]", value=6.0), "pack-dmin")
