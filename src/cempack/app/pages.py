@@ -131,7 +131,9 @@ def home_page() -> None:
     n_m, n_x = len(p.materials()), len(p.mixes())
     n_r = len(jobs.list_jobs(p))
     _tid(
-        ui.label(f"Project folder {p.root}: {n_m} materials, {n_x} mixes, {n_r} runs."),
+        ui.label(
+            f"Project folder {p.root.name}: {n_m} materials, {n_x} mixes, {n_r} runs."
+        ).tooltip(str(p.root)),
         "project",
     ).classes("q-mt-md text-grey-8")
 
@@ -936,7 +938,8 @@ def _pack_result(s: dict[str, Any], folder: Path) -> None:
                 },
             }
         ).classes("w-1/2")
-    ui.label(f"files: {folder / 'packing'}").classes("text-caption text-grey-8")
+    where = ui.label(f"files: runs/{folder.name}/packing in the project folder")
+    where.classes("text-caption text-grey-8").tooltip(str(folder / "packing"))
 
 
 @ui.page("/packing")
