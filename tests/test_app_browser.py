@@ -164,6 +164,13 @@ def _until(page, testid: str, pattern: str, timeout: float = 30_000) -> None:
     expect(page.get_by_test_id(testid)).to_contain_text(re.compile(pattern), timeout=timeout)
 
 
+def _job_done(page, timeout: float) -> None:
+    """Wait for the job shown on the page to end, and assert that it ended done."""
+    _until(page, "job-status", r": (done|failed)", timeout=timeout)
+    status = page.get_by_test_id("job-status").inner_text()
+    assert ": done" in status, status
+
+
 def _choose(page, scope, testid: str, option: str) -> None:
     """Pick ``option`` in a Quasar select."""
     scope.get_by_test_id(testid).click()
@@ -283,9 +290,7 @@ def test_a_technologist_reaches_a_batch_sheet_and_a_packing(server, page, shots,
     assert "GB of memory" in est.inner_text()
     page.get_by_test_id("pack-run").click()
     page.wait_for_url(re.compile(r"job=pack-"))
-    status = page.get_by_test_id("job-status")
-    _until(page, "job-status", r": (done|failed)", timeout=240_000)
-    assert ": done" in status.inner_text(), status.inner_text()
+    _job_done(page, timeout=240_000)
     page.get_by_test_id("spacing-table").wait_for()
     shown = float(page.get_by_test_id("spacing-mean").inner_text())
     _shot(page, shots, "packing")
@@ -415,8 +420,7 @@ def test_the_study_and_a_sweep_run_from_the_page(server, page, shots):
     page.get_by_test_id("study-sim").click()  # the analytic part only: seconds
     page.get_by_test_id("study-run").click()
     page.wait_for_url(re.compile(r"job=study-"))
-    _until(page, "job-status", r": (done|failed)", timeout=240_000)
-    assert ": done" in page.get_by_test_id("job-status").inner_text()
+    _job_done(page, timeout=240_000)
     report = page.get_by_test_id("report")
     report.wait_for()
     jid = page.url.split("job=")[1]
@@ -442,8 +446,7 @@ def test_the_study_and_a_sweep_run_from_the_page(server, page, shots):
     page.get_by_test_id("sweep-workers").fill("1")
     page.get_by_test_id("sweep-run").click()
     page.wait_for_url(re.compile(r"job=sweep-"))
-    _until(page, "job-status", r": (done|failed)", timeout=300_000)
-    assert ": done" in page.get_by_test_id("job-status").inner_text()
+    _job_done(page, timeout=300_000)
     table = page.get_by_test_id("sweep-table")
     table.wait_for()
     text = table.inner_text()

@@ -1307,14 +1307,7 @@ def _estimate(mix: Any, opts: dict, max_memory: float | None) -> None:
     memory budget before anything is printed)."""
     from .pipeline import estimate_pack
 
-    keys = ("box_edge", "d_min", "d_max", "classes_per_decade", "truncation")
-    e = estimate_pack(
-        mix,
-        opts["packing_density"],
-        algorithm=opts["algorithm"],
-        max_memory_gb=max_memory,
-        **{k: opts[k] for k in keys},
-    )
+    e = estimate_pack(mix, max_memory_gb=max_memory, **opts)
     per = ", ".join(f"{name} {c:,.0f}" for name, c in e["per_material"].items())
     err_console.print(
         f"about {e['n_particles']:,.0f} particles ({escape(per)}), {e['bytes'] / 1e9:.2g} GB of "

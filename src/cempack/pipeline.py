@@ -266,7 +266,9 @@ def estimate_pack(
     max_memory_gb : float, optional
         Memory budget.
     **options
-        ``box_edge``, ``d_min``, ``d_max``, ``classes_per_decade``, ``truncation``.
+        Other keyword arguments of :func:`run_pack`: those that set the count
+        (``box_edge``, ``d_min``, ``d_max``, ``classes_per_decade``, ``truncation``) are
+        used, the rest left out, so a run's whole option set can be passed.
 
     Returns
     -------

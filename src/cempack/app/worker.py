@@ -16,6 +16,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
+from .._defaults import K_NEIGHBOURS
 from ..errors import CempackError
 from ..io import write_json
 
@@ -81,8 +82,8 @@ def _slab(pos: Any, rad: Any, is_pc: Any, L: float) -> dict[str, Any]:
 def run_pack_job(folder: Path, project: Path, params: dict[str, Any]) -> dict[str, Any]:
     """Pack a mix, label it and measure the PC spacing, as ``cempack pack`` then
     ``cempack spacing`` do; the packing goes to ``folder/packing``."""
-    from ..io import load_mix, read_particles
-    from ..pipeline import check_pack_memory, run_pack, spacing_of_files, write_pack_outputs
+    from ..io import load_mix
+    from ..pipeline import run_pack, spacing_of_files, write_pack_outputs
 
     mix_file = (project / params["mix"]).resolve()
     mix, _K = load_mix(mix_file)
@@ -95,8 +96,6 @@ def run_pack_job(folder: Path, project: Path, params: dict[str, Any]) -> dict[st
         "seed": int(params.get("seed", 0)),
         "on_jam": "stop",
     }
-    keys = ("box_edge", "d_min", "algorithm")
-    check_pack_memory(mix, opts["packing_density"], **{k: opts[k] for k in keys})
     cb = _Progress(folder, "placing")
     run = run_pack(mix, **opts, progress=cb)
     cb.text("writing the packing")
@@ -105,12 +104,9 @@ def run_pack_job(folder: Path, project: Path, params: dict[str, Any]) -> dict[st
     out = folder / "packing"
     write_pack_outputs(run, out, config=config, summary=summary)
     cb.text("measuring the PC spacing")
-    spacing = spacing_of_files(out, int(params.get("k", 100)), allow_jammed=True)
-    parts = read_particles(out / "particles.parquet", material=False)
-    write_json(
-        folder / "slab.json",
-        _slab(parts["positions"], parts["radii"], parts["is_pc"], run.packing.box_edge),
-    )
+    spacing = spacing_of_files(out, int(params.get("k", K_NEIGHBOURS)), allow_jammed=True)
+    pk = run.packing  # the particles just written, still in memory
+    write_json(folder / "slab.json", _slab(pk.positions, pk.radii, run.is_pc, pk.box_edge))
     return {
         "mix": mix.name,
         "n_placed": summary["n_placed"],
@@ -133,7 +129,7 @@ def run_study_job(folder: Path, project: Path, params: dict[str, Any]) -> dict[s
         folder / "study",
         box_edge=params.get("box_edge"),
         seeds=int(params.get("seeds", 1)),
-        k=int(params.get("k", 100)),
+        k=int(params.get("k", K_NEIGHBOURS)),
         simulate=bool(params.get("simulate", True)),
         progress=lambda text: cb.text(f"packing {text}"),
     )
@@ -168,7 +164,7 @@ def run_sweep_job(folder: Path, project: Path, params: dict[str, Any]) -> dict[s
         configs=names,
         seeds=list(range(int(params.get("seeds", 2)))),
         box_edge=[float(params["box_edge"])],
-        k=int(params.get("k", 100)),
+        k=int(params.get("k", K_NEIGHBOURS)),
     )
     cb = _Progress(folder, "tasks")
     res = run_sweep(

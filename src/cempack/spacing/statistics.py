@@ -509,8 +509,6 @@ def knn_spacing(
         mean_i, var_i, kth, guard_keep, hist, hist_g = _cell_stats(
             x, r, k, L, surface, use_guard, edges, workers
         )
-        if not use_guard:
-            hist_g[:] = 0
     query = None if cells else NeighbourQuery(x, L, periodic, workers)
     for s, d, idx in query.chunks(k, chunk=chunk, exclude_self=True) if query else ():
         rows = slice(s, s + d.shape[0])
