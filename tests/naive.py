@@ -74,11 +74,13 @@ def naive_simplex_grid(n, step, lower=None, upper=None):
 
 
 # ---------------------------------------------------------------------- placement (paper §7)
-def naive_pack(radii, box_edge, seed=0, boundary="walls", max_attempts=100_000):
+def naive_pack(radii, box_edge, seed=0, boundary="walls", max_attempts=100_000, resolution=None):
     """The paper's placement, written literally in plain Python.
 
     Spheres one by one, biggest first; a random centre inside the container at least the
-    radius from every wall (or anywhere, periodic); a box around the candidate holding every
+    radius from every wall (or anywhere, periodic), on a lattice of spacing ``resolution``
+    if given (a uniformly random lattice point that far from the walls); a box around the
+    candidate holding every
     placed sphere it could touch (the paper gives the box "an edge length of the sum of the
     radii of the currently placed particle and that of the largest placed particle"; a sphere
     can touch it from up to that distance, so that sum is used here as the half-edge); an
@@ -96,7 +98,12 @@ def naive_pack(radii, box_edge, seed=0, boundary="walls", max_attempts=100_000):
     for i in order:
         r = radii[i]
         for _ in range(max_attempts):
-            if periodic:
+            if resolution is not None:
+                h = resolution
+                lo = 0 if periodic else math.ceil(r / h - 1e-9)
+                hi = round(L / h) - 1 if periodic else math.floor((L - r) / h + 1e-9)
+                c = [rng.randint(lo, hi) * h for _ in range(3)]
+            elif periodic:
                 c = [rng.uniform(0, L) for _ in range(3)]
             else:
                 c = [rng.uniform(r, L - r) for _ in range(3)]
@@ -236,6 +243,31 @@ def naive_overlap_forces(positions, radii, box_edge, periodic):
                 rel[i] = max(rel[i], h / s)
                 smin[i] = min(smin[i], d / s)
     return F, rel, smin
+
+
+def naive_free_lattice_points(positions, radii, r, h, box_edge, periodic):
+    """Every lattice point (i h, j h, k h) a sphere of radius r may be centred on, literally:
+    inside the box (at least r from every wall, or i h < L periodic) and at least r + r_j
+    from every sphere j (minimum image when periodic). A set of (i, j, k)."""
+    L = box_edge
+    m = round(L / h) + 1
+    free = set()
+    for ijk in itertools.product(range(m), repeat=3):
+        c = [v * h for v in ijk]
+        if periodic:
+            if max(c) >= L:
+                continue
+        elif min(c) < r or max(c) > L - r:
+            continue
+        for p, rj in zip(positions, radii, strict=True):
+            d = [a - b for a, b in zip(c, p, strict=True)]
+            if periodic:
+                d = [v - L * round(v / L) for v in d]
+            if d[0] ** 2 + d[1] ** 2 + d[2] ** 2 < (r + rj) ** 2:
+                break
+        else:
+            free.add(ijk)
+    return free
 
 
 def naive_voxel_bounds(positions, radii, r_now, nv, vs, ext, box_edge, periodic):

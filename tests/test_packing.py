@@ -12,6 +12,7 @@ from cempack.packing.verify import free_voronoi_vertices
 
 from .naive import (
     naive_cell_has_room,
+    naive_free_lattice_points,
     naive_nearest_neighbour_distances,
     naive_overlapping_pairs,
     naive_pack,
@@ -92,6 +93,63 @@ def test_distribution_matches_the_papers_algorithm(boundary):
     for k in range(2):
         se = np.sqrt(fast[:, k].var(ddof=1) / 12 + slow[:, k].var(ddof=1) / 12)
         assert abs(fast[:, k].mean() - slow[:, k].mean()) < 4 * se + 1e-3
+
+
+def test_lattice_free_region_sampling_matches_the_papers_algorithm(monkeypatch):
+    # with free-region sampling from the first failed blind draw, nearly every sphere is
+    # drawn from the listed free lattice points: the structures must still be those of the
+    # paper's loop on the same lattice (mean nearest-neighbour distance, distance to walls)
+    from cempack.packing import rsa
+
+    monkeypatch.setattr(rsa, "SWITCH_FAILS", 1)
+    rng = np.random.default_rng(2)
+    radii = np.concatenate([np.full(8, 2.5), np.full(60, 1.2), rng.uniform(0.5, 0.9, 80)])
+    L, h = 20.0, 0.5
+    fast, slow = [], []
+    tracked = 0
+    for s in range(12):
+        p = pack_spheres(radii, L, seed=100 + s, resolution=h)
+        tracked += p.stats["tracked_attempts"]
+        fast.append(_stats(p.positions.tolist(), p.radii, L, False))
+        q = naive_pack(radii.tolist(), L, seed=200 + s, resolution=h)
+        assert len(q) == radii.size
+        slow.append(_stats([c[:3] for c in q], [c[3] for c in q], L, False))
+    assert tracked > 12 * radii.size // 2  # most spheres came from the free-point lists
+    fast, slow = np.array(fast), np.array(slow)
+    for k in range(2):
+        se = np.sqrt(fast[:, k].var(ddof=1) / 12 + slow[:, k].var(ddof=1) / 12)
+        assert abs(fast[:, k].mean() - slow[:, k].mean()) < 4 * se + 1e-3
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+@pytest.mark.parametrize(("r_lo", "n", "seed"), [(0.6, 14, 0), (1.6, 10, 1), (3.2, 3, 2)])
+def test_free_lattice_points_match_the_literal_twin(periodic, r_lo, n, seed):
+    # the lattice points listed for free-region sampling (blocks of 2**3 or 4**3 points,
+    # tested in parallel) are exactly those the literal enumeration finds free
+    from cempack.packing._primitives import Voxels, insert
+    from cempack.packing.core import linked_grid
+    from cempack.packing.rsa import voxel_grid
+
+    rng = np.random.default_rng(seed)
+    L, h = 12.0, 0.5
+    rad = np.sort(np.concatenate([[3.0], rng.uniform(0.4, 2.0, n - 1)]))[::-1].copy()
+    pos = rng.random((n, 3)) * L
+    grid = linked_grid(rad[0], min(rad[-1], r_lo), L, n)
+    nv, vs, depth = voxel_grid(L, r_lo, h, periodic, n)
+    vox = Voxels(np.full(nv**3, np.inf, dtype=np.float32), nv, vs, vs - h)
+    for j in range(n):
+        insert(j, pos, rad, grid)
+        K.update_voxels(*pos[j], rad[j], r_lo, vox, L, periodic)
+    codes, n_blocks = K.list_free_points(
+        vox.t, nv, depth, vs - h, r_lo, pos, rad, grid, L, periodic, vs / 2**depth
+    )
+    m = (1 << 21) - 1
+    got = {(int(c) & m, (int(c) >> 21) & m, (int(c) >> 42) & m) for c in codes}
+    assert len(got) == codes.size  # each point once
+    want = naive_free_lattice_points(pos.tolist(), rad.tolist(), r_lo, h, L, periodic)
+    assert got == want
+    assert 0 < len(want) < 0.8 * (L / h) ** 3  # some points free, many covered
+    assert n_blocks * (vs / 2 ** max(0, depth - 2)) ** 3 < L**3  # excluded voxels skipped
 
 
 def test_rsa_saturation_of_equal_spheres():
@@ -271,6 +329,14 @@ def test_voxel_exclusion_bounds_match_the_literal_twin(periodic, seed):
         d -= L * np.round(d / L)
     close = np.linalg.norm(d, axis=2) < r[:, None] + rad[None, :]
     assert np.all(close.any(axis=1)[t[k] < r_now])
+    # bounds kept exact only up to r_cap < r_now: those of a placement whose largest radius
+    # to come is r_cap
+    capped = Voxels(np.full(nv**3, np.inf, dtype=np.float32), nv, vs, ext, 0.3)
+    for j in range(n):
+        K.update_voxels(*pos[j], rad[j], r_now, capped, L, periodic)
+    want = naive_voxel_bounds(pos.tolist(), rad.tolist(), 0.3, nv, vs, ext, L, periodic)
+    np.testing.assert_allclose(capped.t, np.array(want).astype(np.float32), rtol=1e-6, atol=1e-5)
+    assert np.isfinite(capped.t).sum() < np.isfinite(t).sum()
 
 
 def test_voxel_grid_grows_with_the_number_of_spheres_up_to_its_cap():

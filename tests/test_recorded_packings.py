@@ -10,7 +10,10 @@ Re-recorded since: ``periodic_continuous_saturated`` and ``periodic_continuous_j
 covered (before, the finest ones were dropped after a few failed draws and the placement
 stopped with room left), and covered entries are dropped before they are split, which
 changes the lists candidates are drawn from (the distribution stays uniform over the free
-region; the lattice and dense cases are unchanged).
+region; the lattice and dense cases are unchanged). ``walls_lattice_saturated`` (issue 16),
+because on a lattice free-region sampling now draws from the free lattice points themselves,
+found exactly when it starts, instead of from voxels split after failed draws (the other
+cases never sample free regions on a lattice, and are unchanged).
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ RECORDED = {
     "periodic_continuous_jammed": (
         "5970ccc205f43d824cc7753be15cba229f8e23d517511f62bcd3e6b6c71f6a21"
     ),
-    "walls_lattice_saturated": "57d5706038380927e20a812c08222ab0002b9873853025daa3c5ac1dc8c81e07",
+    "walls_lattice_saturated": "98ef5aabe741c4bf23ff577f862892b933ead648c6469552f95a71e4503d7b27",
     "dense_periodic": "fae61138b494f7aedf3d2d7537c8c6a30aac5292142c8cdcb5221ad7558fd5f4",
     "auto_walls": "b42f8235c130b0972252a1876c5eba7bd226a6ce26e89fb742c4668fd2568148",
     "paper_paste_box150": "3f87afe022cca49a1fd5cc042c696e768813e53598fc84f52eb86603efb7b04c",

@@ -33,9 +33,12 @@ LinkedGrid = namedtuple(
 )
 
 #: Exclusion voxels: bound ``t`` per voxel (a sphere of radius r > t[v] centred anywhere in
-#: voxel v overlaps a placed sphere), voxels per axis ``nv`` (0: none), voxel size ``vs`` and
-#: extent of the candidate set inside a voxel ``ext`` (``vs``, or ``vs - h`` on a lattice h).
-Voxels = namedtuple("Voxels", ["t", "nv", "vs", "ext"])
+#: voxel v overlaps a placed sphere), voxels per axis ``nv`` (0: none), voxel size ``vs``,
+#: extent of the candidate set inside a voxel ``ext`` (``vs``, or ``vs - h`` on a lattice h)
+#: and the largest radius ``r_cap`` the bounds are kept exact for (a larger sphere is still
+#: rejected where ``t[v] < r``, but some voxels it cannot use keep a larger bound; default
+#: inf).
+Voxels = namedtuple("Voxels", ["t", "nv", "vs", "ext", "r_cap"], defaults=(np.inf,))
 
 
 @nb.njit(cache=True, inline="always")
@@ -232,3 +235,32 @@ def gather(cx, cy, cz, reach0, buf, pos, grid, L, periodic):
                         cnt += 1
                         j = nxt[j]
     return buf, cnt
+
+
+@nb.njit(cache=True)
+def sorted_cells(grid, pos, rad):
+    """The placed spheres of the :class:`LinkedGrid` copied in cell order: (start, xyzr).
+
+    The spheres of global cell c (``band_off[b]`` + cell in band b) are rows
+    ``start[c]:start[c + 1]`` of ``xyzr`` (x, y, z, r). Reading neighbours from this copy
+    touches memory in order, where the linked lists jump about (a search that visits
+    millions of cells runs several times faster).
+    """
+    nc = grid.head.size
+    start = np.zeros(nc + 1, dtype=np.int64)
+    for c in range(nc):
+        j = grid.head[c]
+        k = 0
+        while j >= 0:
+            k += 1
+            j = grid.nxt[j]
+        start[c + 1] = start[c] + k
+    xyzr = np.empty((start[nc], 4))
+    for c in range(nc):
+        j = grid.head[c]
+        k = start[c]
+        while j >= 0:
+            xyzr[k, 0], xyzr[k, 1], xyzr[k, 2], xyzr[k, 3] = pos[j, 0], pos[j, 1], pos[j, 2], rad[j]
+            k += 1
+            j = grid.nxt[j]
+    return start, xyzr

@@ -30,6 +30,7 @@ import numba as nb
 import numpy as np
 
 from ._primitives import (
+    cell_range,
     clearance,
     counter_u01,
     delta,
@@ -38,6 +39,7 @@ from ._primitives import (
     overlaps,
     rand01,
     randint,
+    sorted_cells,
 )
 
 # status codes returned by the place_group kernels
@@ -78,11 +80,13 @@ def update_voxels(x, y, z, rj, r_now, vox, L, periodic):
 
     ``vox.ext`` is the extent of the candidate set inside a voxel (``vs`` for continuous
     positions, ``vs - h`` for a lattice of spacing h). A sphere of radius r placed anywhere
-    in voxel v overlaps j if r > t[v], whatever r; voxels farther than r_j + r_now are left
-    alone (no sphere to come is larger than r_now).
+    in voxel v overlaps j if r > t[v], whatever r; voxels farther than
+    r_j + min(r_now, vox.r_cap) are left alone (no sphere to come is larger than r_now, and
+    the bounds need only be exact up to r_cap: a coarse sphere's shell of thickness r_now
+    holds millions of voxels that only the few spheres larger than r_cap could use).
     """
     nv, vs = vox.nv, vox.vs
-    R = rj + r_now
+    R = rj + min(r_now, vox.r_cap)
     lo_x = int(np.floor((x - R) / vs))
     hi_x = int(np.floor((x + R) / vs))
     lo_y = int(np.floor((y - R) / vs))
@@ -112,7 +116,7 @@ def _voxel_slabs(x, y, z, rj, R, span, lo_z, hi_z, vox, L, periodic):
 @nb.njit(cache=True, inline="always")
 def _voxel_slab(x, y, z, rj, R, span, kz, vox, L, periodic):
     lo_x, hi_x, lo_y, hi_y = span
-    vox_t, nv, vs, ext = vox
+    vox_t, nv, vs, ext = vox.t, vox.nv, vox.vs, vox.ext
     half = 0.5 * ext
     R2 = R * R
     iz = kz % nv
@@ -576,6 +580,175 @@ def _pretest_points(cand, nb_, r_reach, r_floor, pos, rad, grid, L, periodic, cl
 
 
 @nb.njit(cache=True)
+def block_free_mask(jx0, jy0, jz0, mb, hl, r_lo, cells, grid, L, periodic, scratch):
+    """The lattice points of a block a sphere of radius ``r_lo`` may be centred on, exactly.
+
+    The block holds ``mb**3 <= 64`` lattice points ``(jx0 + a, jy0 + b, jz0 + c) * hl`` for
+    ``a, b, c < mb``. Bit ``a + mb (b + mb c)`` of the returned mask is set iff that point is
+    an allowed centre (``r_lo <= x <= L - r_lo`` on every axis with walls, ``x < L``
+    periodic) and clears every placed sphere: ``|x - x_j|^2 >= (r_lo + r_j)^2`` with the same
+    arithmetic as the overlap test (:func:`clearance`). ``cells = (start, xyzr)``: the placed
+    spheres in cell order (:func:`sorted_cells` of ``grid``); ``scratch``: a (3, mb) array.
+    """
+    mask = np.uint64(0)
+    one = np.uint64(1)
+    for c in range(mb):
+        z = (jz0 + c) * hl
+        if not (z < L if periodic else (z >= r_lo and z <= L - r_lo)):
+            continue
+        for b in range(mb):
+            y = (jy0 + b) * hl
+            if not (y < L if periodic else (y >= r_lo and y <= L - r_lo)):
+                continue
+            for a in range(mb):
+                x = (jx0 + a) * hl
+                if x < L if periodic else (x >= r_lo and x <= L - r_lo):
+                    mask |= one << np.uint64(a + mb * (b + mb * c))
+    if mask == 0:
+        return mask
+    start, xyzr = cells
+    half = 0.5 * (mb - 1) * hl
+    cx, cy, cz = jx0 * hl + half, jy0 * hl + half, jz0 * hl + half
+    d2x, d2y, d2z = scratch[0], scratch[1], scratch[2]
+    for b_ in range(grid.band_R.size):
+        reach = r_lo + half + grid.band_R[b_]
+        cs = grid.band_cs[b_]
+        n = grid.band_n[b_]
+        off = grid.band_off[b_]
+        x0, x1, wx = cell_range(cx, reach, cs, n, periodic)
+        y0, y1, wy = cell_range(cy, reach, cs, n, periodic)
+        z0, z1, wz = cell_range(cz, reach, cs, n, periodic)
+        for kz in range(z0, z1 + 1):
+            iz = kz % n if wz else kz
+            for ky in range(y0, y1 + 1):
+                iy = ky % n if wy else ky
+                for kx in range(x0, x1 + 1):
+                    ix = kx % n if wx else kx
+                    cell = off + (iz * n + iy) * n + ix
+                    for q in range(start[cell], start[cell + 1]):
+                        px, py, pz = xyzr[q, 0], xyzr[q, 1], xyzr[q, 2]
+                        s = r_lo + xyzr[q, 3]
+                        s2 = s * s
+                        # does the ball reach the block (with a margin of one spacing)?
+                        ex = max(abs(delta(cx, px, L, periodic)) - half - hl, 0.0)
+                        ey = max(abs(delta(cy, py, L, periodic)) - half - hl, 0.0)
+                        ez = max(abs(delta(cz, pz, L, periodic)) - half - hl, 0.0)
+                        if ex * ex + ey * ey + ez * ez >= s2:
+                            continue
+                        for a in range(mb):
+                            dx = delta((jx0 + a) * hl, px, L, periodic)
+                            dy = delta((jy0 + a) * hl, py, L, periodic)
+                            dz = delta((jz0 + a) * hl, pz, L, periodic)
+                            d2x[a], d2y[a], d2z[a] = dx * dx, dy * dy, dz * dz
+                        for c in range(mb):
+                            if d2z[c] >= s2:
+                                continue
+                            for b in range(mb):
+                                dyz = d2y[b] + d2z[c]
+                                if dyz >= s2:
+                                    continue
+                                for a in range(mb):
+                                    if d2x[a] + dyz < s2:
+                                        mask &= ~(one << np.uint64(a + mb * (b + mb * c)))
+                        if mask == 0:
+                            return mask
+    return mask
+
+
+@nb.njit(cache=True)
+def list_blocks(vox_t, nv, depth, ext0, r_lo, L, periodic, hl):
+    """The blocks of lattice points free-region sampling starts from on a lattice.
+
+    The voxels not excluded for ``r_lo`` (``t[v] > r_lo``) and meeting the allowed centres,
+    cut into blocks of ``mb**3 <= 64`` lattice points (``mb = 2**(depth - lm)`` at level
+    ``lm = max(0, depth - 2)`` below a voxel), as codes of their indices at that level (the
+    first lattice point of a block is its index times mb). Returns (codes, count).
+    """
+    lm = max(0, depth - 2)
+    nsub = 1 << lm  # blocks per axis of a voxel
+    vs = hl * (1 << depth)
+    blocks = np.empty(1024, dtype=np.int64)
+    n = 0
+    for iz in range(nv):
+        if not _inside_allowed(iz * vs, ext0, r_lo, L, periodic):
+            continue
+        for iy in range(nv):
+            if not _inside_allowed(iy * vs, ext0, r_lo, L, periodic):
+                continue
+            base = (iz * nv + iy) * nv
+            for ix in range(nv):
+                if vox_t[base + ix] <= r_lo or not _inside_allowed(
+                    ix * vs, ext0, r_lo, L, periodic
+                ):
+                    continue
+                if n + nsub**3 > blocks.size:
+                    grown = np.empty(2 * blocks.size + nsub**3, dtype=np.int64)
+                    grown[:n] = blocks[:n]
+                    blocks = grown
+                for c in range(nsub**3):
+                    bx = ix * nsub + c % nsub
+                    by = iy * nsub + (c // nsub) % nsub
+                    bz = iz * nsub + c // (nsub * nsub)
+                    blocks[n] = _pack(bx, by, bz)
+                    n += 1
+    return blocks, n
+
+
+#: Blocks whose free lattice points :func:`_block_masks` finds per parallel chunk.
+MASK_CHUNK = 256
+
+
+@nb.njit(cache=True, parallel=True)
+def _block_masks(blocks, n, mb, hl, r_lo, cells, grid, L, periodic, out):
+    """:func:`block_free_mask` of the blocks ``blocks[:n]`` (codes of their indices, the
+    first lattice point of each at ``mb`` times that) into ``out``, in parallel (read-only
+    on the placed spheres)."""
+    for q in nb.prange((n + MASK_CHUNK - 1) // MASK_CHUNK):
+        scratch = np.empty((3, mb))
+        for b in range(q * MASK_CHUNK, min(n, (q + 1) * MASK_CHUNK)):
+            jx, jy, jz = _unpack(blocks[b])
+            out[b] = block_free_mask(
+                jx * mb, jy * mb, jz * mb, mb, hl, r_lo, cells, grid, L, periodic, scratch
+            )
+
+
+@nb.njit(cache=True)
+def list_free_points(vox_t, nv, depth, ext0, r_lo, pos, rad, grid, L, periodic, hl):
+    """Every lattice point a sphere of radius ``r_lo`` may be centred on, exactly.
+
+    The blocks of :func:`list_blocks` are tested in parallel (:func:`block_free_mask`, on a
+    copy of the placed spheres in cell order, :func:`sorted_cells`), and the free points
+    are returned as lattice codes (``_pack(i, j, k)`` of the point ``(i, j, k) * hl``), with
+    the number of blocks tested: (codes, n_blocks).
+    """
+    blocks, n = list_blocks(vox_t, nv, depth, ext0, r_lo, L, periodic, hl)
+    lm = max(0, depth - 2)
+    mb = 1 << (depth - lm)
+    masks = np.empty(n, dtype=np.uint64)
+    _block_masks(blocks, n, mb, hl, r_lo, sorted_cells(grid, pos, rad), grid, L, periodic, masks)
+    total = 0
+    for b in range(n):
+        m = masks[b]
+        while m:
+            m &= m - np.uint64(1)
+            total += 1
+    out = np.empty(total, dtype=np.int64)
+    k = 0
+    for b in range(n):
+        m = masks[b]
+        if m == 0:
+            continue
+        jx, jy, jz = _unpack(blocks[b])
+        for bit in range(mb * mb * mb):
+            if (m >> np.uint64(bit)) & np.uint64(1):
+                out[k] = _pack(
+                    jx * mb + bit % mb, jy * mb + (bit // mb) % mb, jz * mb + bit // (mb * mb)
+                )
+                k += 1
+    return out, n
+
+
+@nb.njit(cache=True)
 def place_group_tracked(pos, rad, start, stop, r_lo, box, grid, vox, depth, state, limits, stats):
     """Free-region sampling for spheres start..stop-1, candidates tested in parallel.
 
@@ -610,7 +783,17 @@ def place_group_tracked(pos, rad, start, stop, r_lo, box, grid, vox, depth, stat
         else:
             weight[lv] = size[lv] ** 3
     stats[ST_TRACKED_STARTS] += 1
-    for iz in range(nv):
+    if h > 0.0:
+        # on a lattice: list the free lattice points themselves, found exactly
+        pts, n_blocks = list_free_points(
+            vox_t, nv, depth, ext[0], r_lo, pos, rad, grid, L, periodic, size[depth]
+        )
+        codes = np.empty((n_levels, max(16, pts.size)), dtype=np.int64)
+        fails = np.zeros((n_levels, max(16, pts.size)), dtype=np.int32)
+        codes[depth, : pts.size] = pts
+        cnt[depth] = pts.size
+        stats[ST_TRACKED_ENTRIES] += n_blocks
+    for iz in range(nv if h == 0.0 else 0):
         if not _inside_allowed(iz * vs, ext[0], r_lo, L, periodic):
             continue
         for iy in range(nv):
@@ -620,7 +803,8 @@ def place_group_tracked(pos, rad, start, stop, r_lo, box, grid, vox, depth, stat
             for ix in range(nv):
                 if vox_t[base + ix] > r_lo and _inside_allowed(ix * vs, ext[0], r_lo, L, periodic):
                     codes, fails = _push(codes, fails, cnt, 0, _pack(ix, iy, iz))
-    stats[ST_TRACKED_ENTRIES] += cnt[0]
+    if h == 0.0:
+        stats[ST_TRACKED_ENTRIES] += cnt[0]
     cand = np.empty((batch_max, 3))
     clear = np.empty(batch_max)
     c_lv = np.empty(batch_max, dtype=np.int64)
@@ -663,9 +847,11 @@ def place_group_tracked(pos, rad, start, stop, r_lo, box, grid, vox, depth, stat
             if fails[lv, k] < 0:
                 continue  # already marked for removal in this batch
             ix, iy, iz = _unpack(codes[lv, k])
-            if lv == 0 and vox_t[(iz * nv + iy) * nv + ix] <= r_lo:
-                fails[0, k] = -1  # excluded since it was listed
-                act_lv[n_act], act_k[n_act], act_code[n_act] = 0, k, codes[0, k]
+            if (lv == 0 or h > 0.0) and vox_t[
+                ((iz >> lv) * nv + (iy >> lv)) * nv + (ix >> lv)
+            ] <= r_lo:
+                fails[lv, k] = -1  # its voxel is excluded since it was listed
+                act_lv[n_act], act_k[n_act], act_code[n_act] = lv, k, codes[lv, k]
                 act_split[n_act] = False
                 n_act += 1
                 if n_act >= act_lv.size - 1:
@@ -686,6 +872,8 @@ def place_group_tracked(pos, rad, start, stop, r_lo, box, grid, vox, depth, stat
             nd += 1
         # 2. test against the placed spheres in parallel
         r_floor = rad[min(i + nd - 1, stop - 1)] if nd > 0 else rad[i]
+        if h > 0.0:
+            r_floor = r_lo  # then clear = -inf says exactly: covered for r_lo
         _pretest_points(cand, nd, rad[i], r_floor, pos, rad, grid, L, periodic, clear)
         # 3. hand out in draw order
         n_acc = 0
@@ -728,7 +916,7 @@ def place_group_tracked(pos, rad, start, stop, r_lo, box, grid, vox, depth, stat
             split = False
             if leaf and h > 0.0:
                 # one lattice point: drop it once it is excluded for r_lo (exact)
-                drop = overlaps(x, y, z, r_lo, pos, rad, grid, L, periodic)
+                drop = clear[b] == -np.inf
             elif h == 0.0 and lv >= EXACT_FROM and fails[lv, k] % split_after == 0:
                 # exact test: drop the entry only if the placed spheres cover it
                 jx, jy, jz = _unpack(codes[lv, k])

@@ -50,6 +50,11 @@ SWITCH_FAILS = 2000
 #: neighbour search: for a 2e6-sphere paste at d_min 3 um (2 um voxels instead of 4 um) the
 #: paper's placement took 28 instead of 43 s, with the same result (docs/dense.md).
 MAX_VOXEL_AXIS, VOXELS_PER_SPHERE = 512, 128
+#: The exclusion bounds are kept exact for every radius but those of this share of the
+#: spheres, the largest (:class:`cempack.packing._primitives.Voxels`, ``r_cap``): around a
+#: coarse sphere they are written out to r_j + r_cap instead of r_j + r_now, which for the
+#: paste M_C28_0.60 at d_min 3 um cut its groups of radius >= 12 um from 3.7 to about 1.8 s.
+VOXEL_EXACT_BELOW_SHARE = 0.01
 #: Largest batch of candidates tested in parallel.
 BATCH_MAX = 4096
 #: Failed draws in a free-region entry before it is split in 8.
@@ -229,6 +234,7 @@ def pack_rsa(
         nv,
         vs,
         vs - h if h > 0.0 else vs,
+        float(rad[int(n * VOXEL_EXACT_BELOW_SHARE)]),
     )
     box = (L, periodic, h)
     state = seed_state(seed)
