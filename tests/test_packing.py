@@ -102,6 +102,7 @@ def test_lattice_free_region_sampling_matches_the_papers_algorithm(monkeypatch):
     from cempack.packing import rsa
 
     monkeypatch.setattr(rsa, "SWITCH_FAILS", 1)
+    monkeypatch.setattr(rsa, "LIST_COST_DRAWS", 0.0)  # switch whatever the listing costs
     rng = np.random.default_rng(2)
     radii = np.concatenate([np.full(8, 2.5), np.full(60, 1.2), rng.uniform(0.5, 0.9, 80)])
     L, h = 20.0, 0.5

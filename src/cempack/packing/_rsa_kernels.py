@@ -47,6 +47,7 @@ OK = 0
 JAM_NO_ROOM = 1  # the free-region list is empty: provably no room for radius r_lo
 JAM_MAX_ATTEMPTS = 2  # one sphere used up max_attempts
 SWITCH = 3  # a sphere used up its blind draws; continue with free-region sampling
+PROBE = 4  # the blind draws of this call reached their budget: time to weigh a switch
 
 # stats slots
 ST_ATTEMPTS = 0
@@ -56,7 +57,9 @@ ST_SPLITS = 3
 ST_UNRESOLVED_VOLUME = 4  # volume of leaf cells dropped without proof of exclusion (um3)
 ST_TRACKED_STARTS = 5
 ST_EXACT_TESTS = 6  # exact coverage tests of free-region entries (cell_has_room)
-N_STATS = 7
+ST_RATE = 7  # in and out of place_group_blind: acceptance rate of the last batches (0: new)
+ST_STREAK = 8  # in and out of place_group_blind: failed draws of the current sphere
+N_STATS = 9
 
 #: Levels of free-region splitting below a voxel for continuous positions (at most; the
 #: entry codes hold 21 bits per axis).
@@ -504,22 +507,30 @@ def place_group_blind(pos, rad, start, stop, r_lo, box, grid, vox, key, counter,
     if it clears the placed spheres by that sphere's radius and overlaps none accepted
     earlier in the batch. This is exactly the sequential redraw loop, so the result does not
     depend on the number of threads. Returns (placed, status, index of the next sphere);
-    status SWITCH means that sphere had ``switch_fails`` failed draws.
+    status SWITCH means that sphere had ``switch_fails`` failed draws, PROBE that the call
+    made ``probe`` draws (at the end of a batch). ``stats[ST_RATE]`` and
+    ``stats[ST_STREAK]`` carry the acceptance rate and the current sphere's failed draws
+    from one call to the next, so that a call resumed where one returned continues it
+    exactly (0 and 0 for a new group).
 
-    ``limits = (max_attempts, switch_fails, batch_max)``: candidates one sphere may use in
-    all, blind ones before free-region sampling, candidates tested at a time; ``counter[0]``
-    is the next candidate of the stream ``key``.
+    ``limits = (max_attempts, switch_fails, batch_max, probe)``: candidates one sphere may
+    use in all, failed draws of one sphere before SWITCH, candidates tested at a time, draws
+    of this call before PROBE; ``counter[0]`` is the next candidate of the stream ``key``.
     """
     L, periodic, h = box
-    max_attempts, switch_fails, batch_max = limits
+    max_attempts, switch_fails, batch_max, probe = limits
     cand = np.empty((batch_max, 3))
     clear = np.empty(batch_max)
     acc_idx = np.empty(batch_max, dtype=np.int64)
     i = start
-    attempts_i = 0
-    rate = 1.0
+    attempts_i = int(stats[ST_STREAK])
+    rate = stats[ST_RATE] if stats[ST_RATE] > 0.0 else 1.0
     placed = 0
+    drawn = 0
     while i < stop:
+        if drawn >= probe:
+            stats[ST_RATE], stats[ST_STREAK] = rate, attempts_i
+            return placed, PROBE, i
         want = 32.0 / max(rate, 1e-6)
         nb_ = int(min(batch_max, max(16.0, want)))
         nb_ = min(nb_, switch_fails - attempts_i, max_attempts - attempts_i)
@@ -561,12 +572,16 @@ def place_group_blind(pos, rad, start, stop, r_lo, box, grid, vox, key, counter,
                     break
             elif attempts_i >= max_attempts:
                 counter[0] = n0 + used
+                stats[ST_RATE], stats[ST_STREAK] = rate, attempts_i
                 return placed, JAM_MAX_ATTEMPTS, i
             elif attempts_i >= switch_fails:
                 counter[0] = n0 + used
+                stats[ST_RATE], stats[ST_STREAK] = rate, attempts_i
                 return placed, SWITCH, i
         counter[0] = n0 + used
+        drawn += used
         rate = 0.5 * rate + 0.5 * (n_acc / used)
+    stats[ST_RATE], stats[ST_STREAK] = rate, 0
     return placed, OK, i
 
 
@@ -648,11 +663,31 @@ def block_free_mask(jx0, jy0, jz0, mb, hl, r_lo, cells, grid, L, periodic, scrat
                                 if dyz >= s2:
                                     continue
                                 for a in range(mb):
-                                    if d2x[a] + dyz < s2:
+                                    # the sum in the order clearance() takes it
+                                    if (d2x[a] + d2y[b]) + d2z[c] < s2:
                                         mask &= ~(one << np.uint64(a + mb * (b + mb * c)))
                         if mask == 0:
                             return mask
     return mask
+
+
+@nb.njit(cache=True)
+def count_open(vox_t, nv, ext0, r_lo, L, periodic, vs, stride):
+    """About how many voxels :func:`list_blocks` would list for ``r_lo``: those not excluded
+    among every ``stride``-th voxel (a fixed pattern), times ``stride``."""
+    n = 0
+    for v in range(0, nv * nv * nv, stride):
+        if vox_t[v] > r_lo:
+            ix = v % nv
+            iy = (v // nv) % nv
+            iz = v // (nv * nv)
+            if (
+                _inside_allowed(ix * vs, ext0, r_lo, L, periodic)
+                and _inside_allowed(iy * vs, ext0, r_lo, L, periodic)
+                and _inside_allowed(iz * vs, ext0, r_lo, L, periodic)
+            ):
+                n += 1
+    return n * stride
 
 
 @nb.njit(cache=True)

@@ -55,6 +55,14 @@ MAX_VOXEL_AXIS, VOXELS_PER_SPHERE = 512, 128
 #: coarse sphere they are written out to r_j + r_cap instead of r_j + r_now, which for the
 #: paste M_C28_0.60 at d_min 3 um cut its groups of radius >= 12 um from 3.7 to about 1.8 s.
 VOXEL_EXACT_BELOW_SHARE = 0.01
+#: On a lattice, blind draws of one group before the switch to free-region sampling is
+#: weighed (:func:`_place_blind`), and the cost of listing one voxel in blind draws (the
+#: listing tests a voxel's lattice points in about the time of 3-5 blind draws, measured
+#: on M_C22_0.60 and M_C26_0.60).
+PROBE_DRAWS, LIST_COST_DRAWS = 1 << 17, 4.0
+#: Voxels sampled (a fixed stride) to estimate how many the listing would test.
+OPEN_SAMPLE = 1 << 21
+NEVER = 1 << 62
 #: Largest batch of candidates tested in parallel.
 BATCH_MAX = 4096
 #: Failed draws in a free-region entry before it is split in 8.
@@ -154,6 +162,51 @@ def _groups(rad: NDArray, ratio: float, chunk: int) -> list[tuple[int, int]]:
     return out
 
 
+def _place_blind(pos, rad, start, stop, r_lo, box, grid, vox, key, counter, caps, weigh, stats):
+    """Blind draws for spheres start..stop-1 (:func:`~._rsa_kernels.place_group_blind`) until
+    the group is placed, jams, or free-region sampling will cost less: (placed, status, next).
+
+    ``caps = (max_attempts, switch_fails)``. Without ``weigh``, a sphere that fails
+    ``switch_fails`` draws ends the blind draws (status SWITCH). With it (on a lattice),
+    the choice is weighed after :data:`PROBE_DRAWS` draws and at each such failing streak:
+    the blind draws still needed, (spheres left) / (acceptance rate), against
+    :data:`LIST_COST_DRAWS` per voxel the listing would test (:func:`~._rsa_kernels.count_open`).
+    The choice uses counts only, never clocks, so the packing does not depend on the machine.
+    """
+    max_attempts, switch = caps
+    stats[K.ST_RATE] = stats[K.ST_STREAK] = 0.0
+    probe = PROBE_DRAWS if weigh else NEVER
+    limit = switch
+    placed, i = 0, start
+    L, periodic, _ = box
+    stride = max(1, vox.nv**3 // OPEN_SAMPLE) | 1
+    while True:
+        k, status, i = K.place_group_blind(
+            pos,
+            rad,
+            i,
+            stop,
+            r_lo,
+            box,
+            grid,
+            vox,
+            key,
+            counter,
+            (max_attempts, limit, BATCH_MAX, probe),
+            stats,
+        )
+        placed += k
+        if status not in (K.SWITCH, K.PROBE) or not weigh:
+            return placed, status, i
+        left = (stop - i) / max(float(stats[K.ST_RATE]), 1e-12)
+        n_open = K.count_open(vox.t, vox.nv, vox.ext, r_lo, L, periodic, vox.vs, stride)
+        if left > LIST_COST_DRAWS * n_open:
+            return placed, K.SWITCH, i
+        probe = NEVER  # weighed again at the next failing streak
+        if status == K.SWITCH:
+            limit = int(stats[K.ST_STREAK]) + switch
+
+
 def pack_rsa(
     radii: ArrayLike,
     box_edge: float,
@@ -250,9 +303,20 @@ def pack_rsa(
     with numba_threads(n_threads):
         for start, stop in _groups(rad, group_ratio, chunk):
             r_lo = float(rad[stop - 1])
-            blind = (int(max_attempts), switch, BATCH_MAX)
-            k, status, nxt_i = K.place_group_blind(
-                pos, rad, start, stop, r_lo, box, grid, vox, key, counter, blind, stats
+            k, status, nxt_i = _place_blind(
+                pos,
+                rad,
+                start,
+                stop,
+                r_lo,
+                box,
+                grid,
+                vox,
+                key,
+                counter,
+                (int(max_attempts), switch),
+                h > 0.0 and nv > 0,
+                stats,
             )
             placed += k
             fail = nxt_i
