@@ -122,6 +122,25 @@ def test_lattice_free_region_sampling_matches_the_papers_algorithm(monkeypatch):
         assert abs(fast[:, k].mean() - slow[:, k].mean()) < 4 * se + 1e-3
 
 
+def test_switch_to_free_region_sampling_is_weighed_by_counts(monkeypatch):
+    # on a lattice the blind draws go on while they look cheaper than listing the free
+    # points: priced out of reach, the listing never starts, and a jam can only be found by
+    # max_attempts; at the default price it starts and proves that no point is left
+    import math
+
+    from cempack.packing import rsa
+
+    r = np.full(3000, 1.0)
+    p = pack_spheres(r, 12.0, resolution=0.5, seed=2, on_jam="stop")
+    assert p.stats["tracked_starts"] >= 1
+    assert p.jam["criterion"] == "no_room" and p.jam["proven"]
+    monkeypatch.setattr(rsa, "LIST_COST_DRAWS", math.inf)
+    q = pack_spheres(r, 12.0, resolution=0.5, seed=2, on_jam="stop", max_attempts=20_000)
+    assert q.stats["tracked_starts"] == 0
+    assert q.jam["criterion"] == "max_attempts"
+    assert verify_packing(q.positions, q.radii, 12.0).ok
+
+
 @pytest.mark.parametrize("periodic", [False, True])
 @pytest.mark.parametrize(("r_lo", "n", "seed"), [(0.6, 14, 0), (1.6, 10, 1), (3.2, 3, 2)])
 def test_free_lattice_points_match_the_literal_twin(periodic, r_lo, n, seed):

@@ -56,10 +56,10 @@ MAX_VOXEL_AXIS, VOXELS_PER_SPHERE = 512, 128
 #: paste M_C28_0.60 at d_min 3 um cut its groups of radius >= 12 um from 3.7 to about 1.8 s.
 VOXEL_EXACT_BELOW_SHARE = 0.01
 #: On a lattice, blind draws of one group before the switch to free-region sampling is
-#: weighed (:func:`_place_blind`), and the cost of listing one voxel in blind draws (the
-#: listing tests a voxel's lattice points in about the time of 3-5 blind draws, measured
-#: on M_C22_0.60 and M_C26_0.60).
-PROBE_DRAWS, LIST_COST_DRAWS = 1 << 17, 4.0
+#: weighed (:func:`_place_blind`), and the cost of listing one voxel counted in blind draws.
+#: The listing tests a voxel in about the time of 3-5 blind draws (M_C22_0.60, M_C26_0.60);
+#: of 1, 2 and 4, 2 gave the shortest placements of the paper's pastes (docs/performance.md).
+PROBE_DRAWS, LIST_COST_DRAWS = 1 << 17, 2.0
 #: Voxels sampled (a fixed stride) to estimate how many the listing would test.
 OPEN_SAMPLE = 1 << 21
 NEVER = 1 << 62
