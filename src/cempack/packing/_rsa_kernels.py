@@ -12,13 +12,16 @@ corner. ``t[v] = min_j (farthest_corner(v, j) - r_j)`` is kept up to date as sph
 the voxel is excluded for every radius ``r >= t[v]``. Because radii only decrease, a voxel only
 needs updating where ``farthest_corner - r_j <= r`` for the radius being placed now.
 
-*Free-region sampling* (maximal Poisson-disk style). When blind draws fail repeatedly, the
-voxels not excluded for the group's smallest radius ``r_lo`` are listed and candidates are drawn
-only from them: a level is chosen with probability proportional to the volume it holds, an
-entry uniformly in it, a point uniformly in the entry. Entries that keep failing are split in
-8 and children excluded by a single sphere are dropped. This is still exact: a uniform draw
-over a superset of the free region followed by the exact overlap test is uniform over the
-free region. When no entry is left, no sphere of radius ``>= r_lo`` fits anywhere (jammed).
+*Free-region sampling* (maximal Poisson-disk style). When blind draws fail repeatedly,
+candidates are drawn only from where a sphere of the group's smallest radius ``r_lo`` may
+still go. On a lattice the free lattice points themselves are listed, each block of at most
+64 points of the voxels not excluded tested exactly (:func:`list_free_points`), and points
+found covered later are dropped. For continuous positions the voxels not excluded are listed:
+a level is chosen with probability proportional to the volume it holds, an entry uniformly
+in it, a point uniformly in the entry; entries that keep failing are split in 8 and children
+excluded by a single sphere are dropped. This is still exact: a uniform draw over a superset
+of the free region followed by the exact overlap test is uniform over the free region. When
+no entry is left, no sphere of radius ``>= r_lo`` fits anywhere (jammed).
 
 The box travels as ``box = (L, periodic, h)``: edge (um), periodic or walls, lattice spacing
 of the centres (0: continuous).
@@ -787,7 +790,8 @@ def list_free_points(vox_t, nv, depth, ext0, r_lo, pos, rad, grid, L, periodic, 
 def place_group_tracked(pos, rad, start, stop, r_lo, box, grid, vox, depth, state, limits, stats):
     """Free-region sampling for spheres start..stop-1, candidates tested in parallel.
 
-    The voxels not excluded for ``r_lo`` are listed; each batch draws candidates from the
+    The free lattice points for ``r_lo`` (on a lattice, :func:`list_free_points`) or the
+    voxels not excluded for it (continuous) are listed; each batch draws candidates from the
     lists as they stand (level by volume, entry uniformly, point uniformly), tests them in
     parallel against the placed spheres, hands them out in draw order (each also checked
     against those accepted earlier in the batch), and only then updates the lists (entries
