@@ -134,6 +134,10 @@ def test_switch_to_free_region_sampling_is_weighed_by_counts(monkeypatch):
     p = pack_spheres(r, 12.0, resolution=0.5, seed=2, on_jam="stop")
     assert p.stats["tracked_starts"] >= 1
     assert p.jam["criterion"] == "no_room" and p.jam["proven"]
+    # max_attempts <= SWITCH_FAILS (what auto passes to hand over to the dense algorithm):
+    # a sphere gives up before free-region sampling may start, weighed or not
+    quick = pack_spheres(r, 12.0, resolution=0.5, seed=2, on_jam="stop", max_attempts=2000)
+    assert quick.stats["tracked_starts"] == 0 and quick.jam["criterion"] == "max_attempts"
     monkeypatch.setattr(rsa, "LIST_COST_DRAWS", math.inf)
     q = pack_spheres(r, 12.0, resolution=0.5, seed=2, on_jam="stop", max_attempts=20_000)
     assert q.stats["tracked_starts"] == 0

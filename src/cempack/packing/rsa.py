@@ -315,7 +315,10 @@ def pack_rsa(
                 key,
                 counter,
                 (int(max_attempts), switch),
-                h > 0.0 and nv > 0,
+                # weighed only where free-region sampling may start at all: with
+                # max_attempts <= switch (auto's quick hand-over to the dense algorithm) a
+                # sphere gives up first, as before
+                h > 0.0 and nv > 0 and int(max_attempts) > switch,
                 stats,
             )
             placed += k
