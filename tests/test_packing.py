@@ -176,6 +176,44 @@ def test_free_lattice_points_match_the_literal_twin(periodic, r_lo, n, seed):
     assert n_blocks * (vs / 2 ** max(0, depth - 2)) ** 3 < L**3  # excluded voxels skipped
 
 
+@pytest.mark.parametrize("periodic", [False, True])
+def test_free_lattice_points_at_exactly_the_contact_distance_are_free(periodic):
+    # spheres on lattice points with radii whose sums with r_lo are distances between lattice
+    # points (1.5 = |(0.5, 1, 1)|, 2.0): a point at exactly r_lo + r_j touches and is free (the
+    # overlap test is d < r + r_j), and the voxel bounds (here one lattice point per voxel,
+    # t = d - r_j = r_lo exactly) must not drop it
+    from cempack.packing._primitives import Voxels, insert
+    from cempack.packing.core import linked_grid
+    from cempack.packing.rsa import voxel_grid
+
+    L, h, r_lo = 12.0, 0.5, 0.5
+    pos = np.array([[4.0, 4.0, 4.0], [7.0, 6.0, 5.0], [5.5, 8.0, 7.0], [8.0, 8.0, 8.5]])
+    rad = np.array([1.5, 1.5, 1.0, 1.0])
+    grid = linked_grid(rad[0], r_lo, L, rad.size)
+    nv, vs, depth = voxel_grid(L, r_lo, h, periodic, rad.size)
+    vox = Voxels(np.full(nv**3, np.inf, dtype=np.float32), nv, vs, vs - h)
+    for j in range(rad.size):
+        insert(j, pos, rad, grid)
+        K.update_voxels(*pos[j], rad[j], r_lo, vox, L, periodic)
+    codes, _ = K.list_free_points(
+        vox.t, nv, depth, vs - h, r_lo, pos, rad, grid, L, periodic, vs / 2**depth
+    )
+    m = (1 << 21) - 1
+    got = {(int(c) & m, (int(c) >> 21) & m, (int(c) >> 42) & m) for c in codes}
+    want = naive_free_lattice_points(pos.tolist(), rad.tolist(), r_lo, h, L, periodic)
+    # the free points at exactly the contact distance of some sphere (exact in binary here)
+    touching = {
+        p
+        for p in want
+        if any(
+            sum((a * h - b) ** 2 for a, b in zip(p, c, strict=True)) == (r_lo + rj) ** 2
+            for c, rj in zip(pos, rad, strict=True)
+        )
+    }
+    assert len(touching) >= 20
+    assert got == want
+
+
 def test_rsa_saturation_of_equal_spheres():
     # Random sequential addition of equal spheres saturates at a packing fraction of 0.38413
     # (Zhang & Torquato 2013, PRE 88, 053312). Periodic box of 22 diameters (about 7,800

@@ -9,7 +9,9 @@ docs/placement.md.
 centre of a sphere of radius ``r`` if it lies inside the exclusion sphere of radius
 ``r + r_j`` around some placed sphere ``j``; the test is exact with the voxel's farthest
 corner. ``t[v] = min_j (farthest_corner(v, j) - r_j)`` is kept up to date as spheres land, so
-the voxel is excluded for every radius ``r >= t[v]``. Because radii only decrease, a voxel only
+the voxel is excluded for every radius ``r > t[v]`` (strictly: at ``r = t[v]`` the farthest
+corner touches the exclusion sphere and may hold a centre; ``t`` is stored as float32 rounded
+up, so it is never below the true bound). Because radii only decrease, a voxel only
 needs updating where ``farthest_corner - r_j <= r`` for the radius being placed now.
 
 *Free-region sampling* (maximal Poisson-disk style). When blind draws fail repeatedly,
@@ -74,6 +76,10 @@ EXACT_FROM = 2
 #: this many tests without a fitting draw it is dropped and counted as unresolved.
 LEAF_RETESTS = 256
 
+
+#: Relative margin added to an exclusion bound before it is stored as float32 (2**-22: two
+#: float32 ulps), so that rounding never makes it smaller than the true bound.
+T_MARGIN = 2.0**-22
 
 #: Voxel slabs from which :func:`update_voxels` spreads over threads (a coarse sphere covers
 #: millions of fine voxels; a fine one a few dozen, not worth a parallel launch).
@@ -141,9 +147,12 @@ def _voxel_slab(x, y, z, rj, R, span, kz, vox, L, periodic):
             d2 = dx * dx + dyz
             if d2 <= R2:
                 t = np.sqrt(d2) - rj
+                # kept as float32 rounded up (two float32 ulps of margin), so that the bound
+                # is never below the true one: r > t[v] must prove the overlap
+                t32 = np.float32(t + (abs(t) + R) * T_MARGIN)
                 v = (iz * nv + iy) * nv + ix
-                if t < vox_t[v]:
-                    vox_t[v] = t
+                if t32 < vox_t[v]:
+                    vox_t[v] = t32
 
 
 @nb.njit(cache=True)
@@ -495,7 +504,7 @@ def _pretest(key, n0, nb_, r_reach, r_floor, pos, rad, grid, vox, box, cand, cle
             vx = min(int(x / vs), nv - 1)
             vy = min(int(y / vs), nv - 1)
             vz = min(int(z / vs), nv - 1)
-            if vox_t[(vz * nv + vy) * nv + vx] <= r_floor:
+            if vox_t[(vz * nv + vy) * nv + vx] < r_floor:
                 clear[b] = -np.inf  # inside an exclusion sphere for every radius it may serve
                 continue
         clear[b] = clearance(x, y, z, r_reach, r_floor, pos, rad, grid, L, periodic)
@@ -680,7 +689,7 @@ def count_open(vox_t, nv, ext0, r_lo, L, periodic, vs, stride):
     among every ``stride``-th voxel (a fixed pattern), times ``stride``."""
     n = 0
     for v in range(0, nv * nv * nv, stride):
-        if vox_t[v] > r_lo:
+        if vox_t[v] >= r_lo:
             ix = v % nv
             iy = (v // nv) % nv
             iz = v // (nv * nv)
@@ -697,7 +706,7 @@ def count_open(vox_t, nv, ext0, r_lo, L, periodic, vs, stride):
 def list_blocks(vox_t, nv, depth, ext0, r_lo, L, periodic, hl):
     """The blocks of lattice points free-region sampling starts from on a lattice.
 
-    The voxels not excluded for ``r_lo`` (``t[v] > r_lo``) and meeting the allowed centres,
+    The voxels not excluded for ``r_lo`` (``t[v] >= r_lo``) and meeting the allowed centres,
     cut into blocks of ``mb**3 <= 64`` lattice points (``mb = 2**(depth - lm)`` at level
     ``lm = max(0, depth - 2)`` below a voxel), as codes of their indices at that level (the
     first lattice point of a block is its index times mb). Returns (codes, count).
@@ -715,9 +724,7 @@ def list_blocks(vox_t, nv, depth, ext0, r_lo, L, periodic, hl):
                 continue
             base = (iz * nv + iy) * nv
             for ix in range(nv):
-                if vox_t[base + ix] <= r_lo or not _inside_allowed(
-                    ix * vs, ext0, r_lo, L, periodic
-                ):
+                if vox_t[base + ix] < r_lo or not _inside_allowed(ix * vs, ext0, r_lo, L, periodic):
                     continue
                 if n + nsub**3 > blocks.size:
                     grown = np.empty(2 * blocks.size + nsub**3, dtype=np.int64)
@@ -840,7 +847,7 @@ def place_group_tracked(pos, rad, start, stop, r_lo, box, grid, vox, depth, stat
                 continue
             base = (iz * nv + iy) * nv
             for ix in range(nv):
-                if vox_t[base + ix] > r_lo and _inside_allowed(ix * vs, ext[0], r_lo, L, periodic):
+                if vox_t[base + ix] >= r_lo and _inside_allowed(ix * vs, ext[0], r_lo, L, periodic):
                     codes, fails = _push(codes, fails, cnt, 0, _pack(ix, iy, iz))
     if h == 0.0:
         stats[ST_TRACKED_ENTRIES] += cnt[0]
@@ -888,7 +895,7 @@ def place_group_tracked(pos, rad, start, stop, r_lo, box, grid, vox, depth, stat
             ix, iy, iz = _unpack(codes[lv, k])
             if (lv == 0 or h > 0.0) and vox_t[
                 ((iz >> lv) * nv + (iy >> lv)) * nv + (ix >> lv)
-            ] <= r_lo:
+            ] < r_lo:
                 fails[lv, k] = -1  # its voxel is excluded since it was listed
                 act_lv[n_act], act_k[n_act], act_code[n_act] = lv, k, codes[lv, k]
                 act_split[n_act] = False
