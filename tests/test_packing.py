@@ -145,20 +145,16 @@ def test_switch_to_free_region_sampling_is_weighed_by_counts(monkeypatch):
     assert verify_packing(q.positions, q.radii, 12.0).ok
 
 
-@pytest.mark.parametrize("periodic", [False, True])
-@pytest.mark.parametrize(("r_lo", "n", "seed"), [(0.6, 14, 0), (1.6, 10, 1), (3.2, 3, 2)])
-def test_free_lattice_points_match_the_literal_twin(periodic, r_lo, n, seed):
-    # the lattice points listed for free-region sampling (blocks of 2**3 or 4**3 points,
-    # tested in parallel) are exactly those the literal enumeration finds free
+def _listed_free_points(pos, rad, r_lo, L, h, periodic):
+    """The placed spheres (pos, rad) registered as the placement does, and the lattice points
+    free-region sampling lists for r_lo: (set of (i, j, k), codes listed, blocks, voxel
+    size, depth)."""
     from cempack.packing._primitives import Voxels, insert
     from cempack.packing.core import linked_grid
     from cempack.packing.rsa import voxel_grid
 
-    rng = np.random.default_rng(seed)
-    L, h = 12.0, 0.5
-    rad = np.sort(np.concatenate([[3.0], rng.uniform(0.4, 2.0, n - 1)]))[::-1].copy()
-    pos = rng.random((n, 3)) * L
-    grid = linked_grid(rad[0], min(rad[-1], r_lo), L, n)
+    n = rad.size
+    grid = linked_grid(rad.max(), min(rad.min(), r_lo), L, n)
     nv, vs, depth = voxel_grid(L, r_lo, h, periodic, n)
     vox = Voxels(np.full(nv**3, np.inf, dtype=np.float32), nv, vs, vs - h)
     for j in range(n):
@@ -169,6 +165,19 @@ def test_free_lattice_points_match_the_literal_twin(periodic, r_lo, n, seed):
     )
     m = (1 << 21) - 1
     got = {(int(c) & m, (int(c) >> 21) & m, (int(c) >> 42) & m) for c in codes}
+    return got, codes, n_blocks, vs, depth
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+@pytest.mark.parametrize(("r_lo", "n", "seed"), [(0.6, 14, 0), (1.6, 10, 1), (3.2, 3, 2)])
+def test_free_lattice_points_match_the_literal_twin(periodic, r_lo, n, seed):
+    # the lattice points listed for free-region sampling (blocks of 2**3 or 4**3 points,
+    # tested in parallel) are exactly those the literal enumeration finds free
+    rng = np.random.default_rng(seed)
+    L, h = 12.0, 0.5
+    rad = np.sort(np.concatenate([[3.0], rng.uniform(0.4, 2.0, n - 1)]))[::-1].copy()
+    pos = rng.random((n, 3)) * L
+    got, codes, n_blocks, vs, depth = _listed_free_points(pos, rad, r_lo, L, h, periodic)
     assert len(got) == codes.size  # each point once
     want = naive_free_lattice_points(pos.tolist(), rad.tolist(), r_lo, h, L, periodic)
     assert got == want
@@ -182,24 +191,10 @@ def test_free_lattice_points_at_exactly_the_contact_distance_are_free(periodic):
     # points (1.5 = |(0.5, 1, 1)|, 2.0): a point at exactly r_lo + r_j touches and is free (the
     # overlap test is d < r + r_j), and the voxel bounds (here one lattice point per voxel,
     # t = d - r_j = r_lo exactly) must not drop it
-    from cempack.packing._primitives import Voxels, insert
-    from cempack.packing.core import linked_grid
-    from cempack.packing.rsa import voxel_grid
-
     L, h, r_lo = 12.0, 0.5, 0.5
     pos = np.array([[4.0, 4.0, 4.0], [7.0, 6.0, 5.0], [5.5, 8.0, 7.0], [8.0, 8.0, 8.5]])
     rad = np.array([1.5, 1.5, 1.0, 1.0])
-    grid = linked_grid(rad[0], r_lo, L, rad.size)
-    nv, vs, depth = voxel_grid(L, r_lo, h, periodic, rad.size)
-    vox = Voxels(np.full(nv**3, np.inf, dtype=np.float32), nv, vs, vs - h)
-    for j in range(rad.size):
-        insert(j, pos, rad, grid)
-        K.update_voxels(*pos[j], rad[j], r_lo, vox, L, periodic)
-    codes, _ = K.list_free_points(
-        vox.t, nv, depth, vs - h, r_lo, pos, rad, grid, L, periodic, vs / 2**depth
-    )
-    m = (1 << 21) - 1
-    got = {(int(c) & m, (int(c) >> 21) & m, (int(c) >> 42) & m) for c in codes}
+    got = _listed_free_points(pos, rad, r_lo, L, h, periodic)[0]
     want = naive_free_lattice_points(pos.tolist(), rad.tolist(), r_lo, h, L, periodic)
     # the free points at exactly the contact distance of some sphere (exact in binary here)
     touching = {
