@@ -794,7 +794,27 @@ def list_free_points(vox_t, nv, depth, ext0, r_lo, pos, rad, grid, L, periodic, 
 
 
 @nb.njit(cache=True)
-def place_group_tracked(pos, rad, start, stop, r_lo, box, grid, vox, depth, state, limits, stats):
+def _list_voxels(codes, fails, cnt, vox, ext0, r_lo, L, periodic):
+    """The voxels not excluded for ``r_lo`` and meeting the allowed centres, pushed as
+    entries of level 0 (continuous positions)."""
+    vox_t, nv, vs = vox.t, vox.nv, vox.vs
+    for iz in range(nv):
+        if not _inside_allowed(iz * vs, ext0, r_lo, L, periodic):
+            continue
+        for iy in range(nv):
+            if not _inside_allowed(iy * vs, ext0, r_lo, L, periodic):
+                continue
+            base = (iz * nv + iy) * nv
+            for ix in range(nv):
+                if vox_t[base + ix] >= r_lo and _inside_allowed(ix * vs, ext0, r_lo, L, periodic):
+                    codes, fails = _push(codes, fails, cnt, 0, _pack(ix, iy, iz))
+    return codes, fails
+
+
+@nb.njit(cache=True)
+def place_group_tracked(
+    pos, rad, start, stop, r_lo, box, grid, vox, depth, state, limits, stats, exact
+):
     """Free-region sampling for spheres start..stop-1, candidates tested in parallel.
 
     The free lattice points for ``r_lo`` (on a lattice, :func:`list_free_points`) or the
@@ -808,7 +828,10 @@ def place_group_tracked(pos, rad, start, stop, r_lo, box, grid, vox, depth, stat
 
     ``depth``: levels of splitting below a voxel; ``limits = (max_attempts, split_after,
     batch_max)``: candidates one sphere may use, failed draws in an entry before it is split,
-    candidates tested at a time; ``state``: the splitmix64 state of the draws.
+    candidates tested at a time; ``state``: the splitmix64 state of the draws; ``exact``:
+    None on a lattice, True for continuous positions. numba drops the branches on
+    ``exact is None`` when it compiles, so a lattice run does not compile the exact cell test
+    and the splitting of continuous positions, nor a continuous run the lattice listing.
     """
     L, periodic, h = box
     max_attempts, split_after, batch_max = limits
@@ -829,7 +852,7 @@ def place_group_tracked(pos, rad, start, stop, r_lo, box, grid, vox, depth, stat
         else:
             weight[lv] = size[lv] ** 3
     stats[ST_TRACKED_STARTS] += 1
-    if h > 0.0:
+    if exact is None:
         # on a lattice: list the free lattice points themselves, found exactly
         pts, n_blocks = list_free_points(
             vox_t, nv, depth, ext[0], r_lo, pos, rad, grid, L, periodic, size[depth]
@@ -839,17 +862,8 @@ def place_group_tracked(pos, rad, start, stop, r_lo, box, grid, vox, depth, stat
         codes[depth, : pts.size] = pts
         cnt[depth] = pts.size
         stats[ST_TRACKED_ENTRIES] += n_blocks
-    for iz in range(nv if h == 0.0 else 0):
-        if not _inside_allowed(iz * vs, ext[0], r_lo, L, periodic):
-            continue
-        for iy in range(nv):
-            if not _inside_allowed(iy * vs, ext[0], r_lo, L, periodic):
-                continue
-            base = (iz * nv + iy) * nv
-            for ix in range(nv):
-                if vox_t[base + ix] >= r_lo and _inside_allowed(ix * vs, ext[0], r_lo, L, periodic):
-                    codes, fails = _push(codes, fails, cnt, 0, _pack(ix, iy, iz))
-    if h == 0.0:
+    if exact is not None:
+        codes, fails = _list_voxels(codes, fails, cnt, vox, ext[0], r_lo, L, periodic)
         stats[ST_TRACKED_ENTRIES] += cnt[0]
     cand = np.empty((batch_max, 3))
     clear = np.empty(batch_max)
@@ -963,7 +977,7 @@ def place_group_tracked(pos, rad, start, stop, r_lo, box, grid, vox, depth, stat
             if leaf and h > 0.0:
                 # one lattice point: drop it once it is excluded for r_lo (exact)
                 drop = clear[b] == -np.inf
-            elif h == 0.0 and lv >= EXACT_FROM and fails[lv, k] % split_after == 0:
+            elif exact is not None and lv >= EXACT_FROM and fails[lv, k] % split_after == 0:
                 # exact test: drop the entry only if the placed spheres cover it
                 jx, jy, jz = _unpack(codes[lv, k])
                 o3[0], o3[1], o3[2] = jx * size[lv], jy * size[lv], jz * size[lv]
@@ -993,45 +1007,46 @@ def place_group_tracked(pos, rad, start, stop, r_lo, box, grid, vox, depth, stat
         for q in order:
             lv, k = act_lv[q], act_k[q]
             _remove(codes, fails, cnt, lv, k)
-        for q in range(n_act):
-            if not act_split[q]:
-                continue
-            lv = act_lv[q]
-            ix, iy, iz = _unpack(act_code[q])
-            stats[ST_SPLITS] += 1
-            s = size[lv]
-            cs = 0.5 * s
-            ce = cs - h if h > 0.0 else cs
-            hc = 0.5 * ce
-            # the placed spheres near the eight children
-            cx = ix * s + 0.5 * cs + hc
-            cy = iy * s + 0.5 * cs + hc
-            cz = iz * s + 0.5 * cs + hc
-            buf, nbuf = gather(cx, cy, cz, r_lo, buf, pos, grid, L, periodic)
-            for c in range(8):
-                jx = 2 * ix + (c & 1)
-                jy = 2 * iy + ((c >> 1) & 1)
-                jz = 2 * iz + ((c >> 2) & 1)
-                px, py, pz = jx * cs, jy * cs, jz * cs
-                if not (
-                    _inside_allowed(px, ce, r_lo, L, periodic)
-                    and _inside_allowed(py, ce, r_lo, L, periodic)
-                    and _inside_allowed(pz, ce, r_lo, L, periodic)
-                ):
+        if exact is not None:  # children of split entries (continuous positions)
+            for q in range(n_act):
+                if not act_split[q]:
                     continue
-                qx, qy, qz = px + hc, py + hc, pz + hc
-                excluded = False
-                for t in range(nbuf):
-                    j = buf[t]
-                    dx = abs(delta(qx, pos[j, 0], L, periodic)) + hc
-                    dy = abs(delta(qy, pos[j, 1], L, periodic)) + hc
-                    dz = abs(delta(qz, pos[j, 2], L, periodic)) + hc
-                    sr = r_lo + rad[j]
-                    if dx * dx + dy * dy + dz * dz <= sr * sr:
-                        excluded = True
-                        break
-                if not excluded:
-                    codes, fails = _push(codes, fails, cnt, lv + 1, _pack(jx, jy, jz))
+                lv = act_lv[q]
+                ix, iy, iz = _unpack(act_code[q])
+                stats[ST_SPLITS] += 1
+                s = size[lv]
+                cs = 0.5 * s
+                ce = cs - h if h > 0.0 else cs
+                hc = 0.5 * ce
+                # the placed spheres near the eight children
+                cx = ix * s + 0.5 * cs + hc
+                cy = iy * s + 0.5 * cs + hc
+                cz = iz * s + 0.5 * cs + hc
+                buf, nbuf = gather(cx, cy, cz, r_lo, buf, pos, grid, L, periodic)
+                for c in range(8):
+                    jx = 2 * ix + (c & 1)
+                    jy = 2 * iy + ((c >> 1) & 1)
+                    jz = 2 * iz + ((c >> 2) & 1)
+                    px, py, pz = jx * cs, jy * cs, jz * cs
+                    if not (
+                        _inside_allowed(px, ce, r_lo, L, periodic)
+                        and _inside_allowed(py, ce, r_lo, L, periodic)
+                        and _inside_allowed(pz, ce, r_lo, L, periodic)
+                    ):
+                        continue
+                    qx, qy, qz = px + hc, py + hc, pz + hc
+                    excluded = False
+                    for t in range(nbuf):
+                        j = buf[t]
+                        dx = abs(delta(qx, pos[j, 0], L, periodic)) + hc
+                        dy = abs(delta(qy, pos[j, 1], L, periodic)) + hc
+                        dz = abs(delta(qz, pos[j, 2], L, periodic)) + hc
+                        sr = r_lo + rad[j]
+                        if dx * dx + dy * dy + dz * dz <= sr * sr:
+                            excluded = True
+                            break
+                    if not excluded:
+                        codes, fails = _push(codes, fails, cnt, lv + 1, _pack(jx, jy, jz))
         if status != OK:
             return placed, status
     return placed, OK

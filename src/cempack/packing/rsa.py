@@ -327,8 +327,21 @@ def pack_rsa(
                 # free-region sampling for the rest of the group
                 if nv > 0:
                     limits = (int(max_attempts), SPLIT_AFTER, BATCH_MAX)
+                    exact = None if h > 0.0 else True  # what to compile (see the kernel)
                     k, status = K.place_group_tracked(
-                        pos, rad, nxt_i, stop, r_lo, box, grid, vox, depth, state, limits, stats
+                        pos,
+                        rad,
+                        nxt_i,
+                        stop,
+                        r_lo,
+                        box,
+                        grid,
+                        vox,
+                        depth,
+                        state,
+                        limits,
+                        stats,
+                        exact,
                     )
                 else:  # no voxel grid fits: sequential blind draws until max_attempts
                     k, status = K.place_group(
