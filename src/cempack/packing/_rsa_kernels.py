@@ -703,17 +703,13 @@ def count_open(vox_t, nv, ext0, r_lo, L, periodic, vs, stride):
 
 
 @nb.njit(cache=True)
-def list_blocks(vox_t, nv, depth, ext0, r_lo, L, periodic, hl):
-    """The blocks of lattice points free-region sampling starts from on a lattice.
-
-    The voxels not excluded for ``r_lo`` (``t[v] >= r_lo``) and meeting the allowed centres,
-    cut into blocks of ``mb**3 <= 64`` lattice points (``mb = 2**(depth - lm)`` at level
-    ``lm = max(0, depth - 2)`` below a voxel), as codes of their indices at that level (the
-    first lattice point of a block is its index times mb). Returns (codes, count).
+def list_blocks(vox_t, nv, vs, ext0, r_lo, L, periodic, nsub):
+    """The entries free-region sampling starts from: the voxels (of size ``vs``) not excluded
+    for ``r_lo`` (``t[v] >= r_lo``) and meeting the allowed centres, each cut into
+    ``nsub**3`` blocks, as codes of the blocks' indices at that level below a voxel
+    (``nsub = 1``: the voxels themselves, for continuous positions; on a lattice, blocks of
+    at most 4**3 lattice points, :func:`list_free_points`). Returns (codes, count).
     """
-    lm = max(0, depth - 2)
-    nsub = 1 << lm  # blocks per axis of a voxel
-    vs = hl * (1 << depth)
     blocks = np.empty(1024, dtype=np.int64)
     n = 0
     for iz in range(nv):
@@ -766,9 +762,9 @@ def list_free_points(vox_t, nv, depth, ext0, r_lo, pos, rad, grid, L, periodic, 
     are returned as lattice codes (``_pack(i, j, k)`` of the point ``(i, j, k) * hl``), with
     the number of blocks tested: (codes, n_blocks).
     """
-    blocks, n = list_blocks(vox_t, nv, depth, ext0, r_lo, L, periodic, hl)
-    lm = max(0, depth - 2)
-    mb = 1 << (depth - lm)
+    lm = max(0, depth - 2)  # level of the blocks below a voxel
+    mb = 1 << (depth - lm)  # lattice points per axis of a block
+    blocks, n = list_blocks(vox_t, nv, hl * (1 << depth), ext0, r_lo, L, periodic, 1 << lm)
     masks = np.empty(n, dtype=np.uint64)
     _block_masks(blocks, n, mb, hl, r_lo, sorted_cells(grid, pos, rad), grid, L, periodic, masks)
     total = 0
@@ -794,24 +790,6 @@ def list_free_points(vox_t, nv, depth, ext0, r_lo, pos, rad, grid, L, periodic, 
 
 
 @nb.njit(cache=True)
-def _list_voxels(codes, fails, cnt, vox, ext0, r_lo, L, periodic):
-    """The voxels not excluded for ``r_lo`` and meeting the allowed centres, pushed as
-    entries of level 0 (continuous positions)."""
-    vox_t, nv, vs = vox.t, vox.nv, vox.vs
-    for iz in range(nv):
-        if not _inside_allowed(iz * vs, ext0, r_lo, L, periodic):
-            continue
-        for iy in range(nv):
-            if not _inside_allowed(iy * vs, ext0, r_lo, L, periodic):
-                continue
-            base = (iz * nv + iy) * nv
-            for ix in range(nv):
-                if vox_t[base + ix] >= r_lo and _inside_allowed(ix * vs, ext0, r_lo, L, periodic):
-                    codes, fails = _push(codes, fails, cnt, 0, _pack(ix, iy, iz))
-    return codes, fails
-
-
-@nb.njit(cache=True)
 def place_group_tracked(
     pos, rad, start, stop, r_lo, box, grid, vox, depth, state, limits, stats, exact
 ):
@@ -831,14 +809,13 @@ def place_group_tracked(
     candidates tested at a time; ``state``: the splitmix64 state of the draws; ``exact``:
     None on a lattice, True for continuous positions. numba drops the branches on
     ``exact is None`` when it compiles, so a lattice run does not compile the exact cell test
-    and the splitting of continuous positions, nor a continuous run the lattice listing.
+    and the splitting of continuous positions, nor a continuous run the test of lattice
+    points.
     """
     L, periodic, h = box
     max_attempts, split_after, batch_max = limits
     vox_t, nv, vs = vox.t, vox.nv, vox.vs
     n_levels = depth + 1
-    codes = np.empty((n_levels, 16), dtype=np.int64)
-    fails = np.zeros((n_levels, 16), dtype=np.int32)
     cnt = np.zeros(n_levels, dtype=np.int64)
     size = np.empty(n_levels)
     ext = np.empty(n_levels)
@@ -853,18 +830,20 @@ def place_group_tracked(
             weight[lv] = size[lv] ** 3
     stats[ST_TRACKED_STARTS] += 1
     if exact is None:
-        # on a lattice: list the free lattice points themselves, found exactly
-        pts, n_blocks = list_free_points(
+        # on a lattice: the free lattice points themselves, found exactly, as leaves
+        entries, n_listed = list_free_points(
             vox_t, nv, depth, ext[0], r_lo, pos, rad, grid, L, periodic, size[depth]
         )
-        codes = np.empty((n_levels, max(16, pts.size)), dtype=np.int64)
-        fails = np.zeros((n_levels, max(16, pts.size)), dtype=np.int32)
-        codes[depth, : pts.size] = pts
-        cnt[depth] = pts.size
-        stats[ST_TRACKED_ENTRIES] += n_blocks
-    if exact is not None:
-        codes, fails = _list_voxels(codes, fails, cnt, vox, ext[0], r_lo, L, periodic)
-        stats[ST_TRACKED_ENTRIES] += cnt[0]
+        top = depth
+    else:  # the voxels not excluded, at level 0
+        entries, n_listed = list_blocks(vox_t, nv, vs, ext[0], r_lo, L, periodic, 1)
+        entries = entries[:n_listed]
+        top = 0
+    codes = np.empty((n_levels, max(16, entries.size)), dtype=np.int64)
+    fails = np.zeros((n_levels, max(16, entries.size)), dtype=np.int32)
+    codes[top, : entries.size] = entries
+    cnt[top] = entries.size
+    stats[ST_TRACKED_ENTRIES] += n_listed
     cand = np.empty((batch_max, 3))
     clear = np.empty(batch_max)
     c_lv = np.empty(batch_max, dtype=np.int64)
