@@ -29,6 +29,7 @@ BENCHMARKS = [
     ("optimize", ["bench_optimize.py"], "optimize.json"),
     ("pack", ["bench_pack.py", "--no-small"], "pack.json"),
     ("threads", ["bench_threads.py", "M_C28_0.60"], "threads.json"),
+    ("shared", ["bench_shared.py"], "shared.json"),
     ("spacing", ["bench_spacing.py", "M_C28_0.60"], "spacing.json"),
 ]
 #: Long ones (each many minutes on 2 cores), run on request.

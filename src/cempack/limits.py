@@ -6,6 +6,9 @@
 * Large allocations are estimated first and refused above a memory budget
   (:func:`memory_budget`: ``CEMPACK_MAX_MEMORY_GB`` or an explicit value, else 80 % of the
   memory available now), with the estimate in the message.
+* Threads are not taken from CPUs that other processes keep busy (:class:`CpuMeter`): a
+  placement sharing two cores with another job runs on one thread instead of spinning at
+  every join while the other job holds the second core.
 * Output folders are checked before any work (:func:`check_output_dir`), so that a folder
   that is a file, lies under a file or cannot be written is reported at once, not after an
   hour of packing.
@@ -15,6 +18,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 from pathlib import Path
 
 from ._files import atomic_path
@@ -29,6 +33,8 @@ __all__ = [
     "check_memory",
     "check_output_dir",
     "available_cpus",
+    "CpuMeter",
+    "proc_stat_busy",
 ]
 
 #: Largest input file read (bytes): configs, PSD exports and tables are kilobytes.
@@ -214,3 +220,121 @@ def available_cpus() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except (AttributeError, OSError):
         return os.cpu_count() or 1
+
+
+#: The kernel's cumulative CPU times (Linux): lines ``cpuN user nice system idle iowait irq
+#: softirq steal ...`` in clock ticks (``SC_CLK_TCK`` per second).
+PROC_STAT = "/proc/stat"
+#: Fields of a ``cpuN`` line counted as busy: user, nice, system, irq, softirq, steal (guest
+#: time is already inside user; idle and iowait are free).
+BUSY_FIELDS = (0, 1, 2, 5, 6, 7)
+
+
+def proc_stat_busy(text: str, cpus: set[int] | None = None) -> float:
+    """Busy clock ticks summed over the ``cpuN`` lines of a ``/proc/stat`` text.
+
+    Parameters
+    ----------
+    text : str
+        Contents of ``/proc/stat``.
+    cpus : set of int, optional
+        Only these CPUs (all if None).
+
+    Returns
+    -------
+    float
+        Ticks spent in user, nice, system, irq, softirq and steal (:data:`BUSY_FIELDS`).
+
+    Raises
+    ------
+    ValueError
+        When no ``cpuN`` line of the selection can be read.
+
+    Examples
+    --------
+    >>> proc_stat_busy("cpu  9 0 9 9\\ncpu0 4 1 2 100 7 1 1 0\\ncpu1 5 0 0 90\\n", {0})
+    9.0
+    """
+    busy, seen = 0.0, 0
+    for line in text.splitlines():
+        name, _, rest = line.partition(" ")
+        if not (name.startswith("cpu") and name[3:].isdigit()):
+            continue
+        if cpus is not None and int(name[3:]) not in cpus:
+            continue
+        vals = rest.split()
+        try:
+            busy += sum(float(vals[k]) for k in BUSY_FIELDS if k < len(vals))
+        except ValueError:
+            raise ValueError(f"unreadable {PROC_STAT} line {line!r}") from None
+        seen += 1
+    if not seen:
+        raise ValueError(f"no cpuN line for CPUs {sorted(cpus or [])} in {PROC_STAT}")
+    return busy
+
+
+class CpuMeter:
+    """How many of this process's CPUs other processes kept busy since the last reading.
+
+    The busy time of the CPUs in the affinity mask (``/proc/stat``) minus this process's
+    own CPU time (:func:`os.times`, all its threads), over the wall time between readings.
+    On a system without ``/proc/stat`` :meth:`others` returns None and nothing adapts.
+
+    Examples
+    --------
+    >>> m = CpuMeter()
+    >>> x = m.others()
+    >>> x is None or x >= 0.0
+    True
+    """
+
+    def __init__(self) -> None:
+        try:
+            self._cpus: set[int] | None = set(os.sched_getaffinity(0))
+        except (AttributeError, OSError):
+            self._cpus = None
+        self._tick = float(os.sysconf("SC_CLK_TCK")) if hasattr(os, "sysconf") else 100.0
+        self._last = self._reading()
+
+    def _reading(self) -> tuple[float, float, float] | None:
+        try:
+            with open(PROC_STAT, encoding="ascii") as fh:
+                busy = proc_stat_busy(fh.read(), self._cpus) / self._tick
+        except (OSError, ValueError):
+            return None
+        own = os.times()
+        return time.monotonic(), busy, own.user + own.system
+
+    def others(self) -> float | None:
+        """CPUs other processes kept busy on average since the last reading (or since the
+        meter was made).
+
+        Returns
+        -------
+        float or None
+            At least 0; None where it cannot be measured.
+        """
+        now = self._reading()
+        last, self._last = self._last, now
+        if now is None or last is None or now[0] <= last[0]:
+            return None
+        return max(0.0, ((now[1] - last[1]) - (now[2] - last[2])) / (now[0] - last[0]))
+
+    def free_cpus(self, n: int) -> int:
+        """Threads to run out of ``n`` wanted: the CPUs available less those others kept
+        busy since the last reading (rounded), at most ``n``, at least one.
+
+        Parameters
+        ----------
+        n : int
+            Threads wanted.
+
+        Returns
+        -------
+        int
+            ``n`` where nothing can be measured.
+        """
+        others = self.others()
+        if others is None:
+            return n
+        return max(1, min(n, int(math.floor(available_cpus() - others + 0.5))))
