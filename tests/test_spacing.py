@@ -171,6 +171,12 @@ def test_errors():
         knn_spacing(np.zeros((50, 3)), 100)
     with pytest.raises(CempackError, match="box_edge"):
         knn_spacing(np.random.default_rng(0).random((20, 3)), 3, periodic=True)
+    # without a box the points' bounding box sets the density: none if they span no volume
+    flat = np.random.default_rng(1).random((30, 3))
+    flat[:, 2] = 0.5
+    for x in (np.ones((30, 3)), flat):
+        with pytest.raises(CempackError, match="span no volume"):
+            knn_spacing(x, 3)
 
 
 @pytest.mark.parametrize(

@@ -41,7 +41,7 @@ LinkedGrid = namedtuple(
 Voxels = namedtuple("Voxels", ["t", "nv", "vs", "ext", "r_cap"], defaults=(np.inf,))
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(error_model="numpy", cache=True, inline="always")
 def _next_u64(state):
     state[0] += np.uint64(0x9E3779B97F4A7C15)
     z = state[0]
@@ -50,20 +50,20 @@ def _next_u64(state):
     return z ^ (z >> np.uint64(31))
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(error_model="numpy", cache=True, inline="always")
 def rand01(state):
     """Uniform double in [0, 1) from the splitmix64 state."""
     return float(_next_u64(state) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(error_model="numpy", cache=True, inline="always")
 def randint(state, n):
     """Uniform integer in [0, n)."""
     k = int(rand01(state) * n)
     return k if k < n else n - 1
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(error_model="numpy", cache=True, inline="always")
 def counter_u01(key, t):
     """Counter-based uniform in [0, 1): the t-th output of splitmix64 keyed by ``key``.
 
@@ -77,7 +77,7 @@ def counter_u01(key, t):
     return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(error_model="numpy", cache=True, inline="always")
 def delta(a, b, L, periodic):
     """a - b, as the minimum image in a periodic box of edge L."""
     d = a - b
@@ -86,7 +86,7 @@ def delta(a, b, L, periodic):
     return d
 
 
-@nb.njit(cache=True)
+@nb.njit(error_model="numpy", cache=True)
 def cell_range(x, reach, cs, n, periodic):
     """Cells (lo, hi, wrap) of a grid of n cells of size cs within ``reach`` of x."""
     lo = int(np.floor((x - reach) / cs))
@@ -102,7 +102,7 @@ def cell_range(x, reach, cs, n, periodic):
     return lo, hi, False
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(error_model="numpy", cache=True, inline="always")
 def band_of(r, band_R):
     """Band b with R_b / 2 < r <= R_b (the last band takes anything smaller)."""
     b = 0
@@ -111,7 +111,7 @@ def band_of(r, band_R):
     return b
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(error_model="numpy", cache=True, inline="always")
 def _cell_of(j, pos, rad, grid):
     """Size band of sphere j and its cell in the :class:`LinkedGrid`."""
     b = band_of(rad[j], grid.band_R)
@@ -123,7 +123,7 @@ def _cell_of(j, pos, rad, grid):
     return b, grid.band_off[b] + (iz * n + iy) * n + ix
 
 
-@nb.njit(cache=True)
+@nb.njit(error_model="numpy", cache=True)
 def insert(j, pos, rad, grid):
     """Register placed sphere j in the :class:`LinkedGrid` of its size band."""
     b, cell = _cell_of(j, pos, rad, grid)
@@ -132,7 +132,7 @@ def insert(j, pos, rad, grid):
     grid.band_count[b] += 1
 
 
-@nb.njit(cache=True)
+@nb.njit(error_model="numpy", cache=True)
 def take_out(j, pos, rad, grid):
     """Unlink sphere j from the :class:`LinkedGrid` (the inverse of :func:`insert`; its
     position must be the one it was inserted at)."""
@@ -148,7 +148,7 @@ def take_out(j, pos, rad, grid):
     grid.band_count[b] -= 1
 
 
-@nb.njit(cache=True)
+@nb.njit(error_model="numpy", cache=True)
 def clearance(x, y, z, r_reach, r_floor, pos, rad, grid, L, periodic):
     """min_j (|x - x_j| - r_j) over placed spheres that could block a radius <= r_reach.
 
@@ -195,13 +195,13 @@ def clearance(x, y, z, r_reach, r_floor, pos, rad, grid, L, periodic):
     return best
 
 
-@nb.njit(cache=True)
+@nb.njit(error_model="numpy", cache=True)
 def overlaps(x, y, z, r, pos, rad, grid, L, periodic):
     """True if a sphere (x, y, z, r) overlaps a placed one: distance < r + r_j."""
     return clearance(x, y, z, r, r, pos, rad, grid, L, periodic) < r
 
 
-@nb.njit(cache=True)
+@nb.njit(error_model="numpy", cache=True)
 def gather(cx, cy, cz, reach0, buf, pos, grid, L, periodic):
     """Indices of placed spheres j with |c - x_j| <= reach0 + R_b on every axis, into ``buf``.
 
@@ -237,7 +237,7 @@ def gather(cx, cy, cz, reach0, buf, pos, grid, L, periodic):
     return buf, cnt
 
 
-@nb.njit(cache=True)
+@nb.njit(error_model="numpy", cache=True)
 def sorted_cells(grid, pos, rad):
     """The placed spheres of the :class:`LinkedGrid` copied in cell order: (start, xyzr).
 

@@ -86,7 +86,7 @@ T_MARGIN = 2.0**-22
 PARALLEL_SLABS = 16
 
 
-@nb.njit(cache=True)
+@nb.njit(error_model="numpy", cache=True)
 def update_voxels(x, y, z, rj, r_now, vox, L, periodic):
     """Lower t[v] = min(t[v], farthest_corner(v) - r_j) where the voxel is excluded for r_now.
 
@@ -118,14 +118,14 @@ def update_voxels(x, y, z, rj, r_now, vox, L, periodic):
             _voxel_slab(x, y, z, rj, R, span, kz, vox, L, periodic)
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(error_model="numpy", cache=True, parallel=True)
 def _voxel_slabs(x, y, z, rj, R, span, lo_z, hi_z, vox, L, periodic):
     """The slabs lo_z..hi_z of :func:`update_voxels` in parallel (each writes its own)."""
     for q in nb.prange(hi_z - lo_z + 1):
         _voxel_slab(x, y, z, rj, R, span, lo_z + q, vox, L, periodic)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(error_model="numpy", cache=True, inline="always")
 def _voxel_slab(x, y, z, rj, R, span, kz, vox, L, periodic):
     lo_x, hi_x, lo_y, hi_y = span
     vox_t, nv, vs, ext = vox.t, vox.nv, vox.vs, vox.ext
@@ -155,7 +155,7 @@ def _voxel_slab(x, y, z, rj, R, span, kz, vox, L, periodic):
                     vox_t[v] = t32
 
 
-@nb.njit(cache=True)
+@nb.njit(error_model="numpy", cache=True)
 def _draw_blind(state, r, L, periodic, h):
     if h > 0.0:
         if periodic:
@@ -175,18 +175,18 @@ def _draw_blind(state, r, L, periodic, h):
     return r + rand01(state) * w, r + rand01(state) * w, r + rand01(state) * w
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(error_model="numpy", cache=True, inline="always")
 def _pack(ix, iy, iz):
     return ix | (iy << 21) | (iz << 42)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(error_model="numpy", cache=True, inline="always")
 def _unpack(code):
     m = (1 << 21) - 1
     return code & m, (code >> 21) & m, (code >> 42) & m
 
 
-@nb.njit(cache=True)
+@nb.njit(error_model="numpy", cache=True)
 def _push(codes, fails, cnt, level, code):
     if cnt[level] == codes.shape[1]:
         new_c = np.empty((codes.shape[0], 2 * codes.shape[1]), dtype=np.int64)
@@ -201,7 +201,7 @@ def _push(codes, fails, cnt, level, code):
     return codes, fails
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(error_model="numpy", cache=True, inline="always")
 def _remove(codes, fails, cnt, level, i):
     last = cnt[level] - 1
     codes[level, i] = codes[level, last]
@@ -209,7 +209,7 @@ def _remove(codes, fails, cnt, level, i):
     cnt[level] = last
 
 
-@nb.njit(cache=True)
+@nb.njit(error_model="numpy", cache=True)
 def _inside_allowed(o, ext, r_lo, L, periodic):
     """Does the candidate box [o, o + ext] meet the allowed centre region [r_lo, L - r_lo]?"""
     if periodic:
@@ -222,7 +222,7 @@ def _inside_allowed(o, ext, r_lo, L, periodic):
 ROOM_TOL = 1e-9
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(error_model="numpy", cache=True, inline="always")
 def _line_ball_roots(p, d, c, R, out, n_out):
     """Points p + t d on the sphere |x - c| = R appended to ``out`` (0, 1 or 2 of them)."""
     ox, oy, oz = p[0] - c[0], p[1] - c[1], p[2] - c[2]
@@ -243,7 +243,7 @@ def _line_ball_roots(p, d, c, R, out, n_out):
     return n_out
 
 
-@nb.njit(cache=True)
+@nb.njit(error_model="numpy", cache=True)
 def cell_has_room(lo, hi, cen, R):
     """Exact test: does the box [lo, hi] hold a point outside every open ball (cen[j], R[j])?
 
@@ -343,7 +343,7 @@ def cell_has_room(lo, hi, cen, R):
     return 0
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(error_model="numpy", cache=True, inline="always")
 def _two_planes(ax, hv, nx, ny, nz, rhs, p, d):
     """Line of the planes x[ax] = hv and (nx, ny, nz).x = rhs into (p, d); False if parallel."""
     nvec = (nx, ny, nz)
@@ -363,7 +363,7 @@ def _two_planes(ax, hv, nx, ny, nz, rhs, p, d):
     return True
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(error_model="numpy", cache=True, inline="always")
 def _vertex_free(v, lo, hi, cen, R, j0, j1, j2):
     """Is v in the box and outside every ball other than j0, j1, j2 (which define it)?"""
     for a in range(3):
@@ -382,7 +382,7 @@ def _vertex_free(v, lo, hi, cen, R, j0, j1, j2):
     return True
 
 
-@nb.njit(cache=True)
+@nb.njit(error_model="numpy", cache=True)
 def leaf_has_room(o, size, r_lo, buf, pos, rad, grid, L, periodic):
     """:func:`cell_has_room` for the cell [o, o + size] and a sphere of radius ``r_lo``: the
     placed spheres near it as balls of radius r_lo + r_j, in coordinates centred on the cell
@@ -424,7 +424,7 @@ def leaf_has_room(o, size, r_lo, buf, pos, rad, grid, L, periodic):
     return cell_has_room(lo, hi, cen[:m], R[:m]), buf
 
 
-@nb.njit(cache=True)
+@nb.njit(error_model="numpy", cache=True)
 def place_group(pos, rad, start, stop, box, grid, state, max_attempts, stats):
     """Place spheres start..stop-1 one by one by plain redraws (the paper's loop).
 
@@ -452,7 +452,7 @@ def place_group(pos, rad, start, stop, box, grid, state, max_attempts, stats):
     return placed, OK
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(error_model="numpy", cache=True, inline="always")
 def _clear_of_batch(x, y, z, r, acc_idx, n_acc, pos, rad, L, periodic):
     """True if (x, y, z, r) overlaps none of the spheres accepted earlier in the batch."""
     for q in range(n_acc):
@@ -466,7 +466,7 @@ def _clear_of_batch(x, y, z, r, acc_idx, n_acc, pos, rad, L, periodic):
     return True
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(error_model="numpy", cache=True, inline="always")
 def _counter_candidate(key, n, r, L, periodic, h):
     u0 = counter_u01(key, 3 * n)
     u1 = counter_u01(key, 3 * n + 1)
@@ -488,7 +488,7 @@ def _counter_candidate(key, n, r, L, periodic, h):
     return r + u0 * w, r + u1 * w, r + u2 * w
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(error_model="numpy", cache=True, parallel=True)
 def _pretest(key, n0, nb_, r_reach, r_floor, pos, rad, grid, vox, box, cand, clear):
     """Blind candidates n0..n0 + nb_ - 1 of the counter stream ``key`` into ``cand``, and
     their clearances (:func:`clearance`) into ``clear``, in parallel; a candidate in a voxel
@@ -510,7 +510,7 @@ def _pretest(key, n0, nb_, r_reach, r_floor, pos, rad, grid, vox, box, cand, cle
         clear[b] = clearance(x, y, z, r_reach, r_floor, pos, rad, grid, L, periodic)
 
 
-@nb.njit(cache=True)
+@nb.njit(error_model="numpy", cache=True)
 def place_group_blind(pos, rad, start, stop, r_lo, box, grid, vox, key, counter, limits, stats):
     """Blind (uniform) draws for spheres start..stop-1, candidates tested in parallel.
 
@@ -597,7 +597,7 @@ def place_group_blind(pos, rad, start, stop, r_lo, box, grid, vox, key, counter,
     return placed, OK, i
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(error_model="numpy", cache=True, parallel=True)
 def _pretest_points(cand, nb_, r_reach, r_floor, pos, rad, grid, L, periodic, clear):
     """Clearances (:func:`clearance`) of the points ``cand[:nb_]`` into ``clear``, in
     parallel."""
@@ -606,7 +606,7 @@ def _pretest_points(cand, nb_, r_reach, r_floor, pos, rad, grid, L, periodic, cl
         clear[b] = clearance(x, y, z, r_reach, r_floor, pos, rad, grid, L, periodic)
 
 
-@nb.njit(cache=True)
+@nb.njit(error_model="numpy", cache=True)
 def block_free_mask(jx0, jy0, jz0, mb, hl, r_lo, cells, grid, L, periodic, scratch):
     """The lattice points of a block a sphere of radius ``r_lo`` may be centred on, exactly.
 
@@ -683,7 +683,7 @@ def block_free_mask(jx0, jy0, jz0, mb, hl, r_lo, cells, grid, L, periodic, scrat
     return mask
 
 
-@nb.njit(cache=True)
+@nb.njit(error_model="numpy", cache=True)
 def count_open(vox_t, nv, ext0, r_lo, L, periodic, vs, stride):
     """About how many voxels :func:`list_blocks` would list for ``r_lo``: those not excluded
     among every ``stride``-th voxel (a fixed pattern), times ``stride``."""
@@ -702,7 +702,7 @@ def count_open(vox_t, nv, ext0, r_lo, L, periodic, vs, stride):
     return n * stride
 
 
-@nb.njit(cache=True)
+@nb.njit(error_model="numpy", cache=True)
 def list_blocks(vox_t, nv, vs, ext0, r_lo, L, periodic, nsub):
     """The entries free-region sampling starts from: the voxels (of size ``vs``) not excluded
     for ``r_lo`` (``t[v] >= r_lo``) and meeting the allowed centres, each cut into
@@ -739,7 +739,7 @@ def list_blocks(vox_t, nv, vs, ext0, r_lo, L, periodic, nsub):
 MASK_CHUNK = 256
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(error_model="numpy", cache=True, parallel=True)
 def _block_masks(blocks, n, mb, hl, r_lo, cells, grid, L, periodic, out):
     """:func:`block_free_mask` of the blocks ``blocks[:n]`` (codes of their indices, the
     first lattice point of each at ``mb`` times that) into ``out``, in parallel (read-only
@@ -753,7 +753,7 @@ def _block_masks(blocks, n, mb, hl, r_lo, cells, grid, L, periodic, out):
             )
 
 
-@nb.njit(cache=True)
+@nb.njit(error_model="numpy", cache=True)
 def list_free_points(vox_t, nv, depth, ext0, r_lo, pos, rad, grid, L, periodic, hl):
     """Every lattice point a sphere of radius ``r_lo`` may be centred on, exactly.
 
@@ -789,7 +789,7 @@ def list_free_points(vox_t, nv, depth, ext0, r_lo, pos, rad, grid, L, periodic, 
     return out, n
 
 
-@nb.njit(cache=True)
+@nb.njit(error_model="numpy", cache=True)
 def place_group_tracked(
     pos, rad, start, stop, r_lo, box, grid, vox, depth, state, limits, stats, exact
 ):

@@ -75,7 +75,7 @@ def _bin(v, edges, nbins, lo, norm):
     return i
 
 
-@njit(nogil=True, cache=True)
+@njit(nogil=True, cache=True, error_model="python")
 def knn_stats(
     xs,
     rs,
@@ -139,7 +139,8 @@ def knn_stats(
     """
     nbins = edges.size - 1
     e0 = edges[0]
-    norm = nbins / (edges[-1] - edges[0])
+    span = edges[-1] - edges[0]
+    norm = nbins / span if span > 0.0 else 0.0
     cap = 4096
     buf = np.empty(cap)
     ib = np.empty(cap, np.int64)
@@ -180,8 +181,9 @@ def knn_stats(
                         cap = 2 * (m + s1 - s0)
                         nb = np.empty(cap)
                         ni = np.empty(cap, np.int64)
-                        nb[:m] = buf[:m]
-                        ni[:m] = ib[:m]
+                        for t in range(m):  # loops: slice copies cost seconds to compile
+                            nb[t] = buf[t]
+                            ni[t] = ib[t]
                         buf = nb
                         ib = ni
                     for j in range(s0, s1):

@@ -491,6 +491,10 @@ def knn_spacing(
     mean_i = np.empty(n)
     var_i = np.empty(n)
     kth = np.empty(n)
+    if L is None and not float(np.prod(np.ptp(x, axis=0))) > 0.0:
+        raise CempackError(
+            "the positions span no volume (all on one plane, line or point); give box_edge"
+        )
     dens = n / L**3 if L is not None else n / float(np.prod(np.ptp(x, axis=0)))
     # fine uniform bins up to the box diagonal: no distance can fall outside
     diag = math.sqrt(3.0) * (L if L is not None else float(np.ptp(x, axis=0).max()))
