@@ -125,7 +125,7 @@ def _voxel_slabs(x, y, z, rj, R, span, lo_z, hi_z, vox, L, periodic):
         _voxel_slab(x, y, z, rj, R, span, lo_z + q, vox, L, periodic)
 
 
-@nb.njit(error_model="numpy", cache=True, inline="always")
+@nb.njit(error_model="numpy", cache=True)
 def _voxel_slab(x, y, z, rj, R, span, kz, vox, L, periodic):
     lo_x, hi_x, lo_y, hi_y = span
     vox_t, nv, vs, ext = vox.t, vox.nv, vox.vs, vox.ext
