@@ -453,3 +453,16 @@ def test_threads_left_to_other_processes_between_groups(monkeypatch):
     assert q.stats["threads_fewest"] == 2
     np.testing.assert_array_equal(p.positions, q.positions)
     np.testing.assert_array_equal(p.index, q.index)
+
+
+@pytest.mark.parametrize("threads", [1, 2, 3])
+def test_full_parallel_is_numpy_full(monkeypatch, threads):
+    """The threaded fill of the voxel array gives numpy.full for any size, also where the
+    size does not divide into the threads' pieces."""
+    import cempack.packing.core as C
+
+    monkeypatch.setattr(C, "PARALLEL_FILL_BYTES", 0)
+    for size in (0, 1, 7, 48, 1001):
+        a = C.full_parallel(size, np.inf, np.float32, threads)
+        np.testing.assert_array_equal(a, np.full(size, np.inf, np.float32))
+        assert a.dtype == np.float32

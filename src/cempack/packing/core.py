@@ -230,6 +230,50 @@ def linked_grid(r_max: float, r_min: float, L: float, n: int) -> LinkedGrid:
     )
 
 
+#: Arrays above this many bytes are filled by several threads (:func:`full_parallel`).
+PARALLEL_FILL_BYTES = 16 * 2**20
+
+
+def full_parallel(size: int, value: float, dtype: Any, threads: int) -> NDArray:
+    """``numpy.full(size, value, dtype)``, filled by ``threads`` threads when large.
+
+    Writing fresh memory the first time costs a page fault per page, and on a virtual
+    machine that can cost more than the write itself: the 0.5 GB voxel array of a 2e6-sphere
+    paste took 1.2-4.4 s to fill on one thread here, 0.7 s on two. numpy's fill releases
+    the GIL, so plain threads share the faults.
+
+    Parameters
+    ----------
+    size : int
+        Number of elements.
+    value : float
+        Fill value.
+    dtype : numpy dtype
+        Element type.
+    threads : int
+        Threads to fill with (one below :data:`PARALLEL_FILL_BYTES`).
+
+    Returns
+    -------
+    ndarray
+
+    Examples
+    --------
+    >>> full_parallel(5, 2.5, np.float32, 2)
+    array([2.5, 2.5, 2.5, 2.5, 2.5], dtype=float32)
+    """
+    a = np.empty(int(size), dtype=dtype)
+    if threads <= 1 or a.nbytes < PARALLEL_FILL_BYTES:
+        a.fill(value)
+        return a
+    from concurrent.futures import ThreadPoolExecutor
+
+    cuts = np.linspace(0, a.size, 8 * threads + 1).astype(np.int64)
+    with ThreadPoolExecutor(max_workers=threads) as pool:
+        list(pool.map(lambda k: a[cuts[k] : cuts[k + 1]].fill(value), range(cuts.size - 1)))
+    return a
+
+
 def thread_count(threads: int | None) -> int:
     """numba threads to use: ``threads``, or if None numba's current number, at most the
     CPUs this process may run on (:func:`cempack.limits.available_cpus`: a container or

@@ -32,6 +32,7 @@ from .core import (
     Packing,
     check_choice,
     check_spheres,
+    full_parallel,
     linked_grid,
     numba_threads,
     seed_state,
@@ -292,7 +293,7 @@ def pack_rsa(
     grid = linked_grid(rad[0], rad[-1], L, n)
     nv, vs, depth = voxel_grid(L, rad[-1], h, periodic, n) if tracking else (0, 1.0, 0)
     vox = Voxels(
-        np.full(max(nv, 1) ** 3 if nv else 1, np.inf, dtype=np.float32),
+        full_parallel(nv**3 if nv else 1, np.inf, np.float32, n_threads),
         nv,
         vs,
         vs - h if h > 0.0 else vs,
