@@ -452,3 +452,18 @@ def naive_mc_moves(positions, radii, box_edge, periodic, steps, n_trials, state)
             pos[i] = new
             accepted += 1
     return pos, accepted
+
+
+def naive_groups(rad, ratio, chunk):
+    """Literal twin of ``cempack.packing.rsa._groups``: walk the descending radii one by one,
+    a run ending at the first radius below its first one / ratio or at ``chunk`` spheres."""
+    out = []
+    i, n = 0, len(rad)
+    while i < n:
+        j = i + 1
+        lim = rad[i] / ratio
+        while j < n and rad[j] >= lim and j - i < chunk:
+            j += 1
+        out.append((i, j))
+        i = j
+    return out

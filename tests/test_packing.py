@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from cempack.errors import CempackError, JammingError
 from cempack.packing import _rsa_kernels as K
@@ -466,3 +468,18 @@ def test_full_parallel_is_numpy_full(monkeypatch, threads):
         a = C.full_parallel(size, np.inf, np.float32, threads)
         np.testing.assert_array_equal(a, np.full(size, np.inf, np.float32))
         assert a.dtype == np.float32
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.sampled_from([0.5, 1.0, 1.02, 1.05, 1.3, 2.0, 7.0]), min_size=1, max_size=60),
+    st.floats(1.0, 1.5),
+    st.integers(1, 20),
+)
+def test_size_groups_are_their_literal_twin(radii, ratio, chunk):
+    from cempack.packing.rsa import _groups
+
+    from .naive import naive_groups
+
+    rad = np.sort(np.asarray(radii))[::-1]
+    assert _groups(rad, ratio, chunk) == naive_groups(rad, ratio, chunk)

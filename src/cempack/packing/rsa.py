@@ -157,14 +157,17 @@ def voxel_grid(
 
 
 def _groups(rad: NDArray, ratio: float, chunk: int) -> list[tuple[int, int]]:
-    """Consecutive runs of the sorted radii within a factor ``ratio``, at most ``chunk`` long."""
+    """Consecutive runs of the sorted radii within a factor ``ratio``, at most ``chunk`` long.
+
+    A run starting at ``i`` holds the radii ``>= rad[i] / ratio`` (found by bisection of the
+    descending radii, one per run instead of a Python step per sphere; the literal loop is
+    ``tests.naive.naive_groups``)."""
     out = []
     i, n = 0, rad.size
+    neg = -rad  # ascending
     while i < n:
-        j = i + 1
-        lim = rad[i] / ratio
-        while j < n and rad[j] >= lim and j - i < chunk:
-            j += 1
+        end = int(np.searchsorted(neg, -(rad[i] / ratio), side="right"))
+        j = min(max(end, i + 1), i + chunk, n)
         out.append((i, j))
         i = j
     return out
