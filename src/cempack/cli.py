@@ -38,7 +38,11 @@ JsonOpt = Annotated[bool, typer.Option("--json", help="Print a JSON result on st
 ThreadsOpt = Annotated[
     int | None,
     typer.Option(
-        min=1, help="Threads for the placement (default: NUMBA_NUM_THREADS or all cores)."
+        min=1,
+        help=(
+            "Threads for the placement (default: NUMBA_NUM_THREADS or all cores, less "
+            "those other processes keep busy)."
+        ),
     ),
 ]
 SeedOpt = Annotated[
