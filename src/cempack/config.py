@@ -30,11 +30,11 @@ from pydantic import (
     model_validator,
 )
 
+from ._defaults import K_NEIGHBOURS
 from .cpm import DEFAULT_K
 from .errors import CempackError, ConfigError
 from .materials import CLASSES_PER_DECADE as CPM_CLASSES_PER_DECADE
 from .population import D_MIN, DEFAULT_CLASSES_PER_DECADE
-from .spacing import K_NEIGHBOURS
 
 __all__ = [
     "Strict",

@@ -10,7 +10,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.spatial import cKDTree
 
 __all__ = [
     "PackingCheck",
@@ -90,6 +89,8 @@ def _near_pairs(x, r, L, periodic, gap, pad=0.0):
     """Pairs (i < j) with centre distance below (r_i + r_j)(1 + gap) + pad, as arrays (i, j, d),
     searched band by band (radii within a factor 2), so that the search radius fits the sizes
     involved instead of twice the largest radius for every pair."""
+    from scipy.spatial import cKDTree  # here: importing scipy.spatial costs 0.1-0.2 s
+
     xs = np.mod(x, L) if periodic else x
     band = np.floor(np.log2(r.max() / r)).astype(np.int64) if r.size else r
     trees, members, r_band = [], [], []
@@ -252,7 +253,7 @@ def free_voronoi_vertices(positions: ArrayLike, radius: float, box_edge: float) 
     """
     import itertools
 
-    from scipy.spatial import Voronoi
+    from scipy.spatial import Voronoi, cKDTree
 
     pos, L = np.asarray(positions, float), float(box_edge)
     shifts = np.array(list(itertools.product((-1, 0, 1), repeat=3)), float) * L

@@ -45,7 +45,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.special import gammaln
 
 from .._defaults import K_NEIGHBOURS  # neighbours per PC particle (paper, section 7)
 from ..errors import CempackError
@@ -93,7 +92,7 @@ def poisson_mean_knn_distance(number_density: float, k: int = K_NEIGHBOURS) -> f
         raise CempackError(f"number density must be > 0, got {number_density!r}")
     if k < 1:
         raise CempackError(f"k must be >= 1, got {k!r}")
-    c = math.exp(gammaln(k + 4.0 / 3.0) - gammaln(k)) / (4.0 / 3.0 * k)
+    c = math.exp(math.lgamma(k + 4.0 / 3.0) - math.lgamma(k)) / (4.0 / 3.0 * k)
     return c * (3.0 / (4.0 * math.pi * number_density)) ** (1.0 / 3.0)
 
 
