@@ -396,6 +396,16 @@ def test_voxel_exclusion_bounds_match_the_literal_twin(periodic, seed):
     want = naive_voxel_bounds(pos.tolist(), rad.tolist(), 0.3, nv, vs, ext, L, periodic)
     np.testing.assert_allclose(capped.t, np.array(want).astype(np.float32), rtol=1e-6, atol=1e-5)
     assert np.isfinite(capped.t).sum() < np.isfinite(t).sum()
+    # the batch update shared among tasks by slabs (K._batch_voxels, K._voxel_updates) gives
+    # the bounds of the one-by-one updates bit for bit, for any number of tasks
+    xyzr = np.column_stack([pos, rad])
+    for tasks in (1, 2, 3, 7):
+        shared = Voxels(np.full(nv**3, np.inf, dtype=np.float32), nv, vs, ext, np.inf, tasks)
+        K._voxel_updates(xyzr, n, r_now, shared, L, periodic)
+        np.testing.assert_array_equal(shared.t, t)
+        batch = Voxels(np.full(nv**3, np.inf, dtype=np.float32), nv, vs, ext, np.inf, tasks)
+        K._batch_voxels(xyzr, n, r_now, batch, L, periodic)
+        np.testing.assert_array_equal(batch.t, t)
 
 
 def test_voxel_grid_grows_with_the_number_of_spheres_up_to_its_cap():

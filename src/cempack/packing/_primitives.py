@@ -37,8 +37,9 @@ LinkedGrid = namedtuple(
 #: extent of the candidate set inside a voxel ``ext`` (``vs``, or ``vs - h`` on a lattice h)
 #: and the largest radius ``r_cap`` the bounds are kept exact for (a larger sphere is still
 #: rejected where ``t[v] < r``, but some voxels it cannot use keep a larger bound; default
-#: inf).
-Voxels = namedtuple("Voxels", ["t", "nv", "vs", "ext", "r_cap"], defaults=(np.inf,))
+#: inf), and the number of ``tasks`` the updates are shared among (the placement's threads;
+#: default 1; any number gives the same bounds).
+Voxels = namedtuple("Voxels", ["t", "nv", "vs", "ext", "r_cap", "tasks"], defaults=(np.inf, 1))
 
 
 @nb.njit(error_model="numpy", cache=True, inline="always")

@@ -84,6 +84,9 @@ T_MARGIN = 2.0**-22
 #: Voxel slabs from which :func:`update_voxels` spreads over threads (a coarse sphere covers
 #: millions of fine voxels; a fine one a few dozen, not worth a parallel launch).
 PARALLEL_SLABS = 16
+#: Spheres placed by one batch of blind draws from which their voxel updates run in
+#: parallel (:func:`_batch_voxels`).
+BATCH_VOXELS_PARALLEL = 8
 
 
 @nb.njit(error_model="numpy", cache=True)
@@ -97,6 +100,21 @@ def update_voxels(x, y, z, rj, r_now, vox, L, periodic):
     the bounds need only be exact up to r_cap: a coarse sphere's shell of thickness r_now
     holds millions of voxels that only the few spheres larger than r_cap could use).
     """
+    R, span, lo_z, hi_z = _voxel_span(x, y, z, rj, r_now, vox, periodic)
+    if hi_z - lo_z + 1 >= PARALLEL_SLABS:
+        one = np.empty((1, 4))
+        one[0, 0], one[0, 1], one[0, 2], one[0, 3] = x, y, z, rj
+        _voxel_updates(one, 1, r_now, vox, L, periodic)
+    else:
+        for kz in range(lo_z, hi_z + 1):
+            _voxel_slab(x, y, z, rj, R, span, kz, vox, L, periodic)
+
+
+@nb.njit(error_model="numpy", cache=True)
+def _voxel_span(x, y, z, rj, r_now, vox, periodic):
+    """The reach R of :func:`update_voxels` and the voxels it spans: (R, (lo_x, hi_x, lo_y,
+    hi_y), lo_z, hi_z), clipped to the box with walls, the whole axis where a periodic
+    span would wrap onto itself."""
     nv, vs = vox.nv, vox.vs
     R = rj + min(r_now, vox.r_cap)
     lo_x = int(np.floor((x - R) / vs))
@@ -110,19 +128,24 @@ def update_voxels(x, y, z, rj, r_now, vox, L, periodic):
         hi_x, hi_y, hi_z = min(hi_x, nv - 1), min(hi_y, nv - 1), min(hi_z, nv - 1)
     elif hi_x - lo_x + 1 > nv:
         lo_x, hi_x, lo_y, hi_y, lo_z, hi_z = 0, nv - 1, 0, nv - 1, 0, nv - 1
-    span = (lo_x, hi_x, lo_y, hi_y)
-    if hi_z - lo_z + 1 >= PARALLEL_SLABS:
-        _voxel_slabs(x, y, z, rj, R, span, lo_z, hi_z, vox, L, periodic)
-    else:
-        for kz in range(lo_z, hi_z + 1):
-            _voxel_slab(x, y, z, rj, R, span, kz, vox, L, periodic)
+    return R, (lo_x, hi_x, lo_y, hi_y), lo_z, hi_z
 
 
 @nb.njit(error_model="numpy", cache=True, parallel=True)
-def _voxel_slabs(x, y, z, rj, R, span, lo_z, hi_z, vox, L, periodic):
-    """The slabs lo_z..hi_z of :func:`update_voxels` in parallel (each writes its own)."""
-    for q in nb.prange(hi_z - lo_z + 1):
-        _voxel_slab(x, y, z, rj, R, span, lo_z + q, vox, L, periodic)
+def _voxel_updates(xyzr, n, r_now, vox, L, periodic):
+    """:func:`update_voxels` for the spheres ``xyzr[:n]`` (x, y, z, r), in parallel: task q
+    of the ``vox.tasks`` writes only the voxel slabs ``iz`` with ``iz % tasks == q``, so no two
+    tasks write one voxel, and each bound is a minimum, the same in any order. The result
+    does not depend on the number of threads."""
+    tasks = max(1, vox.tasks)
+    nv = vox.nv
+    for q in nb.prange(tasks):
+        for a in range(n):
+            x, y, z, rj = xyzr[a, 0], xyzr[a, 1], xyzr[a, 2], xyzr[a, 3]
+            R, span, lo_z, hi_z = _voxel_span(x, y, z, rj, r_now, vox, periodic)
+            for kz in range(lo_z, hi_z + 1):
+                if (kz % nv) % tasks == q:
+                    _voxel_slab(x, y, z, rj, R, span, kz, vox, L, periodic)
 
 
 @nb.njit(error_model="numpy", cache=True)
@@ -511,6 +534,21 @@ def _pretest(key, n0, nb_, r_reach, r_floor, pos, rad, grid, vox, box, cand, cle
 
 
 @nb.njit(error_model="numpy", cache=True)
+def _batch_voxels(xyzr, n, r_now, vox, L, periodic):
+    """The voxel updates (:func:`update_voxels`) of the ``n`` spheres a batch placed: in
+    parallel by slabs (:func:`_voxel_updates`) from :data:`BATCH_VOXELS_PARALLEL` spheres on
+    when ``vox.tasks > 1``, else one after the other. Either way the bounds
+    are the same."""
+    if vox.nv == 0 or n == 0:
+        return
+    if n >= BATCH_VOXELS_PARALLEL and vox.tasks > 1:
+        _voxel_updates(xyzr, n, r_now, vox, L, periodic)
+    else:
+        for a in range(n):
+            update_voxels(xyzr[a, 0], xyzr[a, 1], xyzr[a, 2], xyzr[a, 3], r_now, vox, L, periodic)
+
+
+@nb.njit(error_model="numpy", cache=True)
 def place_group_blind(pos, rad, start, stop, r_lo, box, grid, vox, key, counter, limits, stats):
     """Blind (uniform) draws for spheres start..stop-1, candidates tested in parallel.
 
@@ -534,6 +572,7 @@ def place_group_blind(pos, rad, start, stop, r_lo, box, grid, vox, key, counter,
     cand = np.empty((batch_max, 3))
     clear = np.empty(batch_max)
     acc_idx = np.empty(batch_max, dtype=np.int64)
+    acc_xyzr = np.empty((batch_max, 4))  # their voxel updates wait for the batch's end
     i = start
     attempts_i = int(stats[ST_STREAK])
     rate = stats[ST_RATE] if stats[ST_RATE] > 0.0 else 1.0
@@ -573,8 +612,8 @@ def place_group_blind(pos, rad, start, stop, r_lo, box, grid, vox, key, counter,
                 pos[i, 1] = y
                 pos[i, 2] = z
                 insert(i, pos, rad, grid)
-                if vox.nv > 0:
-                    update_voxels(x, y, z, r, r_lo, vox, L, periodic)
+                acc_xyzr[n_acc, 0], acc_xyzr[n_acc, 1], acc_xyzr[n_acc, 2] = x, y, z
+                acc_xyzr[n_acc, 3] = r
                 acc_idx[n_acc] = i
                 n_acc += 1
                 placed += 1
@@ -585,11 +624,16 @@ def place_group_blind(pos, rad, start, stop, r_lo, box, grid, vox, key, counter,
             elif attempts_i >= max_attempts:
                 counter[0] = n0 + used
                 stats[ST_RATE], stats[ST_STREAK] = rate, attempts_i
+                _batch_voxels(acc_xyzr, n_acc, r_lo, vox, L, periodic)
                 return placed, JAM_MAX_ATTEMPTS, i
             elif attempts_i >= switch_fails:
                 counter[0] = n0 + used
                 stats[ST_RATE], stats[ST_STREAK] = rate, attempts_i
+                _batch_voxels(acc_xyzr, n_acc, r_lo, vox, L, periodic)
                 return placed, SWITCH, i
+        # the voxel bounds of the spheres this batch placed, before the next pretest reads
+        # them (nothing in the batch reads them after its pretest)
+        _batch_voxels(acc_xyzr, n_acc, r_lo, vox, L, periodic)
         counter[0] = n0 + used
         drawn += used
         rate = 0.5 * rate + 0.5 * (n_acc / used)

@@ -301,6 +301,7 @@ def pack_rsa(
         vs,
         vs - h if h > 0.0 else vs,
         float(rad[int(n * VOXEL_EXACT_BELOW_SHARE)]),
+        n_threads,
     )
     box = (L, periodic, h)
     state = seed_state(seed)
@@ -323,6 +324,7 @@ def pack_rsa(
                 k = meter.free_cpus(n_threads)
                 if k != now_threads:
                     nb.set_num_threads(k)
+                    vox = vox._replace(tasks=k)
                     now_threads, fewest = k, min(fewest, k)
                 next_check = time.perf_counter() + RECHECK_S
             r_lo = float(rad[stop - 1])
