@@ -409,3 +409,34 @@ def test_exact_final_check_sees_the_slightest_overlap(periodic):
     q = p.copy()
     q[2] = [9.75, 8.0, 8.0]  # crosses the wall x = 10 (periodic: wraps, no overlap)
     assert _exact_check(q, r, 10.0, periodic) == (0 if periodic else 1)
+
+
+def test_dense_threads_left_to_other_processes(monkeypatch):
+    """With threads=None the minimisation leaves the CPUs other processes keep busy: a meter
+    reporting one free CPU brings it to one thread, with the packing of an explicit count."""
+    import numba
+
+    import cempack.limits
+    import cempack.packing.dense as D
+    import cempack.packing.rsa as R
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs two numba threads")
+
+    class OneFree:
+        def free_cpus(self, n):
+            return 1
+
+    monkeypatch.setattr(cempack.limits, "available_cpus", lambda: 2)
+    monkeypatch.setattr(D, "CpuMeter", OneFree)
+    monkeypatch.setattr(R, "CpuMeter", OneFree)
+    monkeypatch.setattr(R, "ADAPT_MIN_SPHERES", 1)
+    monkeypatch.setattr(R, "RECHECK_S", 0.0)
+    before = numba.get_num_threads()
+    radii = np.random.default_rng(5).uniform(0.3, 1.0, 800)
+    L = _box(radii, 0.55)
+    a = pack_spheres(radii, L, boundary="walls", seed=4, algorithm="dense")
+    b = pack_spheres(radii, L, boundary="walls", seed=4, algorithm="dense", threads=2)
+    assert numba.get_num_threads() == before
+    assert a.stats["threads_fewest"] == 1 and b.stats["threads_fewest"] == 2
+    np.testing.assert_array_equal(a.positions, b.positions)
