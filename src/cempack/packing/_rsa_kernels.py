@@ -104,7 +104,7 @@ def update_voxels(x, y, z, rj, r_now, vox, L, periodic):
     if hi_z - lo_z + 1 >= PARALLEL_SLABS:
         one = np.empty((1, 4))
         one[0, 0], one[0, 1], one[0, 2], one[0, 3] = x, y, z, rj
-        _voxel_updates(one, 1, r_now, vox, L, periodic)
+        _voxel_updates(one, one.shape[0], r_now, vox, L, periodic)
     else:
         for kz in range(lo_z, hi_z + 1):
             _voxel_slab(x, y, z, rj, R, span, kz, vox, L, periodic)
@@ -596,6 +596,7 @@ def place_group_blind(pos, rad, start, stop, r_lo, box, grid, vox, key, counter,
         _pretest(key, n0, nb_, r_reach, r_floor, pos, rad, grid, vox, box, cand, clear)
         n_acc = 0
         used = 0
+        status = OK
         for b in range(nb_):
             used += 1
             attempts_i += 1
@@ -622,18 +623,19 @@ def place_group_blind(pos, rad, start, stop, r_lo, box, grid, vox, key, counter,
                 if i == stop:
                     break
             elif attempts_i >= max_attempts:
-                counter[0] = n0 + used
-                stats[ST_RATE], stats[ST_STREAK] = rate, attempts_i
-                _batch_voxels(acc_xyzr, n_acc, r_lo, vox, L, periodic)
-                return placed, JAM_MAX_ATTEMPTS, i
+                status = JAM_MAX_ATTEMPTS
+                break
             elif attempts_i >= switch_fails:
-                counter[0] = n0 + used
-                stats[ST_RATE], stats[ST_STREAK] = rate, attempts_i
-                _batch_voxels(acc_xyzr, n_acc, r_lo, vox, L, periodic)
-                return placed, SWITCH, i
+                status = SWITCH
+                break
         # the voxel bounds of the spheres this batch placed, before the next pretest reads
-        # them (nothing in the batch reads them after its pretest)
+        # them (nothing in the batch reads them after its pretest); one call site, so that
+        # numba compiles it once
         _batch_voxels(acc_xyzr, n_acc, r_lo, vox, L, periodic)
+        if status != OK:
+            counter[0] = n0 + used
+            stats[ST_RATE], stats[ST_STREAK] = rate, attempts_i
+            return placed, status, i
         counter[0] = n0 + used
         drawn += used
         rate = 0.5 * rate + 0.5 * (n_acc / used)
