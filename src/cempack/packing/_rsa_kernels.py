@@ -84,9 +84,6 @@ T_MARGIN = 2.0**-22
 #: Voxel slabs from which :func:`update_voxels` spreads over threads (a coarse sphere covers
 #: millions of fine voxels; a fine one a few dozen, not worth a parallel launch).
 PARALLEL_SLABS = 16
-#: Spheres placed by one batch of blind draws from which their voxel updates run in
-#: parallel (:func:`_batch_voxels`).
-BATCH_VOXELS_PARALLEL = 8
 
 
 @nb.njit(error_model="numpy", cache=True)
@@ -138,14 +135,21 @@ def _voxel_updates(xyzr, n, r_now, vox, L, periodic):
     tasks write one voxel, and each bound is a minimum, the same in any order. The result
     does not depend on the number of threads."""
     tasks = max(1, vox.tasks)
-    nv = vox.nv
     for q in nb.prange(tasks):
-        for a in range(n):
-            x, y, z, rj = xyzr[a, 0], xyzr[a, 1], xyzr[a, 2], xyzr[a, 3]
-            R, span, lo_z, hi_z = _voxel_span(x, y, z, rj, r_now, vox, periodic)
-            for kz in range(lo_z, hi_z + 1):
-                if (kz % nv) % tasks == q:
-                    _voxel_slab(x, y, z, rj, R, span, kz, vox, L, periodic)
+        _voxel_task(xyzr, n, r_now, vox, L, periodic, np.int64(q), np.int64(tasks))
+
+
+@nb.njit(error_model="numpy", cache=True)
+def _voxel_task(xyzr, n, r_now, vox, L, periodic, q, tasks):
+    """Task q of :func:`_voxel_updates` (a plain function: the parallel loop that calls it
+    stays small, and numba compiles a parallel loop's body at length)."""
+    nv = vox.nv
+    for a in range(n):
+        x, y, z, rj = xyzr[a, 0], xyzr[a, 1], xyzr[a, 2], xyzr[a, 3]
+        R, span, lo_z, hi_z = _voxel_span(x, y, z, rj, r_now, vox, periodic)
+        for kz in range(lo_z, hi_z + 1):
+            if (kz % nv) % tasks == q:
+                _voxel_slab(x, y, z, rj, R, span, kz, vox, L, periodic)
 
 
 @nb.njit(error_model="numpy", cache=True)
@@ -535,17 +539,11 @@ def _pretest(key, n0, nb_, r_reach, r_floor, pos, rad, grid, vox, box, cand, cle
 
 @nb.njit(error_model="numpy", cache=True)
 def _batch_voxels(xyzr, n, r_now, vox, L, periodic):
-    """The voxel updates (:func:`update_voxels`) of the ``n`` spheres a batch placed: in
-    parallel by slabs (:func:`_voxel_updates`) from :data:`BATCH_VOXELS_PARALLEL` spheres on
-    when ``vox.tasks > 1``, else one after the other. Either way the bounds
-    are the same."""
-    if vox.nv == 0 or n == 0:
-        return
-    if n >= BATCH_VOXELS_PARALLEL and vox.tasks > 1:
+    """The voxel updates (:func:`update_voxels`) of the ``n`` spheres a batch placed, shared
+    among ``vox.tasks`` by slabs (:func:`_voxel_updates`); the bounds are those of one-by-one
+    updates."""
+    if vox.nv > 0 and n > 0:
         _voxel_updates(xyzr, n, r_now, vox, L, periodic)
-    else:
-        for a in range(n):
-            update_voxels(xyzr[a, 0], xyzr[a, 1], xyzr[a, 2], xyzr[a, 3], r_now, vox, L, periodic)
 
 
 @nb.njit(error_model="numpy", cache=True)
