@@ -1,4 +1,5 @@
-"""Shared fixtures: the shipped example materials and a CLI runner."""
+"""Shared fixtures: the shipped example materials, a CLI runner, and a machine with one CPU
+free for the thread meter."""
 
 from __future__ import annotations
 
@@ -34,3 +35,28 @@ def run_cli(monkeypatch, capsys):
         return code, out.out, out.err
 
     return run
+
+
+@pytest.fixture
+def one_free_cpu(monkeypatch):
+    """Two CPUs of which the meter (:class:`cempack.limits.CpuMeter`) finds one free at every
+    reading, read at every chance (between groups of the placement, between FIRE steps);
+    skipped with fewer than two numba threads."""
+    import numba
+
+    import cempack.limits
+    import cempack.packing.dense as D
+    import cempack.packing.rsa as R
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs two numba threads")
+
+    class OneFree:
+        def free_cpus(self, n):
+            return 1
+
+    monkeypatch.setattr(cempack.limits, "available_cpus", lambda: 2)
+    monkeypatch.setattr(R, "CpuMeter", OneFree)
+    monkeypatch.setattr(D, "CpuMeter", OneFree)
+    monkeypatch.setattr(R, "ADAPT_MIN_SPHERES", 1)
+    monkeypatch.setattr(R, "RECHECK_S", 0.0)

@@ -411,27 +411,11 @@ def test_exact_final_check_sees_the_slightest_overlap(periodic):
     assert _exact_check(q, r, 10.0, periodic) == (0 if periodic else 1)
 
 
-def test_dense_threads_left_to_other_processes(monkeypatch):
+def test_dense_threads_left_to_other_processes(one_free_cpu):
     """With threads=None the minimisation leaves the CPUs other processes keep busy: a meter
     reporting one free CPU brings it to one thread, with the packing of an explicit count."""
     import numba
 
-    import cempack.limits
-    import cempack.packing.dense as D
-    import cempack.packing.rsa as R
-
-    if numba.config.NUMBA_NUM_THREADS < 2:
-        pytest.skip("needs two numba threads")
-
-    class OneFree:
-        def free_cpus(self, n):
-            return 1
-
-    monkeypatch.setattr(cempack.limits, "available_cpus", lambda: 2)
-    monkeypatch.setattr(D, "CpuMeter", OneFree)
-    monkeypatch.setattr(R, "CpuMeter", OneFree)
-    monkeypatch.setattr(R, "ADAPT_MIN_SPHERES", 1)
-    monkeypatch.setattr(R, "RECHECK_S", 0.0)
     before = numba.get_num_threads()
     radii = np.random.default_rng(5).uniform(0.3, 1.0, 800)
     L = _box(radii, 0.55)

@@ -436,26 +436,14 @@ def test_threads_default_to_the_cpus_the_process_may_use(monkeypatch):
     assert thread_count(None) == numba.get_num_threads()
 
 
-def test_threads_left_to_other_processes_between_groups(monkeypatch):
+def test_threads_left_to_other_processes_between_groups(one_free_cpu):
     """With threads=None a placement leaves the CPUs other processes keep busy: a meter
     reporting one free CPU brings it down to one thread between groups. The packing is the
     one of an explicit thread count, and numba's thread count is restored afterwards."""
     import numba
 
-    import cempack.limits
     import cempack.packing.rsa as R
 
-    if numba.config.NUMBA_NUM_THREADS < 2:
-        pytest.skip("needs two numba threads")
-
-    class OneFree:
-        def free_cpus(self, n):
-            return 1
-
-    monkeypatch.setattr(cempack.limits, "available_cpus", lambda: 2)
-    monkeypatch.setattr(R, "CpuMeter", OneFree)
-    monkeypatch.setattr(R, "ADAPT_MIN_SPHERES", 1)
-    monkeypatch.setattr(R, "RECHECK_S", 0.0)
     before = numba.get_num_threads()
     radii = np.random.default_rng(4).lognormal(np.log(2.0), 0.5, 1500)
     p = R.pack_rsa(radii, 80.0, seed=3, resolution=0.5)
