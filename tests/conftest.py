@@ -45,8 +45,7 @@ def one_free_cpu(monkeypatch):
     import numba
 
     import cempack.limits
-    import cempack.packing.dense as D
-    import cempack.packing.rsa as R
+    import cempack.packing.core as C
 
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs two numba threads")
@@ -56,7 +55,6 @@ def one_free_cpu(monkeypatch):
             return 1
 
     monkeypatch.setattr(cempack.limits, "available_cpus", lambda: 2)
-    monkeypatch.setattr(R, "CpuMeter", OneFree)
-    monkeypatch.setattr(D, "CpuMeter", OneFree)
-    monkeypatch.setattr(R, "ADAPT_MIN_SPHERES", 1)
-    monkeypatch.setattr(R, "RECHECK_S", 0.0)
+    monkeypatch.setattr(cempack.limits, "CpuMeter", OneFree)
+    monkeypatch.setattr(C, "ADAPT_MIN_SPHERES", 1)
+    monkeypatch.setattr(C, "RECHECK_S", 0.0)

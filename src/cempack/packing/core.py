@@ -9,6 +9,7 @@ with :func:`check_spheres`, and returns a :class:`Packing`.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -311,6 +312,64 @@ def numba_threads(n: int) -> Iterator[None]:
         yield
     finally:
         nb.set_num_threads(prev)
+
+
+#: With ``threads=None``, computations on at least this many spheres check every
+#: RECHECK_S seconds how many CPUs other processes keep busy, and run on the rest
+#: (:class:`ThreadGovernor`): sharing two cores with one other job, the paste M_C28_0.60 at
+#: d_min 3 um placed in 120 s on two spinning threads, 41 s on one.
+ADAPT_MIN_SPHERES, RECHECK_S = 100_000, 0.5
+
+
+class ThreadGovernor:
+    """numba threads for a long computation, re-chosen from the CPUs other processes leave
+    free (:class:`cempack.limits.CpuMeter`), for ``threads=None`` and at least
+    :data:`ADAPT_MIN_SPHERES` spheres; otherwise it keeps ``n_threads``.
+
+    Call :meth:`check` where the thread count may change (between kernel calls); the
+    computations using it give the same result for any number of threads.
+
+    Parameters
+    ----------
+    threads : int or None
+        The count asked for (None: adapt).
+    n_spheres : int
+        Spheres of the computation.
+    n_threads : int
+        Threads wanted (:func:`thread_count`), the most it uses.
+
+    Attributes
+    ----------
+    now, fewest : int
+        The thread count set now, and the fewest set so far.
+
+    Examples
+    --------
+    >>> g = ThreadGovernor(2, 10, 2)
+    >>> g.check(), g.now, g.fewest
+    (False, 2, 2)
+    """
+
+    def __init__(self, threads: int | None, n_spheres: int, n_threads: int) -> None:
+        from ..limits import CpuMeter
+
+        self.wanted = self.now = self.fewest = n_threads
+        adapt = threads is None and n_spheres >= ADAPT_MIN_SPHERES
+        self._meter = CpuMeter() if adapt else None
+        self._next = time.perf_counter() + RECHECK_S
+
+    def check(self) -> bool:
+        """At most every :data:`RECHECK_S` s: set numba's thread count to the CPUs left free
+        (at most the count wanted, at least one). Returns True when it changed."""
+        if self._meter is None or time.perf_counter() < self._next:
+            return False
+        self._next = time.perf_counter() + RECHECK_S
+        k = self._meter.free_cpus(self.wanted)
+        if k == self.now:
+            return False
+        nb.set_num_threads(k)
+        self.now, self.fewest = k, min(self.fewest, k)
+        return True
 
 
 def seed_state(seed: int) -> NDArray[np.uint64]:

@@ -57,12 +57,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import CempackError, JammingError
-from ..limits import CpuMeter
 from . import _fire_kernels as FK
-from . import rsa as _rsa
 from .core import (
     Boundary,
     Packing,
+    ThreadGovernor,
     band_table,
     check_choice,
     check_spheres,
@@ -218,11 +217,9 @@ class _Fire:
         self.partial_updates = 0
         self.partial_max = min(n // 4, max(PARTIAL_MIN, int(PARTIAL_SHARE * n)))
         self.seconds = {"neighbour_lists": 0.0, "forces": 0.0, "moves": 0.0}
-        # (meter, threads wanted): threads re-chosen every RECHECK_S from the CPUs other
-        # processes leave free (pack_dense with threads=None); the result is the same
-        self.adapt: tuple[CpuMeter, int] | None = None
-        self.fewest_threads = nb.get_num_threads()
-        self._next_check = 0.0
+        # threads re-chosen between steps from the CPUs other processes leave free
+        # (pack_dense with threads=None); the result is the same for any count
+        self.governor: ThreadGovernor | None = None
         self.trace: list[tuple[int, float, float]] = []  # (step, largest overlap, s*)
         self._rebuild()
 
@@ -379,12 +376,8 @@ class _Fire:
         criterion = "converged"
         t_report = time.perf_counter()
         while True:
-            if self.adapt is not None and time.perf_counter() >= self._next_check:
-                k = self.adapt[0].free_cpus(self.adapt[1])
-                if k != nb.get_num_threads():
-                    nb.set_num_threads(k)
-                    self.fewest_threads = min(self.fewest_threads, k)
-                self._next_check = time.perf_counter() + _rsa.RECHECK_S
+            if self.governor is not None:
+                self.governor.check()
             worst, free = self.evaluate()
             t0 = time.perf_counter()
             if self.steps % 10 == 0:
@@ -599,7 +592,7 @@ def pack_dense(
     threads : int, optional
         numba threads (the packing does not depend on it). None: numba's, less the CPUs
         other processes keep busy, re-measured during the minimisation for
-        :data:`cempack.packing.rsa.ADAPT_MIN_SPHERES` spheres or more
+        :data:`cempack.packing.core.ADAPT_MIN_SPHERES` spheres or more
         (``stats['threads_fewest']``).
     progress : callable, optional
         A progress callback; if it has a method ``dense(fraction, max_overlap)``, that is
@@ -680,8 +673,7 @@ def pack_dense(
         np.clip(pos, rad[:, None] * (1 + EPS), L - rad[:, None] * (1 + EPS), out=pos)
     with numba_threads(n_threads):
         fire = _Fire(pos, rad * (1 + EPS), L, periodic)
-        if threads is None and n >= _rsa.ADAPT_MIN_SPHERES:
-            fire.adapt = (CpuMeter(), n_threads)
+        fire.governor = ThreadGovernor(threads, n, n_threads)
         res = fire.densest(EPS / 2, int(max_steps), dense_progress, fraction)
     complete = res["complete"]
     stats = {
@@ -699,7 +691,7 @@ def pack_dense(
         "start_seconds": t_start,
         "wall_time_s": time.perf_counter() - t0,
         "threads": n_threads,
-        "threads_fewest": fire.fewest_threads,
+        "threads_fewest": fire.governor.fewest,
     }
     if start is not None:
         stats["random_placement"] = start.stats

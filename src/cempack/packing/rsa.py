@@ -18,18 +18,17 @@ from collections.abc import Callable
 from dataclasses import replace
 from typing import Literal
 
-import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import CempackError, JammingError
-from ..limits import CpuMeter
 from . import _rsa_kernels as K
 from ._primitives import Voxels
 from .core import (
     MAX_GRID_AXIS,
     Boundary,
     Packing,
+    ThreadGovernor,
     check_choice,
     check_spheres,
     full_parallel,
@@ -70,11 +69,6 @@ NEVER = 1 << 62
 BATCH_MAX = 4096
 #: Failed draws in a free-region entry before it is split in 8.
 SPLIT_AFTER = 4
-#: With ``threads=None``, placements of at least this many spheres check every RECHECK_S
-#: seconds (between groups) how many CPUs other processes keep busy, and run on the rest
-#: (:class:`cempack.limits.CpuMeter`): sharing two cores with one other job, the paste
-#: M_C28_0.60 at d_min 3 um took 120 s on two spinning threads, 41 s on one.
-ADAPT_MIN_SPHERES, RECHECK_S = 100_000, 0.5
 #: Default candidates allowed for one sphere.
 MAX_ATTEMPTS = 1_000_000
 
@@ -257,7 +251,8 @@ def pack_rsa(
     threads : int, optional
         Threads testing candidates in parallel (default: numba's, i.e. ``NUMBA_NUM_THREADS``
         or all cores, less those other processes keep busy: re-measured every
-        :data:`RECHECK_S` s for :data:`ADAPT_MIN_SPHERES` spheres or more,
+        :data:`~cempack.packing.core.RECHECK_S` s between groups for
+        :data:`~cempack.packing.core.ADAPT_MIN_SPHERES` spheres or more,
         ``stats['threads_fewest']``). The packing is the same for any number of threads.
     progress : callable, optional
         ``progress(n_done, n_total)`` called between groups of spheres.
@@ -316,17 +311,11 @@ def pack_rsa(
     deferred: list[tuple[int, int]] = []
     # with threads=None, none are taken from CPUs other processes keep busy (re-measured
     # between groups); the packing is the same for any number of threads
-    meter = CpuMeter() if threads is None and n >= ADAPT_MIN_SPHERES else None
-    next_check, now_threads, fewest = t0 + RECHECK_S, n_threads, n_threads
+    governor = ThreadGovernor(threads, n, n_threads)
     with numba_threads(n_threads):
         for start, stop in _groups(rad, group_ratio, chunk):
-            if meter is not None and time.perf_counter() >= next_check:
-                k = meter.free_cpus(n_threads)
-                if k != now_threads:
-                    nb.set_num_threads(k)
-                    vox = vox._replace(tasks=k)
-                    now_threads, fewest = k, min(fewest, k)
-                next_check = time.perf_counter() + RECHECK_S
+            if governor.check():
+                vox = vox._replace(tasks=governor.now)
             r_lo = float(rad[stop - 1])
             k, status, nxt_i = _place_blind(
                 pos,
@@ -398,7 +387,7 @@ def pack_rsa(
         "n_bands": int(grid.band_R.size),
         "wall_time_s": wall,
         "threads": n_threads,
-        "threads_fewest": fewest,
+        "threads_fewest": governor.fewest,
     }
     keep = np.zeros(n, dtype=bool)
     keep[: first_fail if first_status != K.OK and on_jam != "defer" else n] = True
