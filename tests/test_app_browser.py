@@ -366,7 +366,10 @@ def test_a_reload_mid_job_reattaches_and_cancel_stops_it(server, browser, page):
     url, project, proc = server
     _a_mix(project)
     page.goto(f"{url}/packing")
-    page.get_by_test_id("pack-box").fill("700")
+    # a run long enough to outlast a reload and a second tab on a loaded CI machine (the
+    # 700 um box of before placed in the time it took, once the placement got faster); it
+    # is cancelled long before it ends
+    page.get_by_test_id("pack-box").fill("1000")
     page.get_by_test_id("pack-dmin").fill("3")
     page.get_by_test_id("pack-seed").fill("7")
     _until(page, "pack-estimate", r"particles")
