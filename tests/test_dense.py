@@ -14,6 +14,7 @@ from cempack.errors import JammingError
 from cempack.packing import _fire_kernels as FK
 from cempack.packing import contact_network, pack_spheres, verify_packing
 from cempack.packing.dense import _search_grid
+from cempack.packing.relax import NEAR_CONTACT_GAP
 
 from .naive import (
     naive_best_of,
@@ -402,13 +403,32 @@ def test_exact_final_check_sees_the_slightest_overlap(periodic):
 
     r = np.array([1.0, 1.0, 0.5])
     p = np.array([[3.0, 3.0, 3.0], [5.0, 3.0, 3.0], [8.0, 8.0, 8.0]])  # in contact: allowed
-    assert _exact_check(p, r, 10.0, periodic) == 0
+    assert _exact_check(p, r, 10.0, periodic) == (0, None)
     q = p.copy()
     q[1, 0] = np.nextafter(5.0, 0.0)  # one ulp closer than contact
-    assert _exact_check(q, r, 10.0, periodic) == 2
+    assert _exact_check(q, r, 10.0, periodic)[0] == 2
     q = p.copy()
     q[2] = [9.75, 8.0, 8.0]  # crosses the wall x = 10 (periodic: wraps, no overlap)
-    assert _exact_check(q, r, 10.0, periodic) == (0 if periodic else 1)
+    assert _exact_check(q, r, 10.0, periodic)[0] == (0 if periodic else 1)
+
+
+@pytest.mark.parametrize("boundary", ["walls", "periodic"])
+def test_near_contact_share_of_the_final_check_is_that_of_contact_network(boundary):
+    """The share of spheres near contact that the dense packing reports comes from its own
+    final list (radii x 1.01); scipy's cKDTree in contact_network counts it independently."""
+    from cempack.packing.dense import _exact_check
+
+    rng = np.random.default_rng(11)
+    r = rng.uniform(0.2, 1.0, 300)
+    L = float(np.cbrt(np.sum(4 / 3 * np.pi * r**3) / 0.5))
+    p = pack_spheres(r, L, boundary=boundary, algorithm="dense", seed=3)
+    net = contact_network(p.positions, p.radii, L, boundary, gap=NEAR_CONTACT_GAP)
+    assert 0.2 < net.near_contact_fraction < 1.0  # something to count, not everything
+    assert p.stats["near_contact_fraction"] == pytest.approx(net.near_contact_fraction)
+    for gap in (0.0, 0.05, 0.3):  # and at other gaps, where fewer or more count
+        want = contact_network(p.positions, p.radii, L, boundary, gap=gap).near_contact_fraction
+        got = _exact_check(p.positions, p.radii, L, boundary == "periodic", gap)
+        assert got == (0, pytest.approx(want))
 
 
 def test_dense_threads_left_to_other_processes(one_free_cpu):

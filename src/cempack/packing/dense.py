@@ -310,9 +310,15 @@ class _Fire:
         self.disp[:] = 0.0  # base skins
         self._rebuild()
 
-    def snapshot(self) -> tuple[NDArray, NDArray]:
-        """A copy of the state :meth:`restart` goes back to (positions, sphere index)."""
-        return self.pos.copy(), self.idx.copy()
+    def snapshot(self, into: tuple[NDArray, NDArray] | None = None) -> tuple[NDArray, NDArray]:
+        """A copy of the state :meth:`restart` goes back to (positions, sphere index), into
+        the arrays of an earlier snapshot ``into`` if given (a run's best state is copied
+        every few steps: new memory for each copy cost 0.1 s for 2e6 spheres)."""
+        if into is None:
+            return self.pos.copy(), self.idx.copy()
+        np.copyto(into[0], self.pos)
+        np.copyto(into[1], self.idx)
+        return into
 
     def evaluate(self) -> tuple[float, float]:
         """Forces; returns (largest relative overlap, overlap-free scale s*).
@@ -384,7 +390,7 @@ class _Fire:
                 self.trace.append((self.steps, worst, free * self.scale))
             better = free * self.scale > best_scale * (1 + 1e-4)
             if better and (self.steps >= saved_at + SAVE_EVERY or worst < tol):
-                best_scale, best_pos = free * self.scale, self.snapshot()
+                best_scale, best_pos = free * self.scale, self.snapshot(best_pos)
                 saved_at = self.steps
             if worst < tol:
                 break
@@ -402,7 +408,7 @@ class _Fire:
                 criterion = f"the step budget ran out ({max_steps} steps)"
             if criterion != "converged":
                 if better:
-                    best_scale, best_pos = free * self.scale, self.snapshot()
+                    best_scale, best_pos = free * self.scale, self.snapshot(best_pos)
                 break
             FK.in_motion(self.v, self.F, self.busy)
             rows = np.flatnonzero(self.busy)
@@ -548,17 +554,36 @@ class _Fire:
         return lo, hi, state, n
 
 
-def _exact_check(p: NDArray, r: NDArray, L: float, periodic: bool) -> int:
+def _exact_check(
+    p: NDArray, r: NDArray, L: float, periodic: bool, near: float | None = None
+) -> tuple[int, float | None]:
     """Spheres that overlap another (d^2 < (r_i + r_j)^2, in floating point, no tolerance)
-    or cross a wall, on a fresh neighbour list of the final positions."""
+    or cross a wall, on a fresh neighbour list of the final positions.
+
+    With ``near``, also the share of spheres within a relative gap ``near`` of another
+    (d < (r_i + r_j)(1 + near)) or of a wall (centre closer than r_i (1 + 2 near)), as
+    :func:`cempack.packing.verify.contact_network` counts them: the list is then built for
+    the radii x (1 + near), so that it holds the pairs of both questions. Returns (spheres
+    that fail, the near share or None)."""
     if r.size == 0:
-        return 0
-    f = _Fire(p, r, L, periodic, skin=1e-3 * SKIN)  # a short list: no motion to come
+        return 0, None if near is None else 0.0
+    grow = 1.0 + (near or 0.0)
+    f = _Fire(p, r * grow, L, periodic, skin=1e-3 * SKIN)  # a short list: no motion to come
+    share = None
+    if near is not None:
+        f.evaluate()
+        close = f.rel > 0.0
+        if not periodic:
+            lim = (r * (1 + 2 * near))[f.idx, None]
+            close |= np.any((f.pos < lim) | (f.pos > L - lim), axis=1)
+        share = float(close.mean())
+        f.rad = r[f.idx]  # the same list, the exact radii
+        f.fresh = True
     f.evaluate()
     bad = f.rel > 0.0
     if not periodic:
         bad |= np.any((f.pos < f.rad[:, None]) | (f.pos > L - f.rad[:, None]), axis=1)
-    return int(np.count_nonzero(bad))
+    return int(np.count_nonzero(bad)), share
 
 
 def pack_dense(
@@ -736,17 +761,16 @@ def pack_dense(
     if periodic:
         p = np.mod(p, L)
     with numba_threads(n_threads):
-        n_bad = _exact_check(p, out_r, L, periodic)
+        # with the near contacts at the target (relax_sweeps brings their share down)
+        n_bad, near = _exact_check(p, out_r, L, periodic, NEAR_CONTACT_GAP if complete else None)
     if n_bad:  # cannot happen unless a kernel is wrong: never return such a packing
         raise CempackError(
             f"dense packing: the exact final check found {n_bad} spheres overlapping or "
             "outside the box; please report this as a bug"
         )
     stats["exact_check"] = "passed: every centre distance >= r_i + r_j, every sphere inside"
-    if complete:  # contact-rich at the target: say how much (relax_sweeps brings it down)
-        stats["near_contact_fraction"] = contact_network(
-            p, out_r, L, boundary, gap=NEAR_CONTACT_GAP
-        ).near_contact_fraction
+    if complete:
+        stats["near_contact_fraction"] = near
     jam = None
     if not complete:
         net = contact_network(p, out_r, L, boundary, gap=CONTACT_GAP)
