@@ -6,9 +6,11 @@ N x k distance matrix is never stored:
 * the points are sorted by cell (cells of about one point each);
 * for each point, the points of the cube of cells of half-width ``h`` around its cell are
   gathered and the ``k`` nearest selected (quickselect; their order is not needed);
-* the selection is exact when the k-th distance is within the cube's guaranteed radius (the
-  distance from the point to the nearest face of the cube that is not a wall of the grid);
-  otherwise ``h`` grows by one and the point is done again;
+* only the points within the cube's guaranteed radius ``g`` (the distance from the point to
+  the nearest face of the cube that is not a wall of the grid) are gathered, from the cells
+  of each row that reach within ``g``: every point that close is in the cube, so if there
+  are at least ``k`` of them their ``k`` nearest are exact; otherwise ``h`` grows by one and
+  the point is done again;
 * the mean, variance and largest of the k distances (centre to centre, or surface gaps of the
   same k), the guard-zone test and the pooled histograms are taken from the selection.
 
@@ -171,12 +173,24 @@ def knn_stats(
                 g = min(g, pz - (lo + c0 * c))
             if c1 < nc - 1:
                 g = min(g, lo + (c1 + 1) * c - pz)
+            g2 = g * g
+            narrow = g < 1e150  # else the cube is the whole grid: every point counts
             m = 0
             for a in range(a0, a1 + 1):
+                ex = max(lo + a * c - px, px - (lo + (a + 1) * c), 0.0)
                 for b in range(b0, b1 + 1):
+                    ey = max(lo + b * c - py, py - (lo + (b + 1) * c), 0.0)
+                    z0, z1 = c0, c1
+                    if narrow:  # only the cells of the row within g of the point
+                        e2 = ex * ex + ey * ey
+                        if e2 > g2:
+                            continue
+                        w = np.sqrt(g2 - e2)
+                        z0 = max(c0, int((pz - w - lo) / c))
+                        z1 = min(c1, int((pz + w - lo) / c))
                     base = (a * nc + b) * nc
-                    s0 = start[base + c0]
-                    s1 = start[base + c1 + 1]
+                    s0 = start[base + z0]
+                    s1 = start[base + z1 + 1]
                     if m + (s1 - s0) > cap:
                         cap = 2 * (m + s1 - s0)
                         nb = np.empty(cap)
@@ -192,17 +206,15 @@ def knn_stats(
                         dx = xs[j, 0] - px
                         dy = xs[j, 1] - py
                         dz = xs[j, 2] - pz
-                        buf[m] = dx * dx + dy * dy + dz * dz
-                        ib[m] = j
-                        m += 1
-            if m >= k:
+                        d2 = dx * dx + dy * dy + dz * dz
+                        if d2 <= g2:  # beyond g: not needed, or the cube grows
+                            buf[m] = d2
+                            ib[m] = j
+                            m += 1
+            if m >= k:  # every point within g is in buf: its k nearest are the answer
                 _select(buf, ib, m, k)
-                mx = 0.0
-                for t in range(k):
-                    mx = max(mx, buf[t])
-                if mx <= g * g or whole:
-                    break
-            elif whole:
+                break
+            if whole:
                 break
             h += 1
         dk2 = -1.0
