@@ -170,6 +170,10 @@ def test_version_and_compaction_index_by_process(run_cli):
 
     code, out, _ = run_cli("--version")
     assert code == 0 and out.strip() == f"cempack {__version__}"
+    # the installed metadata (pyproject.toml reads the version from cempack._version)
+    from importlib.metadata import version
+
+    assert version("cempack") == __version__
     mix = EXAMPLES / "mixes" / "pc28_five_materials.toml"
     by_name = json.loads(run_cli("cpm", mix, "--K", "vibration", "--json")[1])
     by_value = json.loads(run_cli("cpm", mix, "--K", "4.75", "--json")[1])

@@ -1,9 +1,5 @@
-"""The installed version of cempack (its own module, so that any module can read it without
-importing the package's ``__init__``)."""
+"""The version of cempack: the one place it is written (pyproject.toml reads it from here,
+``[tool.setuptools.dynamic]``), so that reading it costs no search of the installed
+distributions (``importlib.metadata`` took 60-80 ms of every start of the CLI)."""
 
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("cempack")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0.0.0+unknown"
+__version__ = "0.1.0"
