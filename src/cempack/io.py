@@ -12,32 +12,20 @@ import csv
 import json
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ._files import atomic_path
-from .config import (
-    MaterialFile,
-    MaterialSpec,
-    MixFile,
-    MixSpec,
-    OptimizeFile,
-    OptimizeSpec,
-    PackFile,
-    PackSpec,
-    PSDSpec,
-    format_validation_error,
-    load_toml,
-    validate,
-)
 from .errors import CempackError, ConfigError
 from .limits import read_input_text
 from .materials import Material, Mix
 from .psd import PSD, from_lognormal, from_rrsb, read_psd
 
+if TYPE_CHECKING:
+    from .config import MaterialSpec, MixSpec, OptimizeSpec, PackFile, PackSpec, PSDSpec
+
 __all__ = [
-    "load_toml",
     "load_run_config",
     "write_toml",
     "atomic_path",
@@ -47,7 +35,6 @@ __all__ = [
     "load_pack_config",
     "read_table",
     "write_json",
-    "format_validation_error",
 ]
 
 
@@ -179,6 +166,8 @@ def material_document(
     -------
     dict
     """
+    from .config import MaterialFile, validate
+
     packing: dict[str, Any] = {}
     if beta is not None:
         packing["beta"] = beta
@@ -215,6 +204,8 @@ def load_material(path: str | Path) -> Material:
     path : str or Path
         Material TOML file (docs/configuration.md).
     """
+    from .config import MaterialFile, load_toml, validate
+
     p = Path(path)
     spec = validate(MaterialFile, load_toml(p), str(p)).material
     try:
@@ -247,6 +238,8 @@ def load_mix(path: str | Path) -> tuple[Mix, float]:
     path : str or Path
         Mix TOML file (docs/configuration.md).
     """
+    from .config import MixFile, load_toml, validate
+
     p = Path(path)
     spec = validate(MixFile, load_toml(p), str(p)).mix
     return mix_from_spec(spec, p.parent, str(p)), spec.K
@@ -260,6 +253,8 @@ def load_optimize(path: str | Path) -> tuple[OptimizeSpec, list[Material]]:
     path : str or Path
         Optimisation TOML file (docs/configuration.md).
     """
+    from .config import OptimizeFile, load_toml, validate
+
     p = Path(path)
     spec = validate(OptimizeFile, load_toml(p), str(p)).optimize
     mats = [
@@ -308,6 +303,8 @@ def load_run_config(path: str | Path) -> tuple[PackFile, Mix, dict[str, Any]]:
     path : str or Path
         Run config ([pack], a mix, optionally [spacing]).
     """
+    from .config import PackFile, load_toml, validate
+
     p = Path(path)
     raw = load_toml(p)
     spec = validate(PackFile, raw, str(p))
@@ -472,6 +469,8 @@ def write_mix_file(
     -------
     Path
     """
+    from .config import MixFile, validate
+
     out = Path(out)
     comps = []
     for path, f in components:
