@@ -4,13 +4,12 @@ A cell list instead of a k-d tree, and the statistics taken in the same pass, so
 N x k distance matrix is never stored:
 
 * the points are sorted by cell (cells of about one point each);
-* for each point, the points of the cube of cells of half-width ``h`` around its cell are
-  gathered and the ``k`` nearest selected (quickselect; their order is not needed);
-* only the points within the cube's guaranteed radius ``g`` (the distance from the point to
-  the nearest face of the cube that is not a wall of the grid) are gathered, from the cells
-  of each row that reach within ``g``: every point that close is in the cube, so if there
-  are at least ``k`` of them their ``k`` nearest are exact; otherwise ``h`` grows by one and
-  the point is done again;
+* for each point, the cube of cells of half-width ``h`` around its cell is searched for the
+  points within its guaranteed radius ``g`` (the distance from the point to the nearest face
+  of the cube that is not a wall of the grid), visiting in each row only the cells that
+  reach within ``g``; every point that close is in the cube, so if there are at least ``k``
+  of them their ``k`` nearest are exact (quickselect; their order is not needed); otherwise
+  ``h`` grows by one and the point is done again;
 * the mean, variance and largest of the k distances (centre to centre, or surface gaps of the
   same k), the guard-zone test and the pooled histograms are taken from the selection.
 
@@ -173,15 +172,14 @@ def knn_stats(
                 g = min(g, pz - (lo + c0 * c))
             if c1 < nc - 1:
                 g = min(g, lo + (c1 + 1) * c - pz)
-            g2 = g * g
-            narrow = g < 1e150  # else the cube is the whole grid: every point counts
+            g2 = g * g  # inf for the whole grid: every point counts
             m = 0
             for a in range(a0, a1 + 1):
                 ex = max(lo + a * c - px, px - (lo + (a + 1) * c), 0.0)
                 for b in range(b0, b1 + 1):
                     ey = max(lo + b * c - py, py - (lo + (b + 1) * c), 0.0)
                     z0, z1 = c0, c1
-                    if narrow:  # only the cells of the row within g of the point
+                    if not whole:  # only the cells of the row within g of the point
                         e2 = ex * ex + ey * ey
                         if e2 > g2:
                             continue

@@ -490,13 +490,16 @@ def knn_spacing(
     mean_i = np.empty(n)
     var_i = np.empty(n)
     kth = np.empty(n)
-    if L is None and not float(np.prod(np.ptp(x, axis=0))) > 0.0:
+    # the box, or without one the points' bounding box
+    extent = np.full(3, L) if L is not None else np.ptp(x, axis=0)
+    volume = float(np.prod(extent))
+    if not volume > 0.0:
         raise CempackError(
             "the positions span no volume (all on one plane, line or point); give box_edge"
         )
-    dens = n / L**3 if L is not None else n / float(np.prod(np.ptp(x, axis=0)))
+    dens = n / volume
     # fine uniform bins up to the box diagonal: no distance can fall outside
-    diag = math.sqrt(3.0) * (L if L is not None else float(np.ptp(x, axis=0).max()))
+    diag = math.sqrt(3.0) * float(extent.max())
     lo = -0.01 * diag if surface else 0.0
     edges = np.linspace(lo, diag, N_BINS + 1)
     hist = np.zeros(N_BINS, dtype=np.int64)
