@@ -6,7 +6,8 @@ dense_dmin<d>.json with --d-min).
 
 1. Paper scale: each paste (``examples/paper/*.toml``: PD from Table 4, d_min 6 um, 1000 um
    cube, walls) packed by each algorithm; fraction reached vs requested, FIRE steps, wall time,
-   overlaps counted by :func:`cempack.packing.verify_packing` (independent of the algorithm).
+   overlaps counted by :func:`cempack.simulation.packing.verify_packing` (independent of the
+   algorithm).
 2. Models: the densest fraction the algorithm reaches (bisection of the radius scale from an
    unreachable target) for equal spheres and for 70/30 binary mixtures of size ratio 10,
    periodic boxes.
@@ -26,8 +27,8 @@ from _common import write
 ROOT = Path(__file__).resolve().parents[1]
 
 from cempack.io import load_pack_config  # noqa: E402
-from cempack.packing import pack_spheres, verify_packing  # noqa: E402
-from cempack.pipeline import pack_options, run_pack  # noqa: E402
+from cempack.simulation.packing import pack_spheres, verify_packing  # noqa: E402
+from cempack.workflows.pipeline import pack_options, run_pack  # noqa: E402
 
 PASTES = [
     "M_C28_0.60",

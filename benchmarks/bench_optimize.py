@@ -9,9 +9,9 @@ import time
 
 from _common import write
 
-from cempack.materials import Mix
-from cempack.optimize import combination_grid, simplex_grid
-from cempack.paper import load_paper_materials
+from cempack.mix.materials import Mix
+from cempack.mix.optimize import combination_grid, simplex_grid
+from cempack.workflows.paper import load_paper_materials
 
 
 def main() -> None:

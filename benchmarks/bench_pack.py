@@ -23,8 +23,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from cempack.io import load_pack_config  # noqa: E402
-from cempack.packing import pack_spheres, verify_packing  # noqa: E402
-from cempack.pipeline import pack_options, run_pack  # noqa: E402
+from cempack.simulation.packing import pack_spheres, verify_packing  # noqa: E402
+from cempack.workflows.pipeline import pack_options, run_pack  # noqa: E402
 from tests.naive import naive_pack  # noqa: E402
 
 PASTES = [

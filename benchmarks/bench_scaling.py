@@ -16,7 +16,7 @@ import time
 import numpy as np
 from _common import RESULTS, write
 
-from cempack.packing import pack_spheres
+from cempack.simulation.packing import pack_spheres
 
 RSA_N = [10_000, 30_000, 100_000, 300_000, 1_000_000, 2_000_000]
 DENSE_N = [1_000, 3_000, 10_000, 30_000, 100_000, 300_000, 1_000_000]

@@ -19,7 +19,7 @@ from pathlib import Path
 from _common import write
 
 from cempack.io import read_particles
-from cempack.spacing import knn_spacing
+from cempack.simulation.spacing import knn_spacing
 
 ROOT = Path(__file__).resolve().parents[1]
 CLI = str(Path(sys.executable).with_name("cempack"))

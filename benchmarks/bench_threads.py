@@ -19,8 +19,8 @@ import numpy as np
 from _common import write
 
 from cempack.io import load_pack_config
-from cempack.packing import pack_spheres
-from cempack.population import build_population
+from cempack.simulation.packing import pack_spheres
+from cempack.simulation.population import build_population
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -7,7 +7,7 @@ Run: ``python benchmarks/bench_trust.py [--part saturation jamming timing lognor
   saturation density (mean +- standard error) and the spheres an independent check at the
   Voronoi vertices of the centres still fits (scipy, shares nothing with the placement).
 - jamming: 20 runs of 1000 equal spheres at an unreachable target (0.70): jamming fraction,
-  contact number of the non-rattlers and rattler share (cempack.packing.contact_network).
+  contact number of the non-rattlers and rattler share (cempack.simulation.packing.contact_network).
 - timing: the dense algorithm at an unreachable target for 1000, 2000 and 4000 spheres.
 - lognormal: log-normal radii against Desmond and Weeks (PRE 90, 022204, 2014).
 - relax: near-contact fractions of dense packings at 0.30 and 0.45, before and after the
@@ -23,8 +23,8 @@ import numpy as np
 from _common import write
 from scipy.spatial import cKDTree
 
-from cempack.packing import contact_network, pack_spheres, verify_packing
-from cempack.packing.verify import free_voronoi_vertices
+from cempack.simulation.packing import contact_network, pack_spheres, verify_packing
+from cempack.simulation.packing.verify import free_voronoi_vertices
 
 
 def saturation(seeds: int = 8) -> dict:
@@ -119,7 +119,7 @@ def lognormal() -> dict:
 
 
 def relax() -> dict:
-    from cempack.packing import relax_sweeps
+    from cempack.simulation.packing import relax_sweeps
 
     out = []
     for phi in (0.30, 0.45):

@@ -14,7 +14,7 @@ EXAMPLES = ROOT / "examples"
 
 @pytest.fixture(scope="session")
 def paper_materials():
-    from cempack.paper import load_paper_materials
+    from cempack.workflows.paper import load_paper_materials
 
     return load_paper_materials()
 
@@ -22,7 +22,7 @@ def paper_materials():
 @pytest.fixture
 def run_cli(monkeypatch, capsys):
     """Run ``cempack ARGS`` in-process; returns (exit code, stdout, stderr)."""
-    from cempack.cli import main
+    from cempack.interfaces.cli import main
 
     def run(*args: str):
         monkeypatch.setattr(sys, "argv", ["cempack", *map(str, args)])
@@ -45,7 +45,7 @@ def one_free_cpu(monkeypatch):
     import numba
 
     import cempack.limits
-    import cempack.packing.core as C
+    import cempack.simulation.packing.core as C
 
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs two numba threads")

@@ -224,7 +224,7 @@ def test_a_technologist_reaches_a_batch_sheet_and_a_packing(server, page, shots,
     shares = dict(zip((m.name for m in mix.materials), mix.fractions, strict=True))
     assert shares["CEM I 52.5 R"] == pytest.approx(0.25)
     # the library's own search on the same materials gives the same blend
-    from cempack.optimize import combination_grid
+    from cempack.mix.optimize import combination_grid
 
     lib = [load_material(f) for f in sorted((project / "materials").glob("*.toml"))]
     pc = next(i for i, m in enumerate(lib) if m.role == "cement")
@@ -344,9 +344,9 @@ def test_bad_uploads_give_a_message_and_the_server_keeps_serving(server, page, t
 
 def _a_mix(project: Path) -> None:
     """A mix in the project when the walk above has not made one (this test run alone)."""
-    from cempack.app.project import Project
+    from cempack.interfaces.app.project import Project
     from cempack.io import material_document
-    from cempack.psd_formats import read_instrument
+    from cempack.psd.formats import read_instrument
 
     p = Project(project)
     if p.mixes():
@@ -458,9 +458,9 @@ def test_the_study_and_a_sweep_run_from_the_page(server, page, shots):
 
 
 def test_materials_are_edited_and_deleted_on_the_page(server, page):
-    from cempack.app.project import Project
+    from cempack.interfaces.app.project import Project
     from cempack.io import material_document
-    from cempack.psd_formats import read_instrument
+    from cempack.psd.formats import read_instrument
 
     url, project, proc = server
     _a_mix(project)
@@ -501,7 +501,7 @@ def test_materials_are_edited_and_deleted_on_the_page(server, page):
 
 def test_a_restarted_server_loses_nothing(server, page):
     """Last in this file: the server is stopped and a new one started on the same folder."""
-    from cempack.app.project import Project
+    from cempack.interfaces.app.project import Project
 
     url, project, proc = server
     _a_mix(project)

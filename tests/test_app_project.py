@@ -1,4 +1,5 @@
-"""The web app's state on disk (cempack.app.project, cempack.app.jobs) and its request guard,
+"""The web app's state on disk (cempack.interfaces.app.project, cempack.interfaces.app.jobs) and
+its request guard,
 without a browser (tests/test_app_browser.py drives the pages)."""
 
 from __future__ import annotations
@@ -15,11 +16,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from cempack.app import Guard, is_loopback, jobs
-from cempack.app.project import MAX_UPLOAD_BYTES, Project, safe_name
 from cempack.errors import CempackError
+from cempack.interfaces.app import Guard, is_loopback, jobs
+from cempack.interfaces.app.project import MAX_UPLOAD_BYTES, Project, safe_name
 from cempack.io import load_mix, material_document
-from cempack.psd_formats import read_instrument
+from cempack.psd.formats import read_instrument
 
 DATA = Path(__file__).parent / "data" / "instruments"
 

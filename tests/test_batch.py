@@ -10,10 +10,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cempack.batch import batch_sheet, wc_for_water
 from cempack.errors import CempackError
-from cempack.materials import Material, Mix
-from cempack.paste import paste_from_wc
+from cempack.mix.batch import batch_sheet, wc_for_water
+from cempack.mix.materials import Material, Mix
+from cempack.mix.paste import paste_from_wc
 
 from .conftest import EXAMPLES
 

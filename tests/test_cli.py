@@ -207,7 +207,7 @@ def test_tabular_commands_write_csv(run_cli, tmp_path, args, key, row):
 def test_every_command_option_and_argument_has_help():
     import typer.main
 
-    from cempack.cli import app
+    from cempack.interfaces.cli import app
 
     root = typer.main.get_command(app)
     missing = []

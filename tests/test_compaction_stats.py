@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cempack.compaction import fit_compaction, read_compaction
 from cempack.errors import CempackError
-from cempack.paper import PAPER_R2, strength_regressions
+from cempack.mix.compaction import fit_compaction, read_compaction
 from cempack.strength import linear_fit
+from cempack.workflows.paper import PAPER_R2, strength_regressions
 
 from .conftest import EXAMPLES
 

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cempack import cpm
 from cempack.errors import CempackError
+from cempack.mix import cpm
 
 from .naive import naive_gamma, naive_phi
 

@@ -9,12 +9,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import cempack.packing.dense as D
+import cempack.simulation.packing.dense as D
 from cempack.errors import JammingError
-from cempack.packing import _fire_kernels as FK
-from cempack.packing import contact_network, pack_spheres, verify_packing
-from cempack.packing.dense import _search_grid
-from cempack.packing.relax import NEAR_CONTACT_GAP
+from cempack.simulation.packing import _fire_kernels as FK
+from cempack.simulation.packing import contact_network, pack_spheres, verify_packing
+from cempack.simulation.packing.dense import _search_grid
+from cempack.simulation.packing.relax import NEAR_CONTACT_GAP
 
 from .naive import (
     naive_best_of,
@@ -88,7 +88,7 @@ def test_start_positions_of_left_out_spheres_match_the_one_by_one_twin(seed, per
     # naive_best_of, for batches of 1, 3 and 64 spheres (the kernel tests a batch in
     # parallel against the grid, then the batch's earlier spheres one by one), at a density
     # where some candidates fit and most do not
-    from cempack.packing.core import linked_grid
+    from cempack.simulation.packing.core import linked_grid
 
     pos, rad, L = _random_spheres(seed, n=160)
     order = np.argsort(-rad, kind="stable")
@@ -308,7 +308,7 @@ def _desmond_weeks(r):
 def test_unreachable_target_returns_a_jammed_packing(sigma, seed, target):
     # the jamming protocol of O'Hern et al. (PRE 68, 011306, 2003): equal spheres jam at
     # about 0.639 with 6 contacts per non-rattler (isostatic), whatever the target; checked
-    # with an independent contact count (scipy, cempack.packing.verify)
+    # with an independent contact count (scipy, cempack.simulation.packing.verify)
     rng = np.random.default_rng(seed)
     radii = 0.5 * np.exp(rng.normal(0.0, sigma, 500)) if sigma else np.full(500, 0.5)
     L = _box(radii, target)
@@ -399,7 +399,7 @@ def test_structure_at_moderate_density_matches_random_placement():
 
 @pytest.mark.parametrize("periodic", [False, True])
 def test_exact_final_check_sees_the_slightest_overlap(periodic):
-    from cempack.packing.dense import _exact_check
+    from cempack.simulation.packing.dense import _exact_check
 
     r = np.array([1.0, 1.0, 0.5])
     p = np.array([[3.0, 3.0, 3.0], [5.0, 3.0, 3.0], [8.0, 8.0, 8.0]])  # in contact: allowed
@@ -416,7 +416,7 @@ def test_exact_final_check_sees_the_slightest_overlap(periodic):
 def test_near_contact_share_of_the_final_check_is_that_of_contact_network(boundary):
     """The share of spheres near contact that the dense packing reports comes from its own
     final list (radii x 1.01); scipy's cKDTree in contact_network counts it independently."""
-    from cempack.packing.dense import _exact_check
+    from cempack.simulation.packing.dense import _exact_check
 
     rng = np.random.default_rng(11)
     r = rng.uniform(0.2, 1.0, 300)

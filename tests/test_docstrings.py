@@ -60,8 +60,8 @@ CALLABLES = dict(_public_callables())
 
 
 def test_the_public_api_is_found():
-    assert "cempack.packing.registry.pack_spheres" in CALLABLES
-    assert "cempack.spacing.statistics.knn_spacing" in CALLABLES
+    assert "cempack.simulation.packing.registry.pack_spheres" in CALLABLES
+    assert "cempack.simulation.spacing.statistics.knn_spacing" in CALLABLES
     assert len(CALLABLES) > 100
 
 

@@ -8,16 +8,16 @@ import numpy as np
 import pytest
 
 from cempack.config import OptimizePCSpec
-from cempack.efficiency import (
+from cempack.errors import CempackError
+from cempack.mix.materials import Mix
+from cempack.simulation.population import build_population
+from cempack.simulation.spacing import poisson_mean_knn_distance
+from cempack.strength.efficiency import (
     optimize_pc,
     pc_number_per_volume,
     predicted_spacing,
     strength_relation,
 )
-from cempack.errors import CempackError
-from cempack.materials import Mix
-from cempack.population import build_population
-from cempack.spacing import poisson_mean_knn_distance
 
 from .conftest import EXAMPLES
 
@@ -92,8 +92,8 @@ def test_optimize_pc_cli_verifies_by_simulation(run_cli, tmp_path):
 
 
 def test_strength_predictions_state_their_calibration_and_flag_extrapolation(paper_materials):
-    from cempack.efficiency import calibration_range, extrapolation
-    from cempack.materials import Material
+    from cempack.mix.materials import Material
+    from cempack.strength.efficiency import calibration_range, extrapolation
 
     pc = paper_materials[0]
     cal = calibration_range(pc)

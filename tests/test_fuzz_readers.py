@@ -12,9 +12,7 @@ import tomli_w
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cempack.compaction import read_compaction
 from cempack.config import load_toml
-from cempack.efficiency import load_optimize_pc
 from cempack.errors import CempackError
 from cempack.io import (
     load_material,
@@ -25,10 +23,12 @@ from cempack.io import (
     read_particles,
     read_table,
 )
-from cempack.pipeline import spacing_of_files
+from cempack.mix.compaction import read_compaction
 from cempack.psd import read_psd
-from cempack.psd_formats import read_instrument
-from cempack.sweep import load_sweep
+from cempack.psd.formats import read_instrument
+from cempack.strength.efficiency import load_optimize_pc
+from cempack.workflows.pipeline import spacing_of_files
+from cempack.workflows.sweep import load_sweep
 
 from .conftest import EXAMPLES
 
@@ -162,7 +162,7 @@ _PACKED: list[Path] = []
 def _packed_folder(tmp_path_factory) -> Path:
     if not _PACKED:
         from cempack.io import load_pack_config
-        from cempack.pipeline import pack_options, run_pack, write_pack_outputs
+        from cempack.workflows.pipeline import pack_options, run_pack, write_pack_outputs
 
         spec, mix, _ = load_pack_config(EXAMPLES / "paper" / "M_C28_0.60.toml")
         opts = pack_options(spec)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from cempack.errors import CempackError
-from cempack.grading import N_POINTS, closest_blend, deviation, target_passing
+from cempack.mix.grading import N_POINTS, closest_blend, deviation, target_passing
 
 from .conftest import EXAMPLES
 

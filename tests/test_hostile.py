@@ -157,9 +157,9 @@ def test_malformed_scheduler_address_is_one_sentence(run_cli, tmp_path, address)
 
 
 def test_unreachable_scheduler_is_one_sentence(run_cli, tmp_path, monkeypatch):
-    import cempack.sweep
+    import cempack.workflows.sweep
 
-    monkeypatch.setattr(cempack.sweep, "CONNECT_TIMEOUT_S", 2)
+    monkeypatch.setattr(cempack.workflows.sweep, "CONNECT_TIMEOUT_S", 2)
     cfg = small_config(tmp_path)
     sweep = tmp_path / "s.toml"
     sweep.write_text(f'[sweep]\nconfigs = ["{cfg}"]\nseeds = [0]\n')
@@ -201,8 +201,8 @@ def test_a_box_too_large_for_memory_is_refused_with_the_estimate(run_cli, tmp_pa
     assert "GB of memory" in msg and "particles" in msg
     # the budget is overridable, and the estimate counts what the population builds
     from cempack.io import load_pack_config
-    from cempack.pipeline import estimate_pack_bytes, pack_options, run_pack
-    from cempack.population import build_population, estimate_counts
+    from cempack.simulation.population import build_population, estimate_counts
+    from cempack.workflows.pipeline import estimate_pack_bytes, pack_options, run_pack
 
     spec, mix, _ = load_pack_config(small_config(tmp_path, "ok.toml"))
     opts = pack_options(spec)
@@ -352,7 +352,7 @@ def _sweep_file(tmp_path, cfg, seeds=(0, 1)):
 
 
 def test_an_edited_config_is_not_taken_as_done(tmp_path):
-    from cempack.sweep import load_sweep, run_sweep
+    from cempack.workflows.sweep import load_sweep, run_sweep
 
     cfg = small_config(tmp_path, packing_density=0.6)
     spec, base = load_sweep(_sweep_file(tmp_path, cfg, seeds=(0,)))
@@ -369,7 +369,7 @@ def test_an_edited_config_is_not_taken_as_done(tmp_path):
 
 
 def test_empty_or_foreign_task_files_count_as_not_done(tmp_path):
-    from cempack.sweep import load_sweep, run_sweep, sweep_tasks
+    from cempack.workflows.sweep import load_sweep, run_sweep, sweep_tasks
 
     cfg = small_config(tmp_path)
     spec, base = load_sweep(_sweep_file(tmp_path, cfg))
@@ -391,7 +391,7 @@ def replace(src, dst):
         os.kill(os.getpid(), signal.SIGKILL)  # the task file is written, not yet in place
     return real(src, dst)
 cempack.io.os.replace = replace
-from cempack.cli import main
+from cempack.interfaces.cli import main
 sys.argv = ["cempack", "sweep", sys.argv[1], "--out", sys.argv[2], "--scheduler", "serial"]
 main()
 """
@@ -437,7 +437,7 @@ def test_a_sweep_killed_while_saving_a_task_resumes(tmp_path):
 def test_serial_sweep_leaves_numba_threads_as_they_were(tmp_path):
     import numba
 
-    from cempack.sweep import load_sweep, run_sweep
+    from cempack.workflows.sweep import load_sweep, run_sweep
 
     before = numba.get_num_threads()
     spec, base = load_sweep(_sweep_file(tmp_path, small_config(tmp_path), seeds=(0,)))
@@ -447,7 +447,7 @@ def test_serial_sweep_leaves_numba_threads_as_they_were(tmp_path):
 
 def test_library_import_changes_no_environment():
     env = os.environ.copy()
-    import cempack.sweep  # noqa: F401
+    import cempack.workflows.sweep  # noqa: F401
 
     assert os.environ == env
 

@@ -7,7 +7,7 @@ import pytest
 
 from cempack.errors import CempackError, ConfigError
 from cempack.io import load_material, load_mix
-from cempack.materials import Material, Mix
+from cempack.mix.materials import Material, Mix
 from cempack.psd import from_rrsb
 
 from .conftest import EXAMPLES

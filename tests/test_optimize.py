@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from cempack.errors import CempackError
-from cempack.materials import Mix
-from cempack.optimize import (
+from cempack.mix.materials import Mix
+from cempack.mix.optimize import (
     blend_for_target,
     combination_grid,
     maximize_packing,

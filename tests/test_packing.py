@@ -8,9 +8,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cempack.errors import CempackError, JammingError
-from cempack.packing import _rsa_kernels as K
-from cempack.packing import pack_spheres, verify_packing
-from cempack.packing.verify import free_voronoi_vertices
+from cempack.simulation.packing import _rsa_kernels as K
+from cempack.simulation.packing import pack_spheres, verify_packing
+from cempack.simulation.packing.verify import free_voronoi_vertices
 
 from .naive import (
     naive_cell_has_room,
@@ -101,7 +101,7 @@ def test_lattice_free_region_sampling_matches_the_papers_algorithm(monkeypatch):
     # with free-region sampling from the first failed blind draw, nearly every sphere is
     # drawn from the listed free lattice points: the structures must still be those of the
     # paper's loop on the same lattice (mean nearest-neighbour distance, distance to walls)
-    from cempack.packing import rsa
+    from cempack.simulation.packing import rsa
 
     monkeypatch.setattr(rsa, "SWITCH_FAILS", 1)
     monkeypatch.setattr(rsa, "LIST_COST_DRAWS", 0.0)  # switch whatever the listing costs
@@ -130,7 +130,7 @@ def test_switch_to_free_region_sampling_is_weighed_by_counts(monkeypatch):
     # max_attempts; at the default price it starts and proves that no point is left
     import math
 
-    from cempack.packing import rsa
+    from cempack.simulation.packing import rsa
 
     r = np.full(3000, 1.0)
     p = pack_spheres(r, 12.0, resolution=0.5, seed=2, on_jam="stop")
@@ -151,9 +151,9 @@ def _listed_free_points(pos, rad, r_lo, L, h, periodic):
     """The placed spheres (pos, rad) registered as the placement does, and the lattice points
     free-region sampling lists for r_lo: (set of (i, j, k), codes listed, blocks, voxel
     size, depth)."""
-    from cempack.packing._primitives import Voxels, insert
-    from cempack.packing.core import linked_grid
-    from cempack.packing.rsa import voxel_grid
+    from cempack.simulation.packing._primitives import Voxels, insert
+    from cempack.simulation.packing.core import linked_grid
+    from cempack.simulation.packing.rsa import voxel_grid
 
     n = rad.size
     grid = linked_grid(rad.max(), min(rad.min(), r_lo), L, n)
@@ -337,7 +337,7 @@ def test_no_voxel_grid_falls_back_to_plain_redraws():
     # a periodic lattice whose box is an odd number of spacings admits no voxel grid that
     # tiles it coarsely enough: the placement goes on with plain redraws and gives up by
     # max_attempts, saying so
-    from cempack.packing.rsa import voxel_grid
+    from cempack.simulation.packing.rsa import voxel_grid
 
     assert voxel_grid(10.01, 1.0, 0.01, True)[0] == 0
     p = pack_spheres(
@@ -360,8 +360,8 @@ def test_voxel_exclusion_bounds_match_the_literal_twin(periodic, seed):
     # update_voxels against naive_voxel_bounds on random spheres, a few so large that their
     # voxel slabs are processed in parallel (K.PARALLEL_SLABS), and the bound it keeps is
     # safe: a sphere of radius r > t anywhere in such a voxel overlaps a sphere
-    from cempack.packing import _rsa_kernels as K
-    from cempack.packing._primitives import Voxels
+    from cempack.simulation.packing import _rsa_kernels as K
+    from cempack.simulation.packing._primitives import Voxels
 
     rng = np.random.default_rng(seed)
     nv, L = 20, 10.0
@@ -412,7 +412,7 @@ def test_voxel_grid_grows_with_the_number_of_spheres_up_to_its_cap():
     # the paper's box (1000 um, 1 um lattice) at d_min 3 um: 4 um voxels for a small
     # population, 2 um for 2e6 spheres (at most VOXELS_PER_SPHERE each), never more than
     # MAX_VOXEL_AXIS per axis
-    from cempack.packing.rsa import MAX_VOXEL_AXIS, voxel_grid
+    from cempack.simulation.packing.rsa import MAX_VOXEL_AXIS, voxel_grid
 
     assert voxel_grid(1000.0, 1.68, 1.0, False, 10_000)[:2] == (250, 4.0)
     assert voxel_grid(1000.0, 1.68, 1.0, False, 2_000_000)[:2] == (500, 2.0)
@@ -425,7 +425,7 @@ def test_threads_default_to_the_cpus_the_process_may_use(monkeypatch):
     import numba
 
     import cempack.limits
-    from cempack.packing.core import thread_count
+    from cempack.simulation.packing.core import thread_count
 
     monkeypatch.setattr(cempack.limits, "available_cpus", lambda: 1)
     assert thread_count(None) == 1
@@ -442,7 +442,7 @@ def test_threads_left_to_other_processes_between_groups(one_free_cpu):
     one of an explicit thread count, and numba's thread count is restored afterwards."""
     import numba
 
-    import cempack.packing.rsa as R
+    import cempack.simulation.packing.rsa as R
 
     before = numba.get_num_threads()
     radii = np.random.default_rng(4).lognormal(np.log(2.0), 0.5, 1500)
@@ -459,7 +459,7 @@ def test_threads_left_to_other_processes_between_groups(one_free_cpu):
 def test_full_parallel_is_numpy_full(monkeypatch, threads):
     """The threaded fill of the voxel array gives numpy.full for any size, also where the
     size does not divide into the threads' pieces."""
-    import cempack.packing.core as C
+    import cempack.simulation.packing.core as C
 
     monkeypatch.setattr(C, "PARALLEL_FILL_BYTES", 0)
     for size in (0, 1, 7, 48, 1001):
@@ -475,7 +475,7 @@ def test_full_parallel_is_numpy_full(monkeypatch, threads):
     st.integers(1, 20),
 )
 def test_size_groups_are_their_literal_twin(radii, ratio, chunk):
-    from cempack.packing.rsa import _groups
+    from cempack.simulation.packing.rsa import _groups
 
     from .naive import naive_groups
 

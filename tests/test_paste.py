@@ -7,8 +7,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from cempack.errors import CempackError
-from cempack.paper import paper_pastes, reproduce_paste
-from cempack.paste import cement_spacing_factor_paper, paste_from_solids, paste_from_wc
+from cempack.mix.paste import cement_spacing_factor_paper, paste_from_solids, paste_from_wc
+from cempack.workflows.paper import paper_pastes, reproduce_paste
 
 PASTES = paper_pastes()
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from cempack.io import load_pack_config, read_particles
-from cempack.packing import verify_packing
+from cempack.simulation.packing import verify_packing
 
 from .conftest import EXAMPLES
 
@@ -96,7 +96,7 @@ def test_seed_option_overrides_and_reproduces(run_cli, small_config, tmp_path):
 
 
 def test_labels_follow_the_population(small_config):
-    from cempack.pipeline import pack_options, run_pack
+    from cempack.workflows.pipeline import pack_options, run_pack
 
     spec, mix, _ = load_pack_config(small_config())
     run = run_pack(mix, **pack_options(spec))
@@ -117,7 +117,7 @@ def test_pack_config_errors(run_cli, tmp_path):
 
 
 def test_paper_configs_match_the_paper(paper_materials):
-    from cempack.paper import paper_mix, paper_pack_toml, paper_pastes
+    from cempack.workflows.paper import paper_mix, paper_pack_toml, paper_pastes
 
     for p in paper_pastes():
         spec, mix, _ = load_pack_config(EXAMPLES / "paper" / f"{p.mix}.toml")
@@ -134,7 +134,7 @@ def test_paper_configs_match_the_paper(paper_materials):
 
 
 def test_run_writes_everything_and_spacing_matches_the_file(run_cli, small_config, tmp_path):
-    from cempack.spacing import knn_spacing
+    from cempack.simulation.spacing import knn_spacing
 
     out = tmp_path / "run"
     code, stdout, err = run_cli("run", small_config(), "--out", out, "--k", "20", "--json")

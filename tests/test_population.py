@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from cempack.errors import CempackError
-from cempack.materials import Material, Mix
-from cempack.population import assign_labels, build_population
+from cempack.mix.materials import Material, Mix
 from cempack.psd import from_rrsb
+from cempack.simulation.population import assign_labels, build_population
 
 
 @pytest.fixture(scope="module")
@@ -99,7 +99,7 @@ def test_bad_population_input(mix, kwargs, match):
 
 def test_finite_size_warning_names_the_sparse_coarse_classes(paper_materials):
     # the paper's geometry (box = 2 d_max): the coarsest classes hold a handful of particles
-    from cempack.materials import Mix
+    from cempack.mix.materials import Mix
 
     pc = next(m for m in paper_materials if m.is_cement)
     quartz = next(m for m in paper_materials if "Quartz" in m.name)
@@ -122,7 +122,7 @@ def test_finite_size_warning_names_the_sparse_coarse_classes(paper_materials):
 def test_truncation_drop_or_renormalize(paper_materials):
     # renormalize: each material's particles scale by 1 / (share within the cuts), so the
     # population carries the full packing density; drop: PD x the share within the cuts
-    from cempack.materials import Mix
+    from cempack.mix.materials import Mix
 
     pc = next(m for m in paper_materials if m.is_cement)
     quartz = next(m for m in paper_materials if "Quartz" in m.name)

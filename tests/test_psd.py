@@ -254,7 +254,7 @@ def test_q3_density_plot_integrates_to_100_percent():
     matplotlib.use("Agg", force=False)  # the test process only; the library sets none
     import matplotlib.pyplot as plt
 
-    from cempack.plots import plot_density
+    from cempack.interfaces.plots import plot_density
     from cempack.psd import from_rrsb
 
     psd = from_rrsb(10.0, 1.0, 1.0, 100.0)

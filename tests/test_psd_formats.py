@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from cempack.errors import CempackError
-from cempack.psd_formats import FORMATS, detect_format, read_instrument
+from cempack.psd.formats import FORMATS, detect_format, read_instrument
 
 DATA = Path(__file__).parent / "data" / "instruments"
 

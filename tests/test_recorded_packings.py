@@ -1,6 +1,7 @@
 """Recorded packings: the same inputs give the same packing, byte for byte, across refactors.
 
-The hashes were recorded on main at 04bd3e7, before the restructuring of ``cempack.packing``
+The hashes were recorded on main at 04bd3e7, before the restructuring of
+``cempack.simulation.packing``
 (issue 12), from the positions, radii and input indices of each packing (and the labels of
 the paper paste). A change of one of them means the placement itself changed: only a change
 of algorithm may do that, and it must then re-record them with a reason in the commit.
@@ -23,7 +24,7 @@ import hashlib
 import numpy as np
 import pytest
 
-from cempack.packing import pack_spheres
+from cempack.simulation.packing import pack_spheres
 
 RECORDED = {
     "walls_lattice": "ea5221c60c5226f72571f10737ee87a21035e7d9ce2d1ce392bb8f8c538ff185",
@@ -89,8 +90,13 @@ def _auto_walls():
 
 
 def _paper_paste():
-    from cempack.paper import load_paper_materials, paper_mix, paper_pack_options, paper_pastes
-    from cempack.pipeline import run_pack
+    from cempack.workflows.paper import (
+        load_paper_materials,
+        paper_mix,
+        paper_pack_options,
+        paper_pastes,
+    )
+    from cempack.workflows.pipeline import run_pack
 
     paste = paper_pastes()[0]
     opts = paper_pack_options(paste, seed=0, box_edge=150.0)

@@ -8,10 +8,10 @@ import pytest
 from scipy.spatial import cKDTree
 
 from cempack.errors import CempackError
-from cempack.packing import _relax_kernels as RK
-from cempack.packing import contact_network, pack_spheres, relax_sweeps, verify_packing
-from cempack.packing._primitives import insert
-from cempack.packing.core import linked_grid, seed_state
+from cempack.simulation.packing import _relax_kernels as RK
+from cempack.simulation.packing import contact_network, pack_spheres, relax_sweeps, verify_packing
+from cempack.simulation.packing._primitives import insert
+from cempack.simulation.packing.core import linked_grid, seed_state
 
 from .naive import naive_mc_moves
 
@@ -88,7 +88,7 @@ def test_bad_relaxation_arguments(kw):
 
 def test_relax_sweeps_from_a_config_table(tmp_path):
     from cempack.io import load_pack_config
-    from cempack.pipeline import pack_options, run_pack
+    from cempack.workflows.pipeline import pack_options, run_pack
 
     from .test_hostile import small_config
 

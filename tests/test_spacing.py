@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from cempack.errors import CempackError
-from cempack.spacing import knn_cross_spacing, knn_spacing, poisson_mean_knn_distance
+from cempack.simulation.spacing import knn_cross_spacing, knn_spacing, poisson_mean_knn_distance
 
 from .naive import naive_knn_distances, naive_knn_stats
 
@@ -81,7 +81,7 @@ def _run_kernel(knn_stats, xs, rs, start, c, nc, k, h0, surface, L, guard, edges
 def test_the_cell_kernel_is_its_naive_twin(n, k, cells, h0, clustered, surface):
     """knn_stats against brute force: cubes that grow, a grid of one cell, a cluster of
     points in one corner (far from the walls and the other points), surface gaps."""
-    from cempack.spacing._knn_kernels import build_cells, knn_stats
+    from cempack.simulation.spacing._knn_kernels import build_cells, knn_stats
 
     rng = np.random.default_rng(n + k)
     L = 20.0
@@ -209,7 +209,7 @@ def test_the_cell_kernel_grows_its_buffer_past_one_crowded_cell():
     against scipy's k-d tree."""
     from scipy.spatial import cKDTree
 
-    from cempack.spacing._knn_kernels import build_cells, knn_stats
+    from cempack.simulation.spacing._knn_kernels import build_cells, knn_stats
 
     rng = np.random.default_rng(9)
     x = rng.random((4500, 3)) * 10.0

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from cempack.errors import CempackError
-from cempack.packing import (
+from cempack.simulation.packing import (
     Packing,
     algorithms,
     pack_spheres,
@@ -89,7 +89,7 @@ def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
 
 def test_the_import_graph_has_no_cycle():
     graph = _import_graph()
-    assert len(graph) > 20 and "cempack.packing.rsa" in graph
+    assert len(graph) > 20 and "cempack.simulation.packing.rsa" in graph
     assert _cycle(graph) is None, " -> ".join(_cycle(graph))
 
 
@@ -100,8 +100,9 @@ def test_the_cycle_finder_finds_a_cycle():
 
 def test_import_loads_no_matplotlib_and_changes_no_thread_count():
     code = (
-        "import sys, numba; n = numba.get_num_threads(); import cempack, cempack.cli; "
-        "import cempack.pipeline, cempack.paper, cempack.sweep, cempack.plots; "
+        "import sys, numba; n = numba.get_num_threads(); import cempack, cempack.interfaces.cli; "
+        "import cempack.workflows.pipeline, cempack.workflows.paper, cempack.workflows.sweep; "
+        "import cempack.interfaces.plots; "
         "print('matplotlib' in sys.modules, numba.get_num_threads() == n)"
     )
     out = subprocess.run(
@@ -177,7 +178,7 @@ def test_an_algorithm_registered_from_outside_packs_through_the_seam(toy):
 
 
 def test_a_registered_algorithm_runs_from_a_config(toy, tmp_path):
-    from cempack.pipeline import run_pack_config
+    from cempack.workflows.pipeline import run_pack_config
 
     cfg = tmp_path / "toy.toml"
     mat = (ROOT / "examples" / "materials" / "quartz_flour_w3.toml").resolve()
@@ -233,7 +234,7 @@ def test_the_command_line_starts_without_the_numerical_stack():
     import sys
 
     code = (
-        "import sys, cempack.cli; "
+        "import sys, cempack.interfaces.cli; "
         "print(','.join(m for m in ('numba', 'scipy', 'numpy', 'matplotlib') if m in sys.modules))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

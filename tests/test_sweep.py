@@ -12,7 +12,7 @@ import time
 import pyarrow.parquet as pq
 import pytest
 
-from cempack.sweep import load_sweep, run_sweep, sweep_tasks
+from cempack.workflows.sweep import load_sweep, run_sweep, sweep_tasks
 
 from .conftest import EXAMPLES
 

@@ -1,38 +1,40 @@
 """cempack: packing density, particle packing and Portland-cement spacing for low-cement mixes.
 
-The public API follows the pipeline (PSD -> mix -> CPM / paste -> statistics):
+The folders follow the data flow, PSD -> mix -> population -> packing -> labels -> spacing ->
+statistics (docs/architecture.md):
 
-* :mod:`cempack.psd` - particle size distributions: reading, classes, truncation, fits.
-* :mod:`cempack.materials` - :class:`Material` and :class:`Mix`.
-* :mod:`cempack.cpm` - de Larrard's Compressible Packing Model.
-* :mod:`cempack.optimize` - combination grids and optimisation of blends.
-* :mod:`cempack.paste` - paste design per m3.
-* :mod:`cempack.compaction` - experimental packing density (compaction test).
-* :mod:`cempack.strength` - strength regressions on spacing, w/c or packing density.
-* :mod:`cempack.population` - mix + PD + box -> particles per size class; PC labels.
-* :mod:`cempack.packing` - :func:`pack_spheres`, the paper's placement, compiled.
-* :mod:`cempack.spacing` - :func:`knn_spacing`, k-NN PC spacing and baselines.
-* :mod:`cempack.pipeline` - :func:`run` (config -> packing -> spacing -> summary).
-* :mod:`cempack.paper` - the paper's pastes and the reproduction of its study.
+* :mod:`cempack.psd` - particle size distributions: the curve, lab files, fits.
+* :mod:`cempack.mix` - materials and mixes, the CPM, blends, paste design, batch sheets.
+* :mod:`cempack.simulation` - population, packing, labels and spacing, composed once by
+  :func:`cempack.simulation.simulate`.
+* :mod:`cempack.strength` - strength regressions and the least-PC search.
+* :mod:`cempack.workflows` - ``cempack run``, sweeps, the paper's study and its report.
+* :mod:`cempack.interfaces` - the command line, the web app and the figures.
+
+The old flat module names (``cempack.packing``, ``cempack.pipeline``, ...) still import, with a
+DeprecationWarning (:mod:`cempack._compat`).
 """
 
 from __future__ import annotations
 
+from ._compat import install as _install_aliases
 from ._version import __version__
 from .errors import CempackError, ConfigError, JammingError, PSDError
+
+_install_aliases()
 
 # the rest of the public API is imported on first use (PEP 562), so that `import cempack`
 # and the command line start without loading numba, scipy and the kernels
 _LAZY = {
-    "Material": ".materials",
-    "Mix": ".materials",
-    "pack_spheres": ".packing",
-    "verify_packing": ".packing",
-    "Result": ".pipeline",
-    "run": ".pipeline",
+    "Material": ".mix.materials",
+    "Mix": ".mix.materials",
+    "pack_spheres": ".simulation.packing",
+    "verify_packing": ".simulation.packing",
+    "Result": ".workflows.pipeline",
+    "run": ".workflows.pipeline",
     "PSD": ".psd",
     "read_psd": ".psd",
-    "knn_spacing": ".spacing",
+    "knn_spacing": ".simulation.spacing",
 }
 
 

@@ -31,10 +31,10 @@ from pydantic import (
 )
 
 from ._defaults import K_NEIGHBOURS
-from .cpm import DEFAULT_K
 from .errors import CempackError, ConfigError
-from .materials import CLASSES_PER_DECADE as CPM_CLASSES_PER_DECADE
-from .population import D_MIN, DEFAULT_CLASSES_PER_DECADE
+from .mix.cpm import DEFAULT_K
+from .mix.materials import CLASSES_PER_DECADE as CPM_CLASSES_PER_DECADE
+from .simulation.population import D_MIN, DEFAULT_CLASSES_PER_DECADE
 
 __all__ = [
     "Strict",
@@ -77,7 +77,7 @@ Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 def _k_value(v: Any) -> Any:
     """A compaction index given as a placing process ('vibration', ...) becomes its number."""
     if isinstance(v, str):
-        from .cpm import compaction_index_for
+        from .mix.cpm import compaction_index_for
 
         try:
             return compaction_index_for(v)
@@ -86,7 +86,7 @@ def _k_value(v: Any) -> Any:
     return v
 
 
-#: A compaction index K: a positive number or a placing process (cempack.cpm.COMPACTION_INDEX).
+#: A compaction index K: a positive number or a placing process (cempack.mix.cpm.COMPACTION_INDEX).
 KValue = Annotated[Positive, BeforeValidator(_k_value)]
 Fraction = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
 OpenFraction = Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False)]
@@ -305,14 +305,30 @@ class PackSpec(Strict):
         0,
     )
 
+    options: dict[str, Any] = _d(
+        "options of the algorithm, as it declares them (cempack pack --help lists the "
+        "registered algorithms; docs/architecture.md)",
+        default_factory=dict,
+    )
+
     @field_validator("algorithm")
     @classmethod
     def _registered(cls, v: str) -> str:
-        from .packing import algorithms
+        from .simulation.packing import algorithms
 
         if v not in algorithms():
             raise ValueError(f"must be one of {', '.join(repr(k) for k in algorithms())}")
         return v
+
+    @model_validator(mode="after")
+    def _algorithm_options(self) -> PackSpec:
+        from .simulation.pack_label_measure import PackOptions
+
+        try:  # the options of [pack] and [pack.options], checked against the declaration
+            PackOptions.from_dict(self.model_dump())
+        except CempackError as exc:
+            raise ValueError(str(exc)) from None
+        return self
 
 
 class SpacingSpec(Strict):

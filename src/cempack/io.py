@@ -19,7 +19,7 @@ import numpy as np
 from ._files import atomic_path
 from .errors import CempackError, ConfigError
 from .limits import read_input_text
-from .materials import Material, Mix
+from .mix.materials import Material, Mix
 from .psd import PSD, from_lognormal, from_rrsb, read_psd
 
 if TYPE_CHECKING:
@@ -59,7 +59,7 @@ def psd_from_spec(spec: PSDSpec, base: Path, name: str) -> PSD:
     if spec.model == "lognormal":
         return from_lognormal(spec.d50, spec.sigma, spec.d_lo, spec.d_hi, spec.points, name)
     if spec.file is not None and spec.format is not None:
-        from .psd_formats import read_instrument
+        from .psd.formats import read_instrument
 
         return read_instrument(
             base / spec.file, None if spec.format == "auto" else spec.format, name

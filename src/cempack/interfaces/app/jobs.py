@@ -1,0 +1,292 @@
+"""Background jobs of the web app: a packing, the paper's study or a sweep, each in a process
+of its own (:mod:`cempack.interfaces.app.worker`), its state in files of its run folder.
+
+``runs/ID/`` holds
+
+* ``job.json``: what to compute (kind and parameters) and the worker's pid, written once by
+  :func:`start`;
+* ``state.json``: ``running``, ``done``, ``failed`` or ``cancelled``, a message and the
+  result, written by the worker only;
+* ``progress.json``: how far it is (written by the worker every few tenths of a second);
+* ``cancel``: present once the user asked to cancel;
+* the outputs (``packing/`` with summary.json and particles.parquet, ``study/``, ...).
+
+The ID is a hash of what the job computes (its kind, parameters and the content of the mix
+and material files it reads), so asking twice for the same packing re-attaches to the
+running job or shows the finished one instead of computing it again, and any page, tab or
+server that reads the folder sees the same job.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from ...errors import CempackError
+from .project import Project
+
+__all__ = ["KINDS", "job_id", "start", "status", "cancel", "list_jobs", "pack_options"]
+
+#: What a job can be.
+KINDS = ("pack", "study", "sweep")
+#: Seconds a cancelled worker has to stop on SIGTERM before it is killed.
+CANCEL_GRACE_S = 5.0
+
+
+def pack_options(params: dict[str, Any]) -> Any:
+    """The :class:`~cempack.simulation.PackOptions` of a packing job's parameters (the
+    Packing page's form), the same for its estimate and its worker: a jammed packing is
+    kept and flagged rather than refused.
+
+    Parameters
+    ----------
+    params : dict
+        ``packing_density``, ``box_edge``, ``d_min``, and optionally ``boundary``,
+        ``algorithm``, ``seed``.
+
+    Returns
+    -------
+    PackOptions
+    """
+    from ...simulation import PackOptions
+
+    return PackOptions(
+        packing_density=float(params["packing_density"]),
+        box_edge=float(params["box_edge"]),
+        d_min=float(params["d_min"]),
+        boundary=params.get("boundary", "walls"),
+        algorithm=params.get("algorithm", "rsa"),
+        seed=int(params.get("seed", 0)),
+        on_jam="stop",
+    )
+
+
+def _read_json(path: Path) -> dict[str, Any] | None:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def _inputs(project: Project, params: dict[str, Any]) -> list[bytes]:
+    """The content of the mix file of a job and of every material file it names."""
+    if "mix" not in params:
+        return []
+    import tomllib
+
+    from ...limits import read_input_bytes
+
+    mix_path = project.inside(params["mix"])
+    blobs = [read_input_bytes(mix_path, "mix file")]
+    try:
+        doc = tomllib.loads(blobs[0].decode("utf-8", "replace"))
+    except tomllib.TOMLDecodeError as exc:
+        raise CempackError(f"{mix_path.name}: not a TOML file ({exc})") from None
+    for c in doc.get("mix", {}).get("components", []):
+        if isinstance(c, dict) and isinstance(c.get("material"), str):
+            p = (mix_path.parent / c["material"]).resolve()
+            if p.is_file():
+                blobs.append(read_input_bytes(p, "material file"))
+    return blobs
+
+
+def job_id(project: Project, kind: str, params: dict[str, Any]) -> str:
+    """``KIND-HASH``: SHA-256 of the kind, the parameters and the input files' content.
+
+    Parameters
+    ----------
+    project : Project
+        The project (mix paths are relative to it).
+    kind : str
+        One of :data:`KINDS`.
+    params : dict
+        The job's parameters (JSON-serialisable).
+
+    Returns
+    -------
+    str
+    """
+    from ..._version import __version__
+
+    if kind not in KINDS:
+        raise CempackError(f"no job kind {kind!r} (one of {', '.join(KINDS)})")
+    h = hashlib.sha256()
+    h.update(
+        json.dumps(
+            {"kind": kind, "params": params, "version": __version__}, sort_keys=True
+        ).encode()
+    )
+    for blob in _inputs(project, params):
+        h.update(hashlib.sha256(blob).digest())
+    return f"{kind}-{h.hexdigest()[:16]}"
+
+
+def _alive(pid: int | None) -> bool:
+    if pid is None:  # written a moment before the pid
+        return True
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:  # a zombie child of this server has exited
+        done, _ = os.waitpid(pid, os.WNOHANG)
+    except ChildProcessError:
+        return True
+    return done == 0
+
+
+def status(folder: str | Path) -> dict[str, Any]:
+    """The state of a job as its files say: ``id``, ``kind``, ``params``, ``status``
+    (``running``, ``done``, ``failed``, ``cancelled``), ``message``, ``result`` and
+    ``progress``.
+
+    A job whose worker is gone without a final state is ``failed`` (or ``cancelled`` if
+    the user asked), so that a killed worker never shows as running forever.
+
+    Parameters
+    ----------
+    folder : str or Path
+        The job's run folder.
+
+    Returns
+    -------
+    dict
+    """
+    d = Path(folder)
+    job = _read_json(d / "job.json")
+    if job is None:
+        raise CempackError(f"{d.name}: not a job folder")
+    state = _read_json(d / "state.json") or {"status": "running", "message": "starting"}
+    out = {**job, **state, "progress": _read_json(d / "progress.json") or {}}
+    if out["status"] == "running" and not _alive(job.get("pid")):
+        if (d / "cancel").exists():
+            out.update(status="cancelled", message="cancelled")
+        else:
+            log = (
+                (d / "worker.log").read_text(encoding="utf-8", errors="replace")[-600:]
+                if (d / "worker.log").is_file()
+                else ""
+            )
+            out.update(status="failed", message=f"the worker stopped without a result. {log}")
+    return out
+
+
+def start(project: Project, kind: str, params: dict[str, Any]) -> str:
+    """Start a job (or re-attach to it): returns its ID.
+
+    A job with the same ID that is running or done is left as it is; one that failed or
+    was cancelled is started again.
+
+    Parameters
+    ----------
+    project : Project
+        The project (the job's folder is ``runs/ID``).
+    kind : str
+        One of :data:`KINDS`.
+    params : dict
+        Its parameters (:mod:`cempack.interfaces.app.worker` reads them).
+
+    Returns
+    -------
+    str
+    """
+    jid = job_id(project, kind, params)
+    d = project.inside(project.folder("runs") / jid)
+    if (d / "job.json").is_file() and status(d)["status"] in ("running", "done"):
+        return jid
+    d.mkdir(parents=True, exist_ok=True)
+    for name in ("state.json", "progress.json", "cancel"):
+        (d / name).unlink(missing_ok=True)
+    from ...io import write_json
+
+    job = {
+        "id": jid,
+        "kind": kind,
+        "params": params,
+        "project": str(project.root),
+        "pid": None,
+        "created": time.time(),
+    }
+    write_json(d / "job.json", job)
+    log = open(d / "worker.log", "wb")  # noqa: SIM115 - handed to the child
+    try:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "cempack.interfaces.app.worker", str(d)],
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+            cwd=str(project.root),
+        )
+    finally:
+        log.close()
+    write_json(d / "job.json", {**job, "pid": proc.pid})
+    return jid
+
+
+def cancel(folder: str | Path) -> None:
+    """Ask a running job to stop (SIGTERM to its process group), then kill it after
+    :data:`CANCEL_GRACE_S` if it has not.
+
+    Parameters
+    ----------
+    folder : str or Path
+        The job's run folder.
+    """
+    d = Path(folder)
+    job = _read_json(d / "job.json")
+    if job is None:
+        raise CempackError(f"{d.name}: not a job folder")
+    (d / "cancel").touch()
+    pid = job.get("pid")
+    if not isinstance(pid, int) or pid <= 0:
+        return
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        try:
+            os.killpg(pid, sig)
+        except (ProcessLookupError, PermissionError):
+            return
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < CANCEL_GRACE_S:
+            if not _alive(pid):
+                return
+            time.sleep(0.05)
+
+
+def list_jobs(project: Project, kind: str | None = None) -> list[dict[str, Any]]:
+    """Every job of the project (newest first), optionally of one kind.
+
+    Parameters
+    ----------
+    project : Project
+        The project.
+    kind : str, optional
+        Only jobs of this kind.
+
+    Returns
+    -------
+    list of dict
+        :func:`status` of each.
+    """
+    rows = []
+    for d in project.folder("runs").iterdir():
+        if (d / "job.json").is_file():
+            try:
+                s = status(d)
+            except CempackError:
+                continue
+            if kind is None or s["kind"] == kind:
+                rows.append(s)
+    return sorted(rows, key=lambda s: -float(s.get("created", 0)))

@@ -1,0 +1,488 @@
+"""Laser-diffraction exports read as they come out of the instrument (docs/psd_formats.md).
+
+:func:`read_instrument` detects the layout of a file and returns a :class:`cempack.psd.PSD`
+with the header metadata (sample name, date, instrument) in its ``meta``:
+
+========================  ===============================================================
+``mastersizer``           Malvern Mastersizer 3000, vertical table: ``Size Classes (um)``
+                          with ``Volume Density (%)`` (share of the class from this size to
+                          the next) and/or ``Undersize (%)``; metadata lines above.
+``mastersizer-wide``      Malvern Mastersizer 3000, one row per measurement: metadata
+                          columns, then one column per size-class edge holding the volume
+                          density of the class above it; replicate rows are averaged.
+``horiba``                Horiba LA-950/960: ``Diameter (um)``, ``q (%)``, ``Undersize (%)``;
+                          metadata header, footer lines after the table.
+``sympatec``              Sympatec HELOS: ``x0/um`` (upper class bounds), ``Q3/%``
+                          (cumulative) and ``q3lg``; the first Q3 value, at the lens's lower
+                          limit, is above 0 and its share is put in a first class one class
+                          width below (stated in ``meta``).
+``microtrac``             Microtrac S3500/Sync: ``Size(um)`` descending, ``%Chan``, ``%Pass``.
+``beckman``               Beckman Coulter LS 13 320: ``Channel``, ``Diameter (Lower)``, a units
+                          line under the header, ``Volume %`` and ``Cum. <`` or ``Cum. >``
+                          (retained) columns.
+``spreadsheet``           a spreadsheet export: sizes in mm or um, ``;`` or ``,`` or tabs,
+                          decimal commas, a byte-order mark, ``%`` signs.
+========================  ===============================================================
+
+Whatever the layout, the value columns may be cumulative passing, cumulative retained,
+differential % per class or a q3 density (per log of size or per um); the cumulative column is
+used when there is one. ``d_max`` of the result is the first size where passing reaches 100 %,
+not the instrument's top class (trailing 100 % rows are dropped, and leading 0 % rows but the
+last). Encodings: UTF-8 (with or without BOM), cp1252/latin-1 (a micro sign as byte 0xB5).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import CempackError, PSDError
+from .curve import PSD
+from .readers import read_export_text
+
+__all__ = ["FORMATS", "read_instrument", "detect_format"]
+
+#: The layouts :func:`read_instrument` knows, with a one-line description each.
+FORMATS = {
+    "mastersizer": "Malvern Mastersizer 3000, vertical table (size classes down the rows)",
+    "mastersizer-wide": "Malvern Mastersizer 3000, one row per measurement (replicates averaged)",
+    "horiba": "Horiba LA-950/960 (Diameter, q %, Undersize %; metadata header, footer)",
+    "sympatec": "Sympatec HELOS (x0, Q3 from the lens's lower limit, q3lg)",
+    "microtrac": "Microtrac S3500/Sync (sizes descending, %Chan, %Pass)",
+    "beckman": "Beckman Coulter LS 13 320 (channels, lower diameters, units line, Cum. < or >)",
+    "spreadsheet": "a spreadsheet table (size and passing or retained; mm or um; ; or ,)",
+}
+
+_UNIT = re.compile(
+    r"^[\s(\[]*(um|µm|μm|mm|nm|%|vol(ume)?\.?\s*%|number\s*%|micron)?[\s)\]]*$", re.I
+)
+_NUM = re.compile(r"^[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?$")
+
+
+def _delimiter(lines: list[str]) -> str:
+    """Tab, ``;`` or ``,``: the first that splits the last lines into the same number of
+    fields (so that decimal commas under a ``;`` table do not count), else the most used."""
+    tail = lines[-20:]
+    for d in ("\t", ";", ","):
+        n = {ln.count(d) for ln in tail}
+        if len(n) == 1 and n.pop() > 0:
+            return d
+    counts = {d: sum(ln.count(d) for ln in tail) for d in ("\t", ";", ",")}
+    best = max(counts, key=lambda d: counts[d])
+    return best if counts[best] else " "
+
+
+def _cells(line: str, delim: str) -> list[str]:
+    parts = line.split() if delim == " " else line.split(delim)
+    return [c.strip().strip('"').strip() for c in parts]
+
+
+def _number(cell: str, decimal: str) -> float | None:
+    c = cell.replace("%", "").replace("\u00a0", "").strip()
+    if decimal == ",":
+        c = c.replace(".", "") if re.fullmatch(r"\d{1,3}(\.\d{3})+(,\d+)?", c) else c
+        c = c.replace(",", ".")
+    if not c or not _NUM.match(c):
+        return None
+    v = float(c)
+    return v if math.isfinite(v) else None
+
+
+@dataclass
+class _Table:
+    header: list[str]
+    units: list[str]
+    rows: list[list[float]]
+    meta: dict[str, str]
+    decimal: str
+
+
+def _table(text: str) -> _Table:
+    """The numeric table of an export: header row, optional units row, numeric rows until
+    the first row that is not (footer), metadata lines above."""
+    lines = [ln for ln in text.splitlines()]
+    nonblank = [ln for ln in lines if ln.strip()]
+    if not nonblank:
+        raise PSDError("the file holds no data")
+    delim = _delimiter(nonblank)
+    decimal = "."
+    if delim in (";", "\t", " "):
+        sample = " ".join(nonblank[-20:])
+        if re.search(r"\d,\d", sample) and not re.search(r"\d\.\d", sample):
+            decimal = ","
+    parsed = [(_cells(ln, delim) if ln.strip() else []) for ln in lines]
+    numeric = [
+        bool(c) and sum(_number(x, decimal) is not None for x in c) >= max(2, len(c) - 1)
+        for c in parsed
+    ]
+    # the longest run of numeric rows (blank lines skipped) is the table
+    runs: list[tuple[int, int]] = []
+    i = 0
+    while i < len(lines):
+        if numeric[i]:
+            j, count, last = i, 0, i
+            while j < len(lines) and (numeric[j] or not parsed[j]):
+                if numeric[j]:
+                    count, last = count + 1, j
+                j += 1
+            runs.append((i, count, last))
+            i = j
+        else:
+            i += 1
+    if not runs or max(r[1] for r in runs) < 2:
+        raise PSDError("no table of at least two numeric rows was found")
+    first, n_rows, last_row = max(runs, key=lambda r: r[1])
+    head_i = first - 1
+    units: list[str] = []
+    while head_i >= 0 and not parsed[head_i]:
+        head_i -= 1
+    header = parsed[head_i] if head_i >= 0 else []
+    # a units line under the header (Beckman): every cell a bare unit or empty
+    if head_i >= 1 and header and all(_UNIT.match(c) for c in header) and any(header):
+        above = head_i - 1
+        while above >= 0 and not parsed[above]:
+            above -= 1
+        if above >= 0:
+            units, header, head_i = header, parsed[above], above
+    meta: dict[str, str] = {}
+    for cells in parsed[:head_i]:
+        if len(cells) >= 2 and cells[0]:
+            key = cells[0].rstrip(":").strip()
+            val = next((c for c in cells[1:] if c), "")
+            if key and val:
+                meta[key] = val
+        elif len(cells) == 1 and ":" in cells[0]:
+            key, _, val = cells[0].partition(":")
+            if key.strip() and val.strip():
+                meta[key.strip()] = val.strip()
+    rows = []
+    for cells in parsed[first : last_row + 1]:
+        if cells:
+            rows.append(
+                [v if v is not None else math.nan for v in (_number(c, decimal) for c in cells)]
+            )
+    width = max(len(r) for r in rows)
+    rows = [r + [math.nan] * (width - len(r)) for r in rows]
+    return _Table(header, units, rows, meta, decimal)
+
+
+def _kind(label: str) -> str | None:
+    """What a column holds, from its header text (with its units)."""
+    t = label.strip()
+    lo = t.lower().replace("µ", "u").replace("μ", "u")
+    if re.search(r"channel\s*(no|#|number)?$|^channel$|^ch\.?$", lo):
+        return "channel"
+    if re.search(r"q3\s*lg|q3\*|dlog|/\s*log|per\s*log", lo):
+        return "density_log"
+    if re.search(r"q3\s*/\s*\(?1\s*/\s*um|per\s*um|%/um", lo):
+        return "density_lin"
+    if re.search(r"cum\.?\s*>|retained|oversize|r3|rückstand|residue", lo):
+        return "retained"
+    if re.search(r"undersize|%\s*pass|passing|cum\.?\s*<|cumulative|durchgang|^q3\b", lo) or (
+        t.startswith("Q3")
+    ):
+        return "passing"
+    if re.search(r"q\s*\(%\)|%\s*chan|volume density|volume\s*%|in class|differential|^q\b", lo):
+        return "differential"
+    if re.search(r"size|diameter|x0|^x\b|um|mm|micron|korn|class", lo):
+        return "size"
+    return None
+
+
+def _size_factor(label: str) -> float:
+    lo = label.lower().replace("µ", "u").replace("μ", "u")
+    if re.search(r"\bmm\b|\(mm\)|\[mm\]|/mm", lo):
+        return 1000.0
+    if re.search(r"\bnm\b|\(nm\)|\[nm\]", lo):
+        return 1e-3
+    return 1.0
+
+
+def detect_format(text: str) -> tuple[str, list[str]]:
+    """The layout of an export (a key of :data:`FORMATS`) and why.
+
+    Parameters
+    ----------
+    text : str
+        The file's text.
+
+    Returns
+    -------
+    (str, list of str)
+        The layout and the clues that decided it.
+    """
+    lo = text.lower().replace("µ", "u").replace("μ", "u")
+    clues = {
+        "mastersizer-wide": [],
+        "mastersizer": ["size classes", "volume density", "mastersizer", "measurement date"],
+        "horiba": ["undersize", "q(%)", "la-9", "horiba"],
+        "sympatec": ["x0/um", "q3/%", "q3lg", "sympatec", "helos"],
+        "microtrac": ["%chan", "%pass", "microtrac"],
+        "beckman": ["cum. <", "cum. >", "channel", "diameter (lower)", "ls 13 320", "beckman"],
+    }
+    scores = {k: [c for c in v if c in lo] for k, v in clues.items()}
+    # the wide Mastersizer layout: many numeric column names in one header row
+    head = next((ln for ln in text.splitlines() if ln.lower().startswith("sample name")), "")
+    numeric_cols = sum(_number(c, ".") is not None for c in re.split(r"[;,\t]", head))
+    if numeric_cols >= 5:
+        scores["mastersizer-wide"] += ["one row per measurement", f"{numeric_cols} size columns"]
+    name = max(scores, key=lambda k: len(scores[k]))
+    if len(scores[name]) >= 2:
+        return name, scores[name]
+    return "spreadsheet", ["no instrument's column names; a plain table"]
+
+
+def read_instrument(
+    path: str | Path,
+    fmt: str | None = None,
+    name: str = "",
+    *,
+    value_col: int | str | None = None,
+    value_kind: str | None = None,
+) -> PSD:
+    """Read a laser-diffraction export, detecting its layout (or ``fmt``, a key of
+    :data:`FORMATS`).
+
+    Parameters
+    ----------
+    path : str or Path
+        The export.
+    fmt : str, optional
+        The layout; detected if None.
+    name : str, optional
+        Name of the PSD (default: the sample name in the file, else the file stem).
+    value_col : int or str, optional
+        The column of the curve (index from 0 or header name) when the file has several.
+    value_kind : {'passing', 'retained', 'differential', 'density_log', 'density_lin'}, optional
+        What ``value_col`` holds (default: read from its header).
+
+    Returns
+    -------
+    PSD
+        With ``meta``: ``format``, ``clues``, ``encoding``, the columns used, the header
+        metadata, and what was done to the curve (replicates averaged, share below the
+        lower limit, trailing 100 % rows dropped).
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> import cempack
+    >>> f = Path(cempack.__file__).parents[2] / "tests/data/instruments/horiba_la960.txt"
+    >>> psd = read_instrument(f)  # doctest: +SKIP
+    """
+    p = Path(path)
+    text, encoding = read_export_text(p)
+    if fmt is None:
+        fmt, clues = detect_format(text)
+    else:
+        if fmt not in FORMATS:
+            raise PSDError(
+                f"--format {fmt!r} is not a known layout; choose one of {', '.join(FORMATS)}"
+            )
+        clues = ["given with --format"]
+    try:
+        if fmt == "mastersizer-wide":
+            sizes, passing, meta = _wide(text)
+        else:
+            sizes, passing, meta = _vertical(text, fmt, value_col, value_kind)
+    except PSDError as exc:
+        raise PSDError(f"{p} (read as {fmt}): {exc}") from None
+    meta.update(format=fmt, clues=clues, encoding=encoding, source=str(p))
+    head = meta.get("header", {})
+    key = _key(head, "sample") or _key(head, "product") or _key(head, "material")
+    sample = head.get(key) if key else None
+    try:
+        return PSD(sizes, passing, name=name or sample or p.stem, meta=meta)
+    except CempackError as exc:
+        raise PSDError(f"{p} (read as {fmt}): {exc}") from None
+
+
+def _key(d: dict, want: str) -> str | None:
+    for k in d:
+        if k.lower().startswith(want):
+            return k
+    return None
+
+
+def _choose(kinds: list[str | None], header: list[str], kind: str, flag: str) -> int | None:
+    idx = [i for i, k in enumerate(kinds) if k == kind]
+    if len(idx) > 1:
+        names = ", ".join(f"{header[i]!r} (column {i})" for i in idx)
+        raise PSDError(
+            f"several columns could be the {kind.replace('_', ' ')}: {names}; choose one with "
+            f"{flag} COLUMN (read with `cempack psd FILE {flag} COLUMN`)"
+        )
+    return idx[0] if idx else None
+
+
+KINDS = ("passing", "retained", "differential", "density_log", "density_lin")
+
+
+def _vertical(
+    text: str, fmt: str, value_col: int | str | None = None, value_kind: str | None = None
+) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+    t = _table(text)
+    labels = [
+        (h + " " + (t.units[i] if i < len(t.units) else "")).strip() for i, h in enumerate(t.header)
+    ]
+    labels += [""] * (len(t.rows[0]) - len(labels))
+    kinds = [_kind(lab) for lab in labels]
+    size_i = _choose(kinds, labels, "size", "--size-col")
+    if size_i is None:
+        size_i = 1 if kinds and kinds[0] == "channel" else 0
+    a = np.array(t.rows, dtype=float)
+    sizes = a[:, size_i] * _size_factor(labels[size_i])
+    meta: dict[str, Any] = {"header": t.meta, "decimal": t.decimal, "size_column": labels[size_i]}
+    if value_col is not None:
+        if isinstance(value_col, int) or str(value_col).isdigit():
+            col = int(value_col)
+            if not 0 <= col < len(labels):
+                raise PSDError(f"no column {col}; the table has {len(labels)} ({labels})")
+        else:
+            low = [lab.lower() for lab in labels]
+            hits = [i for i, lab in enumerate(low) if lab.startswith(str(value_col).lower())]
+            if not hits:
+                raise PSDError(f"no column named {value_col!r}; the columns are {labels}")
+            col = hits[0]
+        kind = value_kind or kinds[col]
+        if kind not in KINDS:
+            raise PSDError(
+                f"column {labels[col]!r} is not recognisably a curve; say what it holds "
+                "(--retained-col or --density-col, or --passing-col / --share-col)"
+            )
+    else:
+        for kind, flag in (
+            ("passing", "--passing-col"),
+            ("retained", "--retained-col"),
+            ("differential", "--share-col"),
+            ("density_log", "--density-col"),
+            ("density_lin", "--density-col"),
+        ):
+            col = _choose(kinds, labels, kind, flag)
+            if col is not None and col != size_i:
+                break
+        else:
+            raise PSDError(
+                f"no column of passing, retained, per-class share or q3 density among {labels}; "
+                "name it with --passing-col, --share-col, --retained-col or --density-col"
+            )
+    vals = a[:, col]
+    ok = np.isfinite(sizes) & np.isfinite(vals)
+    sizes, vals = sizes[ok], vals[ok]
+    meta.update(value_column=labels[col], value_kind=kind)
+    order = np.argsort(sizes)
+    if np.any(np.diff(sizes[order]) == 0):
+        raise PSDError("two rows give the same size")
+    descending = sizes.size > 1 and sizes[0] > sizes[-1]
+    if descending:
+        meta["sizes_descending"] = True
+    sizes, vals = sizes[order], vals[order]
+    unit = 100.0 if np.nanmax(vals) > 1.0 + 1e-9 or kind in ("differential",) else 1.0
+    if kind == "passing":
+        passing = vals / unit
+    elif kind == "retained":
+        passing = 1.0 - vals / unit
+    elif kind == "differential":
+        # Mastersizer and Beckman: the share of the class from this size up to the next;
+        # Horiba and Microtrac channels: the class ending at this size
+        lower = fmt in ("mastersizer", "beckman")
+        share = vals / unit
+        meta["share_bound"] = "lower" if lower else "upper"
+        if lower:
+            passing = np.concatenate([[0.0], np.cumsum(share[:-1])])
+            if share[-1] > 1e-9:
+                sizes = np.append(sizes, sizes[-1] * (sizes[-1] / sizes[-2]))
+                passing = np.append(passing, passing[-1] + share[-1])
+        else:
+            passing = np.cumsum(share)
+            if share[0] > 1e-9:
+                sizes = np.insert(sizes, 0, sizes[0] / (sizes[1] / sizes[0]))
+                passing = np.insert(passing, 0, 0.0)
+    else:  # q3 density: per log10 of size or per um, integrated over the classes
+        x = np.log10(sizes) if kind == "density_log" else sizes
+        dq = 0.5 * (vals[1:] + vals[:-1]) * np.diff(x)
+        passing = np.concatenate([[0.0], np.cumsum(dq)])
+        passing = passing / passing[-1]
+        meta["density_integrated"] = "trapezoidal in log10(d)" if kind == "density_log" else "um"
+    if fmt == "sympatec" and kind == "passing" and passing[0] > 1e-9:
+        lo = sizes[0] / (sizes[1] / sizes[0])
+        meta["below_lower_limit"] = (
+            f"{100 * passing[0]:.3g} % below the lower limit {sizes[0]:g} um put in a class "
+            f"from {lo:.3g} um (one class width below)"
+        )
+        sizes = np.insert(sizes, 0, lo)
+        passing = np.insert(passing, 0, 0.0)
+    return (*_trim(sizes, passing, meta), meta)
+
+
+def _trim(sizes: np.ndarray, passing: np.ndarray, meta: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Rescale a curve that ends within rounding of 100 %, keep only the last 0 % and the
+    first 100 % point (d_max is where passing reaches 100 %)."""
+    top = passing[-1]
+    if abs(top - 1.0) > 0.02:
+        raise PSDError(f"the curve ends at {100 * top:.4g} %, not 100 %")
+    if top != 1.0:
+        meta["rescaled_from"] = float(top)
+        passing = passing / top
+    passing = np.clip(passing, 0.0, 1.0)
+    if np.any(np.diff(passing) < -1e-9):
+        i = int(np.flatnonzero(np.diff(passing) < -1e-9)[0]) + 1
+        raise PSDError(
+            f"passing falls from {100 * passing[i - 1]:.4g} % to {100 * passing[i]:.4g} % at "
+            f"{sizes[i]:g} um; a cumulative curve cannot decrease"
+        )
+    passing = np.maximum.accumulate(passing)
+    full = np.flatnonzero(passing >= 1.0 - 1e-12)
+    end = int(full[0]) + 1 if full.size else passing.size
+    zero = np.flatnonzero(passing <= 1e-12)
+    begin = int(zero[-1]) if zero.size else 0
+    if end < passing.size or begin > 0:
+        meta["trimmed"] = f"kept {sizes[begin]:g}-{sizes[end - 1]:g} um (0 % to 100 %)"
+    if passing[begin] > 1e-12:
+        raise PSDError(
+            f"passing at the smallest size {sizes[begin]:g} um is {100 * passing[begin]:.3g} %, "
+            "not 0; the curve must start where nothing passes"
+        )
+    return sizes[begin:end], passing[begin:end]
+
+
+def _wide(text: str) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+    lines = [ln for ln in text.splitlines() if ln.strip()]
+    delim = _delimiter(lines)
+    header = _cells(lines[0], delim)
+    size_cols = [(i, _number(h, ".")) for i, h in enumerate(header)]
+    size_cols = [(i, s) for i, s in size_cols if s is not None and s > 0]
+    if len(size_cols) < 3:
+        raise PSDError("no row of size-class columns in the header")
+    rows = [_cells(ln, delim) for ln in lines[1:]]
+    rows = [r for r in rows if len(r) >= len(header) - 1 and any(c for c in r)]
+    if not rows:
+        raise PSDError("no measurement rows under the header")
+    dens = np.array(
+        [[(_number(r[i], ".") if i < len(r) else None) or 0.0 for i, _ in size_cols] for r in rows]
+    )
+    sizes = np.array([s for _, s in size_cols])
+    share = dens.mean(axis=0) / 100.0
+    names = {header[i]: [r[i] for r in rows] for i in range(len(header)) if i < size_cols[0][0]}
+    meta: dict[str, Any] = {
+        "header": {k: v[0] for k, v in names.items()},
+        "replicates": len(rows),
+        "replicates_averaged": len(rows) > 1,
+        "value_kind": "differential",
+        "share_bound": "lower",
+    }
+    if len(set(names.get("Sample Name", []))) > 1:
+        raise PSDError(
+            "the rows are measurements of different samples "
+            f"({', '.join(sorted(set(names['Sample Name'])))}); export one sample per file"
+        )
+    passing = np.concatenate([[0.0], np.cumsum(share[:-1])])
+    if share[-1] > 1e-9:
+        sizes = np.append(sizes, sizes[-1] * sizes[-1] / sizes[-2])
+        passing = np.append(passing, passing[-1] + share[-1])
+    return (*_trim(sizes, passing, meta), meta)

@@ -1,0 +1,284 @@
+"""The packing folder: ``particles.parquet`` (and optionally ``.csv``, ``.vtu``) with
+``summary.json``, one unit tied together by a content hash, and the check a reader makes.
+
+:func:`write_packing_folder` writes a :class:`~cempack.simulation.pack_label_measure.Simulation`;
+:func:`read_packing_folder` reads one back and refuses it unless the particles are those its
+summary describes (:func:`packing_content_id` recomputed from what was read, the same number,
+box, boundary and seed, finite coordinates inside the box, positive radii);
+:func:`spacing_of_files` measures such a folder (``cempack spacing``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._defaults import K_NEIGHBOURS
+from ..errors import CempackError
+from ..io import write_json, write_particles, write_particles_csv, write_vtu
+from .pack_label_measure import MeasureOptions, Simulation, pc_spacing
+
+__all__ = [
+    "PACK_FILES",
+    "packing_content_id",
+    "write_packing_folder",
+    "read_packing_folder",
+    "PackingFolder",
+    "spacing_of_files",
+]
+
+
+PACK_FILES = ("particles.parquet", "particles.csv", "particles.vtu")
+
+
+def packing_content_id(positions: NDArray, radii: NDArray, is_pc: NDArray) -> str:
+    """SHA-256 of a packing's geometry and labels (x, y, z, r as float64, is_pc as bytes).
+
+    The id ties ``summary.json`` to the particle file it describes: :func:`spacing_of_files`
+    recomputes it from the particles it reads.
+
+    Parameters
+    ----------
+    positions : ndarray (N, 3)
+        Centres (um).
+    radii : ndarray (N,)
+        Radii (um).
+    is_pc : ndarray (N,)
+        Portland cement labels.
+
+    Returns
+    -------
+    str
+    """
+    import hashlib
+
+    h = hashlib.sha256()
+    pos = np.asarray(positions, dtype=np.float64)
+    for a in (pos[:, 0], pos[:, 1], pos[:, 2], np.asarray(radii, dtype=np.float64)):
+        h.update(np.ascontiguousarray(a).tobytes())
+    h.update(np.ascontiguousarray(np.asarray(is_pc, dtype=bool)).tobytes())
+    return h.hexdigest()
+
+
+def write_packing_folder(
+    run: Simulation,
+    out_dir: str | Path,
+    *,
+    vtu: bool = False,
+    csv: bool = False,
+    config: dict | None = None,
+    summary: dict | None = None,
+) -> dict[str, Path]:
+    """Write ``particles.parquet``, optionally ``particles.vtu`` and ``particles.csv``, and
+    ``summary.json`` last, as one unit.
+
+    Every file is written to a temporary name and renamed into place. The old summary and
+    particle files of an earlier packing in the folder are removed first, so that a run
+    killed half-way leaves particles without a summary (refused by :func:`spacing_of_files`),
+    never new particles beside an old summary. The summary records the packing's content id
+    (:func:`packing_content_id`), also stored in the Parquet metadata, and the files written.
+
+    Parameters
+    ----------
+    run : Simulation
+        The packed mix (:func:`cempack.simulation.simulate`); its spacing, if measured, goes
+        into the summary.
+    out_dir : str or Path
+        Output folder (created).
+    vtu : bool
+        Also particles.vtu.
+    csv : bool
+        Also particles.csv.
+    config : dict, optional
+        The resolved config recorded in summary.json.
+    summary : dict, optional
+        The summary to write (default ``run.summary(config)``); it gains the content id and
+        the list of files (in place).
+
+    Returns
+    -------
+    dict of str to Path
+        What was written: ``particles``, ``csv``, ``vtu``, ``summary``.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    for name in ("summary.json", *PACK_FILES):
+        (out / name).unlink(missing_ok=True)
+    pk = run.packing
+    if summary is None:
+        summary = run.summary(config)
+    summary["content_sha256"] = packing_content_id(pk.positions, pk.radii, run.is_pc)
+    meta_keys = ("box_edge_um", "boundary", "seed", "d_min_um", "n_placed", "content_sha256")
+    paths = {
+        "particles": write_particles(
+            out / "particles.parquet",
+            pk.positions,
+            pk.radii,
+            run.material,
+            run.population.materials,
+            run.is_pc,
+            metadata={k: summary[k] for k in meta_keys},
+        ),
+    }
+    if csv:
+        names = np.asarray(run.population.materials)[run.material]
+        paths["csv"] = write_particles_csv(
+            out / "particles.csv", pk.positions, pk.radii, names, run.is_pc
+        )
+    if vtu:
+        paths["vtu"] = write_vtu(
+            out / "particles.vtu", pk.positions, pk.radii, run.material, run.is_pc
+        )
+    summary["files"] = sorted(p.name for p in paths.values())
+    paths["summary"] = write_json(out / "summary.json", summary)
+    return paths
+
+
+@dataclass(frozen=True, eq=False)
+class PackingFolder:
+    """A packing folder read back and checked (:func:`read_packing_folder`).
+
+    Attributes
+    ----------
+    path : Path
+        The folder.
+    summary : dict
+        Its ``summary.json``.
+    positions, radii, is_pc : ndarray
+        The particles.
+    """
+
+    path: Path
+    summary: dict[str, Any]
+    positions: NDArray[np.float64]
+    radii: NDArray[np.float64]
+    is_pc: NDArray[np.bool_]
+
+
+def read_packing_folder(folder: str | Path, *, allow_jammed: bool = False) -> PackingFolder:
+    """Read a folder written by :func:`write_packing_folder` and check it is one unit.
+
+    The particles must be those the summary describes: the same content id (recomputed from
+    the particles read), number, box, boundary and seed; coordinates finite and inside the
+    box, radii positive. A jammed (incomplete) packing is refused unless ``allow_jammed``.
+
+    Parameters
+    ----------
+    folder : str or Path
+        Folder written by ``cempack pack``.
+    allow_jammed : bool
+        Accept a jammed packing.
+
+    Returns
+    -------
+    PackingFolder
+    """
+    import json
+
+    from ..io import read_particles
+    from ..limits import read_input_text
+
+    d = Path(folder)
+    summary_path = d / "summary.json"
+    if not summary_path.is_file():
+        raise CempackError(
+            f"{d}: no summary.json (not a folder written by cempack pack, or the packing "
+            "was interrupted before it finished)"
+        )
+    try:
+        summary = json.loads(read_input_text(summary_path, "summary.json"))
+    except json.JSONDecodeError as exc:
+        raise CempackError(
+            f"{summary_path}: not valid JSON ({exc.msg}, line {exc.lineno})"
+        ) from None
+    if not isinstance(summary, dict):
+        raise CempackError(f"{summary_path}: not a cempack summary (a JSON object expected)")
+    need = ("box_edge_um", "boundary", "n_placed", "seed", "jammed", "content_sha256")
+    missing = [key for key in need if key not in summary]
+    if missing == ["content_sha256"]:
+        raise CempackError(
+            f"{summary_path}: written by an older cempack, without the content hash that ties "
+            "it to its particles; pack it again"
+        )
+    if missing:
+        raise CempackError(f"{summary_path}: lacks {', '.join(missing)} (not a complete summary)")
+    parts = read_particles(d / "particles.parquet", material=False)
+    meta = parts["metadata"]
+    pos, rad, is_pc = parts["positions"], parts["radii"], parts["is_pc"]
+    L, boundary = summary["box_edge_um"], summary["boundary"]
+    if not isinstance(L, (int, float)) or isinstance(L, bool) or not (math.isfinite(L) and L > 0):
+        raise CempackError(f"{summary_path}: box_edge_um {L!r} is not a positive size")
+    if boundary not in ("walls", "periodic"):
+        raise CempackError(f"{summary_path}: boundary {boundary!r} is not 'walls' or 'periodic'")
+    for key in ("box_edge_um", "boundary", "seed", "n_placed", "content_sha256"):
+        if key in meta and meta[key] != summary[key]:
+            raise CempackError(
+                f"{d}: the particle file is not the packing summary.json describes ({key} "
+                f"{meta[key]!r} in the particles, {summary[key]!r} in the summary)"
+            )
+    if len(rad) != summary["n_placed"]:
+        raise CempackError(
+            f"{d}: particles.parquet holds {len(rad):,} particles, summary.json says "
+            f"{summary['n_placed']!r}"
+        )
+    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(rad))):
+        raise CempackError(f"{d}: particles.parquet holds coordinates or radii that are not finite")
+    if np.any(rad <= 0):
+        raise CempackError(f"{d}: particles.parquet holds radii <= 0 (smallest {rad.min():g})")
+    if np.any(pos < 0) or np.any(pos > L):
+        raise CempackError(f"{d}: particles.parquet holds centres outside the {L:g} um box")
+    if packing_content_id(pos, rad, is_pc) != summary["content_sha256"]:
+        raise CempackError(
+            f"{d}: particles.parquet does not match summary.json (content hash differs: the "
+            "files are from different packings, or one was changed)"
+        )
+    if summary["jammed"] and not allow_jammed:
+        raise CempackError(
+            f"{d}: the packing is jammed ({summary['n_placed']:,} of "
+            f"{summary.get('n_requested', '?'):,} particles placed); its spacing is not that of "
+            "the mix (pass --allow-jammed to measure it anyway)"
+        )
+    return PackingFolder(d, summary, pos, rad, is_pc)
+
+
+def spacing_of_files(
+    folder: str | Path,
+    k: int = K_NEIGHBOURS,
+    surface: bool = False,
+    *,
+    allow_jammed: bool = False,
+) -> dict[str, Any]:
+    """PC spacing of a packing folder (:func:`read_packing_folder`); updates its
+    ``summary.json``.
+
+    Parameters
+    ----------
+    folder : str or Path
+        Folder written by cempack pack.
+    k : int
+        PC neighbours per PC particle.
+    surface : bool
+        Surface gaps instead of centre distances.
+    allow_jammed : bool
+        Measure a jammed packing too (its spacing is that of the particles that fit).
+
+    Returns
+    -------
+    dict
+        The spacing as written into the summary.
+    """
+    f = read_packing_folder(folder, allow_jammed=allow_jammed)
+    s = f.summary
+    measure = MeasureOptions(k=k, surface=surface)
+    sp = pc_spacing(f.positions, f.radii, f.is_pc, s["box_edge_um"], s["boundary"], measure)
+    s["spacing"] = sp.to_dict()
+    s["spacing"]["histogram"] = sp.coarse_histogram()
+    if s["jammed"]:
+        s["spacing"]["from_jammed_packing"] = True
+    write_json(f.path / "summary.json", s)
+    return s["spacing"]

@@ -1,0 +1,34 @@
+"""PC spacing: distances from each cement particle to its k nearest cement neighbours.
+
+* :mod:`~cempack.simulation.spacing.neighbours` - :class:`NeighbourQuery`, the k-NN query (one tree,
+  chunked) every statistic reads its distances from.
+* :mod:`~cempack.simulation.spacing.statistics` - :func:`knn_spacing` and its :class:`SpacingResult`
+  (one schema, :meth:`SpacingResult.to_dict`), the table of :data:`STATISTICS`,
+  :func:`knn_cross_spacing`, the Poisson baseline :func:`poisson_mean_knn_distance`.
+
+Definitions: docs/spacing.md.
+"""
+
+from .neighbours import NeighbourQuery
+from .statistics import (
+    K_NEIGHBOURS,
+    STATISTICS,
+    Neighbourhoods,
+    SpacingResult,
+    Statistic,
+    knn_cross_spacing,
+    knn_spacing,
+    poisson_mean_knn_distance,
+)
+
+__all__ = [
+    "NeighbourQuery",
+    "SpacingResult",
+    "Neighbourhoods",
+    "Statistic",
+    "STATISTICS",
+    "knn_spacing",
+    "knn_cross_spacing",
+    "poisson_mean_knn_distance",
+    "K_NEIGHBOURS",
+]
