@@ -330,3 +330,54 @@ def test_an_old_module_name_still_imports_with_a_deprecation_warning(old, new):
         [sys.executable, "-c", code], capture_output=True, text=True, check=True
     ).stdout
     assert out.split() == ["True", "True"]
+
+
+# ---------------------------------------------------------------------- the command line
+def _commands():
+    import typer.main
+
+    from cempack.interfaces.cli import app
+
+    root = typer.main.get_command(app)
+    for name, cmd in root.commands.items():
+        if hasattr(cmd, "commands"):
+            for sub, c in cmd.commands.items():
+                yield (name, sub), c
+        else:
+            yield (name,), cmd
+
+
+def test_the_cli_is_one_module_per_group_of_commands():
+    from cempack.interfaces import cli
+
+    where = {path: cmd.callback.__module__ for path, cmd in _commands()}
+    assert len(where) >= 16
+    assert set(where.values()) <= {
+        f"{cli.__name__}.{m}" for m in ("materials", "design", "simulate", "study")
+    }
+
+
+def test_every_bracketed_word_of_a_help_text_is_shown():
+    """rich markup once ate "[pack]" and "[mix]" from help texts ("Packing TOML file ( and a
+    mix)"): every bracketed word of every command's and option's help must reach the
+    screen."""
+    import re
+
+    from typer.testing import CliRunner
+
+    from cempack.interfaces.cli import app
+
+    runner = CliRunner()
+    checked = 0
+    for path, cmd in _commands():
+        texts = [cmd.help or ""] + [getattr(p, "help", None) or "" for p in cmd.params]
+        words = {w for t in texts for w in re.findall(r"\[[A-Za-z_.]+\]", t)}
+        if not words:
+            continue
+        res = runner.invoke(app, [*path, "--help"], terminal_width=200, env={"COLUMNS": "200"})
+        assert res.exit_code == 0, res.output
+        shown = " ".join(res.output.split())
+        for w in words:
+            assert w in shown, f"cempack {' '.join(path)} --help drops {w}"
+            checked += 1
+    assert checked >= 5

@@ -115,7 +115,7 @@ def test_no_library_module_chooses_a_matplotlib_backend():
     offenders = [
         str(p.relative_to(ROOT))
         for p in SRC.rglob("*.py")
-        if p.name != "cli.py" and "matplotlib.use(" in p.read_text()
+        if "cli" not in p.relative_to(SRC).parts and "matplotlib.use(" in p.read_text()
     ]
     assert offenders == []
 

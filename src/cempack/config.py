@@ -546,14 +546,6 @@ def validate(model: type[Strict], data: dict[str, Any], source: str) -> Any:
         raise ConfigError(format_validation_error(exc, source, model)) from None
 
 
-def _type_text(annotation: Any) -> str:
-    text = getattr(annotation, "__name__", None) or str(annotation)
-    text = str(annotation) if "[" in str(annotation) else text
-    for junk in ("typing.", "Annotated[", "cempack.config."):
-        text = text.replace(junk, "")
-    return text
-
-
 def reference_markdown() -> str:
     """The reference of every file format, key by key, from the schemas' descriptions
     (docs/configuration.md).

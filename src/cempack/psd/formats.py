@@ -45,7 +45,7 @@ from ..errors import CempackError, PSDError
 from .curve import PSD
 from .readers import read_export_text
 
-__all__ = ["FORMATS", "read_instrument", "detect_format"]
+__all__ = ["FORMATS", "read_instrument", "detect_format", "column_kind"]
 
 #: The layouts :func:`read_instrument` knows, with a one-line description each.
 FORMATS = {
@@ -171,8 +171,20 @@ def _table(text: str) -> _Table:
     return _Table(header, units, rows, meta, decimal)
 
 
-def _kind(label: str) -> str | None:
-    """What a column holds, from its header text (with its units)."""
+def column_kind(label: str) -> str | None:
+    """What a column holds, from its header text (with its units).
+
+    Parameters
+    ----------
+    label : str
+        The column's header.
+
+    Returns
+    -------
+    str or None
+        ``channel``, ``density_log``, ``density_lin``, ``retained``, ``passing``,
+        ``differential``, ``size``, or None when the header says nothing known.
+    """
     t = label.strip()
     lo = t.lower().replace("µ", "u").replace("μ", "u")
     if re.search(r"channel\s*(no|#|number)?$|^channel$|^ch\.?$", lo):
@@ -331,7 +343,7 @@ def _vertical(
         (h + " " + (t.units[i] if i < len(t.units) else "")).strip() for i, h in enumerate(t.header)
     ]
     labels += [""] * (len(t.rows[0]) - len(labels))
-    kinds = [_kind(lab) for lab in labels]
+    kinds = [column_kind(lab) for lab in labels]
     size_i = _choose(kinds, labels, "size", "--size-col")
     if size_i is None:
         size_i = 1 if kinds and kinds[0] == "channel" else 0

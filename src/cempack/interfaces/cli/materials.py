@@ -1,0 +1,342 @@
+"""Commands on lab files and materials: ``psd``, ``material new``, ``material list``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.markup import escape
+
+from ...errors import CempackError
+from ...limits import check_output_dir
+from .common import (
+    CsvOpt,
+    JsonOpt,
+    app,
+    console,
+    emit_json,
+    save_plot,
+    table,
+    use_agg,
+)
+
+
+@app.command("psd")
+def psd_cmd(
+    file: Annotated[
+        Path, typer.Argument(help="A laser-diffraction export or a CSV/TSV table of a PSD.")
+    ],
+    fmt: Annotated[
+        str | None,
+        typer.Option(
+            "--format",
+            help="Layout of the export (detected if not given): mastersizer, "
+            "mastersizer-wide, horiba, sympatec, microtrac, beckman, spreadsheet.",
+        ),
+    ] = None,
+    preview: Annotated[
+        bool, typer.Option("--preview", help="Show what was detected and the curve read.")
+    ] = False,
+    size_col: Annotated[
+        str | None, typer.Option(help="Size column: index from 0 or header name.")
+    ] = None,
+    passing_col: Annotated[
+        str | None, typer.Option(help="Cumulative passing column (index or name).")
+    ] = None,
+    share_col: Annotated[
+        str | None, typer.Option(help="Per-class volume share column (index or name).")
+    ] = None,
+    retained_col: Annotated[
+        str | None, typer.Option(help="Cumulative retained (oversize) column (index or name).")
+    ] = None,
+    density_col: Annotated[
+        str | None,
+        typer.Option(
+            help="q3 density column (index or name), per log of size unless its header says per um."
+        ),
+    ] = None,
+    unit: Annotated[str, typer.Option(help="auto, percent or fraction.")] = "auto",
+    share_bound: Annotated[
+        str, typer.Option(help="upper or lower class bound of a share row.")
+    ] = "upper",
+    decimal: Annotated[str | None, typer.Option(help="Decimal mark: . or ,")] = None,
+    delimiter: Annotated[str | None, typer.Option(help="Column separator (auto).")] = None,
+    size_unit: Annotated[str | None, typer.Option(help="um or mm.")] = None,
+    d_min: Annotated[float | None, typer.Option(help="Report truncation at d_min (um).")] = None,
+    density: Annotated[float | None, typer.Option(help="Density g/cm3 for cm2/g.")] = None,
+    plot: Annotated[Path | None, typer.Option(help="Write the grading curve to this PNG.")] = None,
+    csv_: CsvOpt = None,
+    json_: JsonOpt = False,
+) -> None:
+    """Characterise a PSD file: d10/d50/d90, specific surface, RRSB and log-normal fits.
+
+    Exports of the common laser-diffraction instruments are read as they are, their layout
+    detected; column flags read any other table."""
+    from ...psd import fit_lognormal, fit_rrsb, read_psd
+    from ...psd.formats import read_instrument
+
+    def col(v: str | None) -> int | str | None:
+        return int(v) if v is not None and v.isdigit() else v
+
+    flags = (size_col, passing_col, share_col, decimal, delimiter, size_unit)
+    if retained_col is not None or density_col is not None:
+        from ...psd.formats import column_kind
+
+        which = retained_col if retained_col is not None else density_col
+        kind = "retained" if retained_col is not None else None
+        if kind is None:
+            kind = "density_lin" if column_kind(str(which)) == "density_lin" else "density_log"
+        psd = read_instrument(file, fmt, value_col=col(which), value_kind=kind)
+    elif any(f is not None for f in flags) and fmt is None:
+        psd = read_psd(
+            file,
+            size_col=col(size_col) if size_col is not None else 0,
+            passing_col=col(passing_col),
+            share_col=col(share_col),
+            unit=unit,
+            share_bound=share_bound,
+            decimal=decimal or ".",
+            delimiter=delimiter,
+            size_unit=size_unit or "um",
+        )
+    else:
+        psd = read_instrument(file, fmt)
+    if preview:
+        _preview(psd, json_)
+        return
+    fits = {f.model: f for f in (fit_rrsb(psd), fit_lognormal(psd))}
+    res: dict[str, Any] = {
+        "file": str(file),
+        "d10_um": psd.d10,
+        "d50_um": psd.d50,
+        "d90_um": psd.d90,
+        "d_lo_um": psd.d_min,
+        "d_hi_um": psd.d_max,
+        "specific_surface_cm2_cm3": psd.specific_surface(),
+        "fits": {k: {"params": f.params, "rmse": f.rmse, "r2": f.r2} for k, f in fits.items()},
+        "meta": psd.meta,
+    }
+    if density is not None:
+        res["specific_surface_cm2_g"] = psd.specific_surface(density)
+    if d_min is not None:
+        tr = psd.truncate(d_min=d_min)
+        res["truncation"] = {"d_min_um": d_min, "removed_below": tr.removed_below, "kept": tr.kept}
+    if plot is not None:
+        use_agg()
+        ax = psd.plot(d_min=d_min)
+        res["plot"] = str(save_plot(ax, plot))
+    rows = [
+        ["d10 [\u00b5m]", psd.d10],
+        ["d50 [\u00b5m]", psd.d50],
+        ["d90 [\u00b5m]", psd.d90],
+        ["specific surface, spheres [cm2/cm3]", res["specific_surface_cm2_cm3"]],
+    ]
+    if density is not None:
+        rows.append(["specific surface, spheres [cm2/g]", res["specific_surface_cm2_g"]])
+    rows.append(
+        [
+            "RRSB x' [\u00b5m], n (R2)",
+            f"{fits['rrsb'].params['x_prime']:.3g}, {fits['rrsb'].params['n']:.3g} "
+            f"({fits['rrsb'].r2:.4f})",
+        ]
+    )
+    rows.append(
+        [
+            "log-normal d50 [\u00b5m], sigma (R2)",
+            f"{fits['lognormal'].params['d50']:.3g}, "
+            f"{fits['lognormal'].params['sigma']:.3g} ({fits['lognormal'].r2:.4f})",
+        ]
+    )
+    if d_min is not None:
+        rows.append([f"volume below d_min = {d_min:g} \u00b5m", res["truncation"]["removed_below"]])
+    table(f"PSD {file.name}", ["quantity", "value"], rows, csv=csv_, show=not json_)
+    if json_:
+        emit_json(res)
+
+
+def _preview(psd: Any, json_: bool) -> None:
+    """What ``cempack psd --preview`` shows: the layout detected, the columns used, the
+    header metadata and the curve read."""
+    m = psd.meta
+    info = {
+        "name": psd.name,
+        "format": m.get("format", "table"),
+        "clues": m.get("clues", []),
+        "encoding": m.get("encoding"),
+        "size_column": m.get("size_column"),
+        "value_column": m.get("value_column"),
+        "value_kind": m.get("value_kind"),
+        "header": m.get("header", {}),
+        "notes": [m[k] for k in ("below_lower_limit", "trimmed") if k in m]
+        + ([f"{m['replicates']} replicates averaged"] if m.get("replicates_averaged") else []),
+        "sizes_um": psd.sizes.tolist(),
+        "passing_percent": (100 * psd.passing).tolist(),
+    }
+    if json_:
+        emit_json(info)
+        return
+    console.print(
+        f"{escape(str(info['format']))} ({escape(', '.join(map(str, info['clues'])))}); "
+        f"encoding {info['encoding']}; sizes from {escape(str(info['size_column']))!s}, "
+        f"{info['value_kind']} from {escape(str(info['value_column']))}"
+    )
+    for k, v in info["header"].items():
+        console.print(f"  {escape(str(k))}: {escape(str(v))}")
+    for note in info["notes"]:
+        console.print(f"  note: {escape(note)}")
+    table(
+        f"{psd.name}: the curve read",
+        ["size [\u00b5m]", "passing [%]"],
+        [[s, p] for s, p in zip(info["sizes_um"], info["passing_percent"], strict=True)],
+    )
+
+
+material_app = typer.Typer(
+    help="Material files: make one from a PSD export, list those you have.",
+    no_args_is_help=True,
+)
+
+
+app.add_typer(material_app, name="material")
+
+
+@material_app.command("new")
+def material_new_cmd(
+    psd_file: Annotated[Path, typer.Argument(help="PSD export (any layout `cempack psd` reads).")],
+    name: Annotated[str, typer.Option(help="Name of the material, e.g. 'CEM I 52.5 R'.")],
+    role: Annotated[
+        str,
+        typer.Option(help="cement, inert, slag, fly_ash, silica_fume or limestone."),
+    ],
+    density: Annotated[float, typer.Option(help="Particle density in g/cm3.")],
+    beta: Annotated[
+        float | None, typer.Option(help="Residual packing density of the CPM (0..1).")
+    ] = None,
+    packing_density: Annotated[
+        float | None,
+        typer.Option(help="Measured packing density of the powder alone (0..1), with --K."),
+    ] = None,
+    k: Annotated[
+        str | None,
+        typer.Option("--K", help="Compaction index of that test: a number or a process."),
+    ] = None,
+    k_value: Annotated[
+        float | None, typer.Option(help="k-value in the binder (default by role).")
+    ] = None,
+    fmt: Annotated[
+        str | None, typer.Option("--format", help="Layout of the export (detected).")
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(help="Material file to write (default: NAME.toml in the materials folder)."),
+    ] = None,
+    json_: JsonOpt = False,
+) -> None:
+    """Make a material file from a measured PSD (kept inline) and the material's data."""
+    import re
+
+    from ...io import material_document, user_materials_dir, write_toml
+    from ...psd.formats import read_instrument
+
+    if beta is None and packing_density is None:
+        raise CempackError(
+            "give the CPM's --beta, or a measured --packing-density with the --K of its test"
+        )
+    psd = read_instrument(psd_file, fmt)
+    head = psd.meta.get("header", {})
+    where = ", ".join(f"{k}: {v}" for k, v in list(head.items())[:3])
+    note = f"PSD from {psd_file.name} ({psd.meta['format']}{'; ' + where if where else ''})"
+    flags = {
+        "material.density": "--density",
+        "material.role": "--role",
+        "material.name": "--name",
+        "material.k_value": "--k-value",
+        "material.packing.beta": "--beta",
+        "material.packing.measured": "--packing-density",
+        "material.packing.K": "--K",
+        "material.packing": "--beta / --packing-density",
+    }
+    try:
+        doc = material_document(
+            psd,
+            name=name,
+            role=role,
+            density=density,
+            beta=beta,
+            packing_density=packing_density,
+            K=k,
+            k_value=k_value,
+            note=note,
+        )
+    except CempackError as exc:  # name the option, not the file key
+        msg = str(exc).replace("the new material: ", "")
+        for key, flag in sorted(flags.items(), key=lambda kv: -len(kv[0])):
+            msg = msg.replace(f"field '{key}'", flag)
+        raise CempackError(msg) from None
+    if out is None:
+        stem = re.sub(r"[^A-Za-z0-9]+", "_", name).strip("_").lower() or "material"
+        out = user_materials_dir() / f"{stem}.toml"
+    check_output_dir(out.parent)
+    path = write_toml(out, doc)
+    res = {"file": str(path), "name": name, "role": role, "d50_um": psd.d50, "note": note}
+    if json_:
+        emit_json(res)
+        return
+    console.print(f"wrote {escape(str(path))}: {escape(name)} ({role}), d50 {psd.d50:.3g} \u00b5m")
+
+
+@material_app.command("list")
+def material_list_cmd(
+    folder: Annotated[
+        Path | None,
+        typer.Option(help="Folder to list (default: CEMPACK_MATERIALS or the user folder)."),
+    ] = None,
+    examples: Annotated[
+        bool, typer.Option("--examples", help="Also the paper's example materials.")
+    ] = False,
+    json_: JsonOpt = False,
+) -> None:
+    """The material files in the materials folder (and the shipped examples)."""
+    from ...io import load_material, user_materials_dir
+    from ...workflows.paper import default_materials_dir
+
+    folders = [folder or user_materials_dir()] + ([default_materials_dir()] if examples else [])
+    rows: list[dict[str, Any]] = []
+    for d in folders:
+        for f in sorted(d.glob("*.toml")) if d.is_dir() else []:
+            try:
+                m = load_material(f)
+            except CempackError as exc:
+                rows.append({"file": str(f), "error": str(exc)})
+                continue
+            rows.append(
+                {
+                    "file": str(f),
+                    "name": m.name,
+                    "role": m.role,
+                    "density_g_cm3": m.density,
+                    "k_value": m.k,
+                    "d50_um": m.psd.d50,
+                    "d_max_um": m.psd.d_max,
+                }
+            )
+    if json_:
+        emit_json({"folders": [str(d) for d in folders], "materials": rows})
+        return
+    if not rows:
+        console.print(
+            f"no material files in {escape(', '.join(str(d) for d in folders))}; make one with "
+            "`cempack material new PSD_FILE --name ... --role ... --density ...`"
+        )
+        return
+    table(
+        f"materials in {', '.join(str(d) for d in folders)}",
+        ["material", "role", "density [g/cm3]", "k", "d50 [\u00b5m]", "file"],
+        [
+            [r["name"], r["role"], r["density_g_cm3"], r["k_value"], r["d50_um"], r["file"]]
+            if "error" not in r
+            else [Path(r["file"]).name, "-", "-", "-", "-", "unreadable: " + r["error"]]
+            for r in rows
+        ],
+    )

@@ -1,0 +1,247 @@
+"""Simulation commands: ``pack``, ``run``, ``spacing``, ``sweep``."""
+
+from __future__ import annotations
+
+import signal
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.markup import escape
+
+from ..._defaults import K_NEIGHBOURS
+from ...limits import check_output_dir
+from .common import (
+    CsvOpt,
+    JsonOpt,
+    MemoryOpt,
+    SeedOpt,
+    ThreadsOpt,
+    app,
+    console,
+    emit_json,
+    how_packed,
+    print_estimate,
+    progress_bar,
+    table,
+    use_agg,
+    warn,
+)
+
+
+@app.command("run")
+def run_cmd(
+    config: Annotated[Path, typer.Argument(help="Run TOML file ([pack], a mix, [spacing]).")],
+    out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/run"),
+    seed: SeedOpt = None,
+    k: Annotated[
+        int | None, typer.Option(min=1, help="PC neighbours (overrides the file's).")
+    ] = None,
+    vtu: Annotated[bool, typer.Option("--vtu", help="Also write particles.vtu.")] = False,
+    threads: ThreadsOpt = None,
+    max_memory: MemoryOpt = None,
+    json_: JsonOpt = False,
+) -> None:
+    """Population, packing, labels, PC spacing, summary and figures in one go."""
+    from ...io import load_run_config
+    from ...simulation.pack_label_measure import PackOptions
+    from ...workflows.pipeline import run
+
+    check_output_dir(out)
+    if not json_:
+        spec, mix, _ = load_run_config(config)
+        print_estimate(mix, PackOptions.from_spec(spec.pack).with_seed(seed), max_memory)
+    use_agg()
+    with progress_bar("placing", not json_) as cb:
+        res = run(
+            config,
+            out,
+            seed=seed,
+            k=k,
+            progress=cb,
+            vtu=vtu,
+            threads=threads,
+            max_memory_gb=max_memory,
+        )
+    if json_:
+        emit_json({**res.summary, "files": {n: str(p) for n, p in res.files.items()}})
+        return
+    sp = res.spacing
+    console.print(
+        f"{res.summary['n_placed']:,} particles, solid fraction "
+        f"{res.summary['realised_solid_fraction']:.4f}; {sp.n:,} PC particles"
+    )
+    console.print(
+        f"{sp.k}-NN PC distance: mean {sp.mean:.3f} \u00b5m, std {sp.std:.3f} \u00b5m "
+        f"(spread of per-particle means {sp.spread:.3f}); Poisson baseline "
+        f"{sp.baseline:.3f} \u00b5m (ratio {sp.ratio_to_baseline:.3f})"
+    )
+    if sp.guarded is not None:
+        console.print(
+            f"guard zone: {sp.n_guarded:,} particles kept, mean "
+            f"{sp.guarded['mean_um']:.3f} \u00b5m, std {sp.guarded['std_um']:.3f} \u00b5m"
+        )
+    warn(res.summary)
+    console.print(f"wrote {out}")
+
+
+@app.command("spacing")
+def spacing_cmd(
+    folder: Annotated[Path, typer.Argument(help="Folder written by cempack pack.")],
+    k: Annotated[int, typer.Option(min=1, help="PC neighbours per PC particle.")] = K_NEIGHBOURS,
+    surface: Annotated[bool, typer.Option("--surface", help="Surface gaps d - r_i - r_j.")] = False,
+    allow_jammed: Annotated[
+        bool,
+        typer.Option(
+            "--allow-jammed", help="Measure a jammed (incomplete) packing too, flagged as such."
+        ),
+    ] = False,
+    csv_: CsvOpt = None,
+    json_: JsonOpt = False,
+) -> None:
+    """k-NN PC spacing of an existing packing; adds a spacing section to its summary.json."""
+    from ...simulation.folder import spacing_of_files
+
+    sp = spacing_of_files(folder, k, surface, allow_jammed=allow_jammed)
+    rows = [
+        ["mean (all distances pooled) [\u00b5m]", sp["mean_um"]],
+        ["std [\u00b5m]", sp["std_um"]],
+        ["spread of per-particle means [\u00b5m]", sp["spread_um"]],
+        ["Poisson baseline [\u00b5m]", sp["poisson_baseline_um"]],
+        ["ratio to baseline", sp["ratio_to_baseline"]],
+        ["PC particles", sp["n_particles"]],
+    ]
+    if sp["guarded"] is not None:
+        rows += [
+            ["guarded mean [\u00b5m]", sp["guarded"]["mean_um"]],
+            ["guarded particles", sp["n_guarded"]],
+        ]
+    title = f"{sp['k']}-NN PC spacing ({sp['kind']}, {sp['boundary']})"
+    table(title, ["quantity", "value"], rows, csv=csv_, show=not json_)
+    if json_:
+        emit_json(sp)
+
+
+@app.command("sweep")
+def sweep_cmd(
+    sweep_file: Annotated[Path, typer.Argument(help="Sweep TOML file.")],
+    out: Annotated[Path, typer.Option(help="Output folder (re-running resumes).")] = Path(
+        "out/sweep"
+    ),
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            help="tcp://HOST:PORT of a Dask scheduler, or 'serial' (default: LocalCluster; "
+            "also DASK_SCHEDULER_ADDRESS)."
+        ),
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option(min=1, help="LocalCluster worker processes (default: all cores).")
+    ] = None,
+    csv_: Annotated[
+        Path | None,
+        typer.Option("--csv", help="Also copy the results table (results.csv) to this file."),
+    ] = None,
+    json_: JsonOpt = False,
+) -> None:
+    """Many packings on a Dask cluster: one task per packing, results.parquet and
+    results.csv, resumable."""
+    from ...workflows.sweep import load_sweep, run_sweep
+
+    spec, base = load_sweep(sweep_file)
+    check_output_dir(out)
+
+    def stop(signum, frame):  # a terminated sweep saves what it has, like Ctrl-C
+        raise KeyboardInterrupt
+
+    old_term = signal.signal(signal.SIGTERM, stop)
+    try:
+        with progress_bar("tasks", not json_) as cb:
+            res = run_sweep(spec, base, out, scheduler=scheduler, n_workers=workers, progress=cb)
+    finally:
+        signal.signal(signal.SIGTERM, old_term)
+    if csv_ is not None:
+        from ...io import write_text
+
+        check_output_dir(csv_.parent)
+        write_text(csv_, (Path(res.results).parent / "results.csv").read_text(encoding="utf-8"))
+    if json_:
+        emit_json(res.to_dict())
+    else:
+        console.print(
+            f"{res.n_tasks} tasks: {res.n_skipped} already done, "
+            f"{res.n_run} run, {res.n_ok} ok, {res.n_failed} failed; "
+            f"results: {res.results}"
+        )
+        if res.missing:
+            console.print(
+                f"[yellow]missing:[/yellow] {len(res.missing)} tasks "
+                f"({', '.join(res.missing[:5])}...); run again to resume"
+            )
+    if res.interrupted:
+        sys.exit(130)
+
+
+@app.command("pack")
+def pack_cmd(
+    config: Annotated[Path, typer.Argument(help="Packing TOML file ([pack] and a mix).")],
+    out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/pack"),
+    seed: SeedOpt = None,
+    vtu: Annotated[bool, typer.Option("--vtu", help="Also write particles.vtu.")] = False,
+    csv: Annotated[bool, typer.Option("--csv", help="Also write particles.csv.")] = False,
+    threads: ThreadsOpt = None,
+    max_memory: MemoryOpt = None,
+    json_: JsonOpt = False,
+) -> None:
+    """Pack a mix: population, largest-first placement, PC labels; writes particles + summary."""
+    from ...io import load_pack_config
+    from ...simulation import PackOptions, simulate, write_packing_folder
+    from ...workflows.pipeline import resolved_pack
+
+    spec, mix, raw = load_pack_config(config)
+    check_output_dir(out)
+    opts = PackOptions.from_spec(spec).with_seed(seed)
+    if not json_:
+        print_estimate(mix, opts, max_memory)
+    with progress_bar("placing", not json_) as cb:
+        run = simulate(mix, opts, progress=cb, threads=threads, max_memory_gb=max_memory)
+    resolved = dict(raw, pack=resolved_pack(spec, run))
+    summary = run.summary(resolved)
+    paths = write_packing_folder(run, out, vtu=vtu, csv=csv, config=resolved, summary=summary)
+    if json_:
+        emit_json({**summary, "files": {k: str(v) for k, v in paths.items()}})
+        return
+    rows = [
+        [
+            m["material"],
+            m["n_requested"],
+            m["n_placed"],
+            m["requested_volume_fraction"],
+            m["realised_placed_fraction"],
+            100 * m["psd_share_removed_below_d_min"],
+        ]
+        for m in summary["materials"]
+    ]
+    table(
+        f"{mix.name}: {summary['n_placed']:,} particles in a {summary['box_edge_um']:g} \u00b5m "
+        f"box ({summary['boundary']})",
+        [
+            "material",
+            "N requested",
+            "N placed",
+            "fraction requested",
+            "fraction placed",
+            f"cut below {summary['d_min_um']:g} \u00b5m [%]",
+        ],
+        rows,
+    )
+    console.print(
+        f"solid fraction {summary['realised_solid_fraction']:.4f} of "
+        f"{summary['requested_solid_fraction']:.4f} requested; {how_packed(summary['attempts'])}; "
+        f"{summary['timings_s']['total']:.1f} s"
+    )
+    if summary["jammed"]:
+        console.print(f"[yellow]jammed:[/yellow] {escape(summary['jam']['message'])}")
+    warn(summary)
+    console.print(f"wrote {', '.join(str(p) for p in paths.values())}")

@@ -1,0 +1,217 @@
+"""Studies and the app: ``paper``, ``optimize-pc``, ``serve``."""
+
+from __future__ import annotations
+
+from contextlib import nullcontext
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.markup import escape
+
+from ..._defaults import K_NEIGHBOURS
+from ...errors import CempackError
+from ...limits import check_output_dir
+from .common import (
+    JsonOpt,
+    app,
+    console,
+    emit_json,
+    err_console,
+    table,
+    use_agg,
+)
+
+
+@app.command("paper")
+def paper_cmd(
+    out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/paper"),
+    materials: Annotated[Path | None, typer.Option(help="Folder of material TOML files.")] = None,
+    seeds: Annotated[int, typer.Option(help="Seeds per paste (seed-to-seed spread).")] = 1,
+    box: Annotated[
+        float | None,
+        typer.Option(help="Container edge in um (default: the paper's 2 x d_max = 1000)."),
+    ] = None,
+    no_simulation: Annotated[
+        bool, typer.Option("--no-simulation", help="Only the analytic part.")
+    ] = False,
+    k: Annotated[int, typer.Option(min=1, help="PC neighbours per PC particle.")] = K_NEIGHBOURS,
+    json_: JsonOpt = False,
+) -> None:
+    """Reproduce the paper's study: mix design, CPM, packings, PC spacing, regressions."""
+    from ...workflows.paper import run_study
+
+    if seeds < 1:
+        raise CempackError(f"--seeds must be >= 1, got {seeds}")
+    if box is not None and not box > 0:
+        raise CempackError(f"--box must be a positive container edge in um, got {box:g}")
+    check_output_dir(out)
+    use_agg()
+    status = console.status("the paper's study", spinner="dots") if not json_ else nullcontext()
+    with status as st:
+
+        def note(text: str) -> None:
+            if st is not None:
+                st.update(f"packing {text}")
+
+        r = run_study(
+            out,
+            materials,
+            box_edge=box,
+            seeds=seeds,
+            k=k,
+            simulate=not no_simulation,
+            progress=note,
+        )
+    if json_:
+        emit_json(r)
+        return
+    rows = []
+    for p in r["pastes"]:
+        sim = p.get("simulation", {})
+        rows.append(
+            [
+                p["mix"],
+                p["pc_fraction"],
+                p["paper"]["pd_exp"],
+                p["design"]["wc"],
+                p["cpm"]["phi"],
+                sim["runs"][0]["n_placed"] if sim else "-",
+                sim.get("mean_um", "-") if sim else "-",
+                sim.get("std_um", "-") if sim else "-",
+                sim.get("poisson_baseline_um", "-") if sim else "-",
+                p["paper"]["nn100_um"],
+                p["paper"]["cs_mpa"],
+            ]
+        )
+    table(
+        "The paper's seven pastes",
+        [
+            "mix",
+            "PC",
+            "PD",
+            "w/c",
+            "CPM Phi",
+            "N placed",
+            "100NN mean",
+            "std",
+            "baseline",
+            "paper",
+            "CS MPa",
+        ],
+        rows,
+    )
+    for _key, f in r["regressions"].items():
+        console.print(
+            f"strength vs {escape(f['x_name'])}: R2 = {f['r2']:.3f} (paper {f['paper_r2']})"
+        )
+    console.print(f"report: {out / 'report.md'}")
+
+
+@app.command("optimize-pc")
+def optimize_pc_cmd(
+    config: Annotated[Path, typer.Argument(help="TOML file with an [optimize_pc] table.")],
+    out: Annotated[Path, typer.Option(help="Folder for the verification runs.")] = Path(
+        "out/optimize_pc"
+    ),
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            help="Verification engine: 'serial' (default), tcp://HOST:PORT, or 'local' for a "
+            "LocalCluster."
+        ),
+    ] = "serial",
+    no_verify: Annotated[
+        bool, typer.Option("--no-verify", help="Only the analytic screen.")
+    ] = False,
+    json_: JsonOpt = False,
+) -> None:
+    """The blend with the least PC that meets a strength or spacing target, verified by
+    simulation."""
+    from ...strength.efficiency import load_optimize_pc, optimize_pc, optimize_pc_verified
+
+    spec, mats, files = load_optimize_pc(config)
+    history: list[dict] = []
+    if no_verify or spec.verify == 0:
+        opt = optimize_pc(spec, mats)
+    else:
+        engine = None if scheduler == "local" else scheduler
+        check_output_dir(out)
+        with console.status("verifying by simulation") if not json_ else nullcontext():
+            opt, history = optimize_pc_verified(spec, mats, files, out, engine)
+    verification = opt.verification
+    res = {**opt.to_dict(), "rounds": history}
+    if json_:
+        emit_json(res)
+        return
+    blend_txt = ", ".join(f"{k} {v:.2f}" for k, v in res["blend"].items() if v > 0)
+    console.print(f"least PC: [bold]{opt.pc_fraction:.2f}[/bold] ({blend_txt})")
+    console.print(
+        f"packing density {opt.packing_density:.4f}; predicted {spec.k}-NN PC "
+        f"spacing {opt.predicted_spacing_um:.2f} \u00b5m"
+        + (
+            f"; predicted strength {opt.predicted_strength_mpa:.1f} MPa"
+            if opt.predicted_strength_mpa is not None
+            else ""
+        )
+    )
+    rel = res.get("strength_relation")
+    if rel is not None:
+        cal = rel["calibration"]
+        where = (
+            f"cement {cal['cement']}, PC fraction {cal['pc_fraction'][0]:.2f}-"
+            f"{cal['pc_fraction'][1]:.2f}, spacing {cal['spacing_um'][0]:.1f}-"
+            f"{cal['spacing_um'][1]:.1f} \u00b5m, strength {cal['strength_mpa'][0]:.1f}-"
+            f"{cal['strength_mpa'][1]:.1f} MPa"
+            if "cement" in cal
+            else "range not known"
+        )
+        console.print(f"strength relation calibrated on {escape(cal['data'])}: {escape(where)}")
+        for reason in opt.candidates[0].get("extrapolation", []):
+            err_console.print(
+                f"[yellow]extrapolation:[/yellow] {escape(reason)}; the predicted strength "
+                "is outside what the relation was fitted to",
+                soft_wrap=True,
+            )
+    for v in verification:
+        c = opt.candidates[v["candidate"]]
+        if "simulated_spacing_um" not in v:
+            console.print(f"candidate {v['candidate']}: simulation failed")
+            continue
+        txt = (
+            f"candidate {v['candidate']} (PC {c['pc_fraction']:.2f}): simulated spacing "
+            f"{v['simulated_spacing_um']:.2f} \u00b5m over {v['seeds_ok']} seeds (predicted "
+            f"{c['predicted_spacing_um']:.2f})"
+        )
+        if "strength_from_simulated_spacing_mpa" in v:
+            txt += f", strength {v['strength_from_simulated_spacing_mpa']:.1f} MPa"
+        console.print(txt + (" - meets the target" if v["meets_target"] else " - misses it"))
+    if len(history) > 1:
+        console.print(
+            "recalibrated the spacing prediction from the simulations: "
+            + "; ".join(
+                f"round {h['round']}: ratio {h['ratio_to_baseline']:.4f}, PC {h['pc_fraction']:.2f}"
+                for h in history
+            )
+        )
+
+
+@app.command("serve")
+def serve_cmd(
+    host: Annotated[
+        str, typer.Option(help="Address to listen on (not loopback: a token is needed).")
+    ] = "127.0.0.1",
+    port: Annotated[int, typer.Option(help="TCP port.")] = 8000,
+    project: Annotated[
+        Path, typer.Option(help="Project folder: materials, mixes, batch sheets, runs.")
+    ] = Path("cempack-project"),
+    token: Annotated[
+        str | None,
+        typer.Option(help="Access token (default: random when not on loopback)."),
+    ] = None,
+) -> None:
+    """The workflow in a browser: import exports, materials, blends, batch sheets,
+    packings and the paper's study (needs the 'app' extra; docs/app.md)."""
+    from ..app import serve
+
+    serve(host=host, port=port, project=project, token=token)
