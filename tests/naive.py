@@ -456,8 +456,7 @@ def naive_mc_moves(positions, radii, box_edge, periodic, steps, n_trials, state)
 
 def naive_groups(rad, ratio, chunk):
     """Literal twin of ``cempack.simulation.packing.rsa._groups``: walk the descending radii one by
-    one,
-    a run ending at the first radius below its first one / ratio or at ``chunk`` spheres."""
+    one, a run ending at the first radius below its first one / ratio or at ``chunk`` spheres."""
     out = []
     i, n = 0, len(rad)
     while i < n:

@@ -1,6 +1,5 @@
 """The web app's state on disk (cempack.interfaces.app.project, cempack.interfaces.app.jobs) and
-its request guard,
-without a browser (tests/test_app_browser.py drives the pages)."""
+its request guard, without a browser (tests/test_app_browser.py drives the pages)."""
 
 from __future__ import annotations
 

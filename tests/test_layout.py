@@ -381,3 +381,25 @@ def test_every_bracketed_word_of_a_help_text_is_shown():
             assert w in shown, f"cempack {' '.join(path)} --help drops {w}"
             checked += 1
     assert checked >= 5
+
+
+def test_the_interfaces_keep_no_module_level_state():
+    """No ``global`` rebinding in the interfaces: the app's project lives on the server's
+    app state (pages.mount), not in a module variable."""
+    offenders = [
+        str(p.relative_to(ROOT))
+        for p in (SRC / "interfaces").rglob("*.py")
+        if any(isinstance(n, ast.Global) for n in ast.walk(ast.parse(p.read_text())))
+    ]
+    assert offenders == []
+
+
+def test_the_web_app_is_one_module_per_page():
+    pytest.importorskip("nicegui")
+    from cempack.interfaces.app.pages import PAGES
+
+    folder = SRC / "interfaces" / "app" / "pages"
+    texts = {p.stem: p.read_text() for p in folder.glob("*.py")}
+    for path, _title, _what in PAGES:
+        owners = [m for m, t in texts.items() if f'@ui.page("{path}")' in t]
+        assert len(owners) == 1, (path, owners)

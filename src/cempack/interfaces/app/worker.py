@@ -1,8 +1,7 @@
 """The process that runs one job of the web app (:mod:`cempack.interfaces.app.jobs`).
 
 ``python -m cempack.interfaces.app.worker RUN_FOLDER`` reads ``job.json``, calls the library (the
-same
-functions as ``cempack pack`` + ``cempack spacing``, ``cempack paper`` and ``cempack sweep``),
+same functions as ``cempack pack`` + ``cempack spacing``, ``cempack paper`` and ``cempack sweep``),
 writes ``progress.json`` as it goes and ``state.json`` at the end. SIGTERM (cancel) stops it
 at the next progress call and records ``cancelled``.
 """

@@ -13,8 +13,7 @@ placement,
   the algorithms.
 
 Layout: :mod:`~cempack.simulation.packing.core` (the :class:`Packing` result, input checks, size
-bands,
-threads), one module per algorithm, their numba kernels in ``_rsa_kernels`` and
+bands, threads), one module per algorithm, their numba kernels in ``_rsa_kernels`` and
 ``_fire_kernels`` on the shared primitives of ``_primitives``.
 """
 

@@ -15,8 +15,7 @@ are hard constraints (a centre stays at least r_i from each face).
 Neighbours come from a Verlet list (pairs closer than r_i + r_j + skin) built on size-banded
 cell grids (radii within a factor 2 per band): the pairs of two bands are searched from the
 side that costs less (:func:`cempack.simulation.packing.dense._scan_plan`), and those within a band
-from
-each sphere to the later ones. The list is stored both ways (CSR), so forces are gathered
+from each sphere to the later ones. The list is stored both ways (CSR), so forces are gathered
 per sphere in a fixed order: the result does not depend on the number of threads. The
 spheres themselves are kept in Morton order (:func:`morton_order`), the cell grids reach
 them through an index (:func:`cell_sort`).
@@ -59,8 +58,7 @@ def best_of_candidates(key, rad, rest, q0, q1, n_cand, L, periodic):
 @nb.njit(cache=True, parallel=True)
 def _clearances(cand, q0, rest, pos, rad, L, periodic, grid, out):
     """Clearance (:func:`cempack.simulation.packing._primitives.clearance`, reach r_i) of the
-    candidates
-    ``cand`` of spheres q0, q0 + 1, ... of ``rest`` from the spheres in the
+    candidates ``cand`` of spheres q0, q0 + 1, ... of ``rest`` from the spheres in the
     :class:`~cempack.simulation.packing._primitives.LinkedGrid` ``grid``, in parallel."""
     n_cand = cand.shape[1]
     for t in nb.prange(cand.shape[0] * n_cand):

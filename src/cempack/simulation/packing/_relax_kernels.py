@@ -2,8 +2,7 @@
 
 No materials, no files: spheres, a box and the size-band grid of the spheres
 (:class:`cempack.simulation.packing._primitives.LinkedGrid`), from which a sphere is taken out
-while its
-move is tested and put back where it ends up. The specification is in
+while its move is tested and put back where it ends up. The specification is in
 :mod:`cempack.simulation.packing.relax` and docs/dense.md ("Relaxation").
 """
 

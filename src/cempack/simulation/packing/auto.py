@@ -1,8 +1,7 @@
 """``auto``: the paper's placement while it can proceed, the dense algorithm for the rest.
 
 Random placement (:mod:`cempack.simulation.packing.rsa`) places every sphere it can, size group by
-size
-group, largest first; a group whose spheres use up :data:`AUTO_MAX_ATTEMPTS` blind draws is
+size group, largest first; a group whose spheres use up :data:`AUTO_MAX_ATTEMPTS` blind draws is
 left out (``on_jam="defer"``) and the smaller spheres go on. If anything was left out, the
 dense algorithm (:mod:`cempack.simulation.packing.dense`) starts from that placement, puts each
 left-out

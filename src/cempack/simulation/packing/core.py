@@ -4,8 +4,7 @@ the size bands of the neighbour grids, seeds and the numba thread count.
 An algorithm (:mod:`cempack.simulation.packing.rsa`, :mod:`cempack.simulation.packing.dense`, or
 one registered
 from outside, :func:`cempack.simulation.packing.register_algorithm`) takes radii and a box, checks
-them
-with :func:`check_spheres`, and returns a :class:`Packing`.
+them with :func:`check_spheres`, and returns a :class:`Packing`.
 """
 
 from __future__ import annotations
@@ -210,8 +209,7 @@ def band_table(r_max: float, r_min: float, L: float) -> tuple[NDArray, NDArray, 
 
 def linked_grid(r_max: float, r_min: float, L: float, n: int) -> LinkedGrid:
     """An empty :class:`~cempack.simulation.packing._primitives.LinkedGrid` for ``n`` spheres with
-    radii
-    in ``[r_min, r_max]`` (um) in a box of edge ``L`` (um), bands as :func:`band_table`.
+    radii in ``[r_min, r_max]`` (um) in a box of edge ``L`` (um), bands as :func:`band_table`.
 
     Parameters
     ----------

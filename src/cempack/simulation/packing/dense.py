@@ -17,8 +17,7 @@ cannot reach:
    with FIRE (Bitzek et al., Phys. Rev. Lett. 97, 170201, 2006; the 2.0 variant of
    Guénolé et al., Comput. Mater. Sci. 175, 109584, 2020), masses :math:`r_i^2`
    (:mod:`cempack.simulation.packing._fire_kernels`), until every overlap is below
-   :math:`\\epsilon/2` of
-   its contact distance. That leaves the exact radii strictly apart
+   :math:`\\epsilon/2` of its contact distance. That leaves the exact radii strictly apart
    (:math:`d > (r_i + r_j)(1 + \\epsilon)(1 - \\epsilon/2) > r_i + r_j`); an independent check
    (:func:`cempack.simulation.packing.verify_packing`) confirms it at the end.
 
@@ -146,8 +145,7 @@ SAVE_EVERY = 10
 
 def _band_counts(rad: NDArray, band_R: NDArray) -> NDArray:
     """Spheres per size band (as :func:`cempack.simulation.packing._primitives.band_of` assigns
-    them, up to
-    rounding at the band edges, which only affects the work estimates)."""
+    them, up to rounding at the band edges, which only affects the work estimates)."""
     b = np.floor(np.log2(band_R[0] / rad)).astype(np.int64).clip(0, band_R.size - 1)
     return np.bincount(b, minlength=band_R.size)
 
@@ -571,8 +569,7 @@ def _exact_check(
     With ``near``, also the share of spheres within a relative gap ``near`` of another
     (d < (r_i + r_j)(1 + near)) or of a wall (centre closer than r_i (1 + 2 near)), as
     :func:`cempack.simulation.packing.verify.contact_network` counts them: the list is then built
-    for
-    the radii x (1 + near), so that it holds the pairs of both questions. Returns (spheres
+    for the radii x (1 + near), so that it holds the pairs of both questions. Returns (spheres
     that fail, the near share or None)."""
     if r.size == 0:
         return 0, None if near is None else 0.0

@@ -358,8 +358,7 @@ def _cell_stats(
     workers: int | None,
 ) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray, NDArray]:
     """:func:`cempack.simulation.spacing._knn_kernels.knn_stats` on a cell grid of about one point
-    per
-    cell over the box (or the points' bounding cube), on ``workers`` threads (default: the
+    per cell over the box (or the points' bounding cube), on ``workers`` threads (default: the
     CPUs this process may run on), results in the points' order."""
     from concurrent.futures import ThreadPoolExecutor
 

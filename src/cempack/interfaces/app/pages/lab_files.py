@@ -1,0 +1,234 @@
+"""The Import page: laser-diffraction exports in, a preview of the curve, materials out."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from nicegui import ui
+
+from ....errors import CempackError
+from ..project import MAX_UPLOAD_BYTES
+from .widgets import (
+    DENSITY_BY_ROLE,
+    UM,
+    curve_figure,
+    error,
+    frame,
+    project,
+    table,
+    tid,
+)
+
+
+# ---------------------------------------------------------------------- import
+def _preview_rows(psd: Any) -> list[list[Any]]:
+    m = psd.meta
+    rows = [
+        [
+            "layout detected",
+            f"{m.get('format', 'table')} ({', '.join(map(str, m.get('clues', [])))})",
+        ],
+        ["encoding", m.get("encoding")],
+        ["sizes from column", m.get("size_column")],
+        [f"{m.get('value_kind')} from column", m.get("value_column")],
+    ]
+    rows += [[str(k), str(v)] for k, v in m.get("header", {}).items()]
+    rows += [["note", m[k]] for k in ("below_lower_limit", "trimmed") if k in m]
+    if m.get("replicates_averaged"):
+        rows.append(["note", f"{m['replicates']} replicates averaged"])
+    return rows
+
+
+def _psd_figures(psd: Any) -> tuple[dict, dict, Any]:
+    """Cumulative curve with its RRSB fit, and q3 per decade."""
+    from ....psd import fit_rrsb
+
+    fit = fit_rrsb(psd)
+    model = fit.psd(float(psd.sizes[0]), float(psd.sizes[-1]), 80)
+    cum = curve_figure(
+        [
+            {
+                "x": psd.sizes.tolist(),
+                "y": (100 * psd.passing).tolist(),
+                "name": "measured",
+                "mode": "lines+markers",
+                "marker": {"size": 4},
+            },
+            {
+                "x": model.sizes.tolist(),
+                "y": (100 * model.passing).tolist(),
+                "name": f"RRSB x' {fit.params['x_prime']:.3g} {UM}, n {fit.params['n']:.3g} "
+                f"(R2 {fit.r2:.4f})",
+                "mode": "lines",
+                "line": {"dash": "dash"},
+            },
+        ],
+        "cumulative passing Q3",
+        "passing [%]",
+    )
+    c, q = psd.density_log()
+    cm, qm = model.density_log()
+    dens = curve_figure(
+        [
+            {
+                "x": c.tolist(),
+                "y": q.tolist(),
+                "name": "measured",
+                "mode": "lines",
+                "line": {"shape": "hvh"},
+            },
+            {
+                "x": cm.tolist(),
+                "y": qm.tolist(),
+                "name": "RRSB",
+                "mode": "lines",
+                "line": {"dash": "dash"},
+            },
+        ],
+        "density q3 per decade",
+        "q3lg [1/decade]",
+    )
+    return cum, dens, fit
+
+
+def _material_form(psd: Any, source: str, where: Any) -> None:
+    """Name, role, density and beta (or a measured packing density and its K); save."""
+    from ....io import material_document
+    from ....mix.cpm import COMPACTION_INDEX
+    from ....mix.materials import ROLES
+
+    head = psd.meta.get("header", {})
+    guess = next((str(v) for k, v in head.items() if "name" in str(k).lower()), "")
+    with ui.row().classes("items-end"):
+        name = tid(ui.input("material name", value=guess or Path(source).stem), "mat-name")
+        role = tid(ui.select(list(ROLES), value="inert", label="role"), "mat-role")
+        density = tid(ui.number("density [g/cm3]", value=DENSITY_BY_ROLE["inert"]), "mat-density")
+        role.on_value_change(lambda e: density.set_value(DENSITY_BY_ROLE.get(e.value, 2.65)))
+    with ui.row().classes("items-end"):
+        how = tid(
+            ui.toggle({"beta": "beta given", "measured": "measured packing density"}, value="beta"),
+            "mat-beta-how",
+        )
+        beta = tid(ui.number("beta (CPM)", value=0.6), "mat-beta")
+        measured = tid(ui.number("packing density measured", value=None), "mat-measured")
+        K = tid(ui.select(list(COMPACTION_INDEX), value="wet packing", label="test (K)"), "mat-K")
+        kval = tid(ui.number("k-value (empty: by role)", value=None), "mat-kvalue")
+        measured.bind_visibility_from(how, "value", value="measured")
+        K.bind_visibility_from(how, "value", value="measured")
+        beta.bind_visibility_from(how, "value", value="beta")
+    msg = ui.column()
+
+    def save() -> None:
+        msg.clear()
+        try:
+            given = how.value == "beta"
+            doc = material_document(
+                psd,
+                name=(name.value or "").strip(),
+                role=role.value,
+                density=density.value,
+                beta=beta.value if given else None,
+                packing_density=None if given else measured.value,
+                K=None if given else K.value,
+                k_value=kval.value,
+                note=f"PSD from {Path(source).name} ({psd.meta.get('format', 'table')}), "
+                "imported in cempack serve",
+            )
+            path = project().save_material(doc)
+        except CempackError as exc:
+            error(str(exc), msg)
+            return
+        with msg:
+            tid(ui.label(f"saved as materials/{path.name}").classes("text-positive"), "saved")
+        ui.notify(f"saved {doc['material']['name']}", type="positive")
+
+    tid(ui.button("Save as material", on_click=save), "mat-save")
+
+
+def _upload_card(path: Path, where: Any) -> None:
+    """What was read from one export: layout, columns, curves, and the material form."""
+    from ....psd.formats import FORMATS
+
+    with where, tid(ui.card().classes("w-full"), f"upload-{path.name}"):
+        ui.label(path.name).classes("text-subtitle1 text-bold")
+        opts = {"auto": "detect the layout", **{k: f"{k}: {v}" for k, v in FORMATS.items()}}
+        tid(
+            ui.select(
+                opts,
+                value="auto",
+                label="layout (fix the detection if needed)",
+                on_change=lambda e: show(e.value),
+            ).classes("w-96"),
+            "format",
+        )
+        body = ui.column().classes("w-full")
+
+        def show(fmt: str) -> None:
+            body.clear()
+            with body:
+                try:
+                    psd = project().read_upload(path, fmt)
+                except CempackError as exc:
+                    error(f"{path.name}: {exc}", body)
+                    return
+                with ui.row().classes("w-full no-wrap"):
+                    with ui.column():
+                        table(["", ""], _preview_rows(psd), "preview")
+                        table(
+                            ["d10", "d50", "d90", "d_max"],
+                            [[psd.d10, psd.d50, psd.d90, psd.d_max]],
+                            "d50",
+                        )
+                    cum, dens, _ = _psd_figures(psd)
+                    ui.plotly(cum).classes("w-96")
+                    ui.plotly(dens).classes("w-96")
+                _material_form(psd, path.name, body)
+
+        show("auto")
+
+
+@ui.page("/import")
+def import_page() -> None:
+    """Drop exports; each is parsed and shown, then saved as a material."""
+    frame("Import")
+    ui.markdown(
+        "Drop laser-diffraction exports (Malvern Mastersizer, Horiba, Sympatec, Microtrac, "
+        "Beckman Coulter) or a spreadsheet table of size and passing. Each is read as "
+        "`cempack psd` reads it; check the layout and curve, then save it as a material. "
+        f"Files larger than {MAX_UPLOAD_BYTES // 2**20} MiB are refused."
+    )
+
+    async def on_upload(e: Any) -> None:
+        data = await e.file.read()
+        path = None
+        try:
+            path = project().save_upload(e.file.name, data)
+            project().read_upload(path)
+        except CempackError as exc:
+            if path is not None:  # kept only once it reads
+                path.unlink(missing_ok=True)
+            error(f"{e.file.name}: {exc}", messages)
+            return
+        _upload_card(path, cards)
+
+    def rejected() -> None:
+        error(
+            f"a file was refused: larger than {MAX_UPLOAD_BYTES // 2**20} MiB (instrument "
+            "exports are kilobytes)",
+            messages,
+        )
+
+    tid(
+        ui.upload(
+            label="instrument exports",
+            multiple=True,
+            auto_upload=True,
+            max_file_size=MAX_UPLOAD_BYTES,
+            on_upload=on_upload,
+            on_rejected=rejected,
+        ).classes("w-96"),
+        "upload",
+    )
+    messages = ui.column()
+    cards = ui.column().classes("w-full")

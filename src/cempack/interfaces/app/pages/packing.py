@@ -1,0 +1,241 @@
+"""The Packing page: a packing job, its estimate beforehand, its PC spacing after."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from nicegui import ui
+
+from ....errors import CempackError
+from .. import jobs
+from .widgets import (
+    UM,
+    error,
+    frame,
+    job_panel,
+    mix_select,
+    project,
+    table,
+    tid,
+)
+
+
+def _pack_result(s: dict[str, Any], folder: Path) -> None:
+    import json
+
+    r = s["result"]
+    sp = r["spacing"]
+    ui.label(
+        f"{r['mix']}: {r['n_placed']:,} particles placed of {r['n_requested']:,}, solid fraction "
+        f"{r['realised_solid_fraction']:.4f} of {r['requested_solid_fraction']:.4f}"
+        + (" (jammed: not every particle fitted)" if r["jammed"] else "")
+    )
+    for w in r.get("warnings", []):
+        ui.label(f"warning: {w}").classes("text-orange-9")
+    rows = [
+        [f"mean of the {sp['k']} nearest PC distances [{UM}]", sp["mean_um"]],
+        [f"std [{UM}]", sp["std_um"]],
+        [f"spread of per-particle means [{UM}]", sp["spread_um"]],
+        [f"Poisson baseline (same number density) [{UM}]", sp["poisson_baseline_um"]],
+        ["ratio to the baseline", sp["ratio_to_baseline"]],
+        ["PC particles", sp["n_particles"]],
+    ]
+    if sp.get("guarded"):
+        rows.append([f"guard-zone mean [{UM}]", sp["guarded"]["mean_um"]])
+    table(["PC spacing", "value"], rows, "spacing-table", digits=5)
+    tid(ui.label(f"{sp['mean_um']:.6g}"), "spacing-mean").classes("hidden")
+    with ui.row().classes("w-full no-wrap"):
+        h = sp["histogram"]
+        e = h["bin_edges_um"]
+        centres = [(a + b) / 2 for a, b in zip(e[:-1], e[1:], strict=True)]
+        ui.plotly(
+            {
+                "data": [
+                    {
+                        "type": "bar",
+                        "x": centres,
+                        "y": h["counts"],
+                        "name": "simulated",
+                        "marker": {"color": "#37474f"},
+                    }
+                ],
+                "layout": {
+                    "title": {"text": f"{sp['k']}-NN PC distances", "font": {"size": 13}},
+                    "xaxis": {"title": f"distance [{UM}]"},
+                    "yaxis": {"title": "count"},
+                    "shapes": [
+                        {
+                            "type": "line",
+                            "x0": sp["poisson_baseline_um"],
+                            "x1": sp["poisson_baseline_um"],
+                            "y0": 0,
+                            "y1": 1,
+                            "yref": "paper",
+                            "line": {"color": "red", "dash": "dash"},
+                        }
+                    ],
+                    "annotations": [
+                        {
+                            "x": sp["poisson_baseline_um"],
+                            "y": 1,
+                            "yref": "paper",
+                            "text": "Poisson mean",
+                            "showarrow": False,
+                            "font": {"color": "red"},
+                        }
+                    ],
+                    "height": 380,
+                    "margin": {"l": 55, "r": 10, "t": 35, "b": 45},
+                    "bargap": 0,
+                },
+            }
+        ).classes("w-1/2")
+        slab = json.loads((folder / "slab.json").read_text(encoding="utf-8"))
+        L = slab["box_edge_um"]
+        scale = 420.0 / L  # marker diameter in pixels for a plot about 420 px wide
+
+        def trace(pc: bool) -> dict:
+            idx = [i for i, v in enumerate(slab["is_pc"]) if v == pc]
+            return {
+                "type": "scatter3d",
+                "mode": "markers",
+                "name": "PC" if pc else "filler",
+                "x": [slab["x"][i] for i in idx],
+                "y": [slab["y"][i] for i in idx],
+                "z": [slab["z"][i] for i in idx],
+                "marker": {
+                    "size": [max(2 * slab["r"][i] * scale, 1.5) for i in idx],
+                    "color": "#c62828" if pc else "#90a4ae",
+                    "opacity": 0.9,
+                    "line": {"width": 0},
+                },
+            }
+
+        z0, z1 = slab["z_range_um"]
+        ui.plotly(
+            {
+                "data": [trace(False), trace(True)],
+                "layout": {
+                    "title": {
+                        "text": f"slab z {z0:.0f}-{z1:.0f} {UM} ({len(slab['r']):,} of "
+                        f"{slab['n_in_slab']:,} particles, the largest)",
+                        "font": {"size": 13},
+                    },
+                    "scene": {
+                        "aspectmode": "manual",
+                        "aspectratio": {"x": 1, "y": 1, "z": 0.25},
+                        "xaxis": {"range": [0, L]},
+                        "yaxis": {"range": [0, L]},
+                        "zaxis": {"range": [z0, z1]},
+                    },
+                    "height": 420,
+                    "margin": {"l": 0, "r": 0, "t": 35, "b": 0},
+                },
+            }
+        ).classes("w-1/2")
+    where = ui.label(f"files: runs/{folder.name}/packing in the project folder")
+    where.classes("text-caption text-grey-8").tooltip(str(folder / "packing"))
+
+
+@ui.page("/packing")
+def packing_page(job: str | None = None) -> None:
+    """Estimate, run in the background (cancel, re-attach), then the spacing and a 3-D view."""
+    frame("Packing")
+    p = project()
+    mixes = [r for r in p.mixes() if "error" not in r]
+    panel = ui.column().classes("w-full")
+    if job:
+        job_panel(job, panel, _pack_result)
+    if not mixes:
+        ui.label("No mixes yet: make one on the Blend page.")
+        return
+    with ui.row().classes("items-end"):
+        mix = mix_select(mixes, "pack-mix")
+        pd = tid(ui.number("solid fraction of the paste", value=0.60), "pack-pd")
+        box = tid(ui.number(f"box edge [{UM}]", value=200.0), "pack-box")
+        dmin = tid(ui.number(f"d_min [{UM}]", value=6.0), "pack-dmin")
+        alg = tid(ui.select(_algorithm_names(), value="auto", label="placement"), "pack-alg")
+        seed = tid(ui.number("seed", value=0, format="%d"), "pack-seed")
+        k = tid(ui.number("PC neighbours k", value=100, format="%d"), "pack-k")
+    est = tid(ui.label(""), "pack-estimate")
+    msg = ui.column()
+
+    def params() -> dict[str, Any]:
+        if None in (pd.value, box.value, dmin.value, seed.value, k.value):
+            raise CempackError("fill in every field")
+        for name, v in (("seed", seed.value), ("k", k.value)):
+            if float(v) != int(v):
+                raise CempackError(f"{name} must be a whole number, got {v:g}")
+        return {
+            "mix": str(p.mix_path(mix.value).relative_to(p.root)),
+            "packing_density": float(pd.value),
+            "box_edge": float(box.value),
+            "d_min": float(dmin.value),
+            "algorithm": alg.value,
+            "seed": int(seed.value),
+            "k": int(k.value),
+            "boundary": "walls",
+        }
+
+    def estimate() -> dict[str, Any] | None:
+        from ....io import load_mix
+        from ....simulation import estimate as estimate_packing
+        from ..jobs import pack_options
+
+        msg.clear()
+        try:
+            prm = params()
+            m, _ = load_mix(p.root / prm["mix"])
+            e = estimate_packing(m, pack_options(prm))
+        except CempackError as exc:
+            est.set_text("")
+            error(str(exc), msg)
+            return None
+        per = ", ".join(f"{n} {c:,.0f}" for n, c in e["per_material"].items())
+        est.set_text(
+            f"about {e['n_particles']:,.0f} particles ({per}), "
+            f"{e['bytes'] / 1e9:.2g} GB of memory, roughly {e['seconds']:.0f} s"
+        )
+        return prm
+
+    for el in (mix, pd, box, dmin, alg):
+        el.on_value_change(lambda _: estimate())
+    estimate()
+
+    def start() -> None:
+        prm = estimate()
+        if prm is None:
+            return
+        try:
+            jid = jobs.start(p, "pack", prm)
+        except CempackError as exc:
+            error(str(exc), msg)
+            return
+        ui.navigate.to(f"/packing?job={jid}")
+
+    tid(ui.button("Run packing", on_click=start), "pack-run")
+
+    ui.label("Runs").classes("text-h6 q-mt-md")
+
+    @ui.refreshable
+    def runs() -> None:
+        for s in jobs.list_jobs(p, "pack")[:20]:
+            prm = s.get("params", {})
+            with ui.row().classes("items-center"):
+                ui.link(s["id"], f"/packing?job={s['id']}")
+                ui.label(
+                    f"{Path(prm.get('mix', '?')).stem}, box {prm.get('box_edge', 0):g} "
+                    f"{UM}, seed {prm.get('seed')}: {s['status']}"
+                )
+
+    runs()
+    ui.timer(2.0, runs.refresh)
+
+
+def _algorithm_names() -> list[str]:
+    """The registered packing algorithms (imported when the Packing page is drawn: the
+    registry loads the compiled kernels)."""
+    from ....simulation.packing import algorithms
+
+    return list(algorithms())

@@ -1,0 +1,149 @@
+"""What every page shares: the page table, the frame with its navigation, tables, figures,
+error messages, the mix selector and the panel that follows a job."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from nicegui import app, ui
+
+from ....errors import CempackError
+from .. import jobs
+from ..project import Project
+
+#: Pages in the order of the workflow: (path, title, one line of what it is for).
+PAGES = [
+    ("/import", "Import", "laser-diffraction exports in, materials out"),
+    ("/materials", "Materials", "your library: density, role, beta, k-value"),
+    ("/blend", "Blend", "CPM-densest and target-curve blends, saved as mixes"),
+    ("/batch", "Batch sheet", "kg per m3, w/c and w/b, xlsx and csv"),
+    ("/packing", "Packing", "simulate a packing, see the PC spacing"),
+    ("/study", "Study", "the paper's reproduction and sweeps"),
+]
+
+
+#: Default particle densities (g/cm3) offered per role (a starting value, always editable).
+DENSITY_BY_ROLE = {
+    "cement": 3.15,
+    "inert": 2.65,
+    "slag": 2.90,
+    "fly_ash": 2.30,
+    "silica_fume": 2.20,
+    "limestone": 2.71,
+}
+
+
+UM = "\u00b5m"
+
+
+def project() -> Project:
+    """The project the server was started on (:func:`cempack.interfaces.app.pages.mount`
+    keeps it on the NiceGUI app's state)."""
+    proj = getattr(app.state, "cempack_project", None)
+    if proj is None:  # pragma: no cover - serve() mounts it
+        raise RuntimeError("no project is mounted; start the app with cempack serve")
+    return proj
+
+
+def tid(element: Any, name: str) -> Any:
+    """Give an element a ``data-testid``."""
+    return element.props(f"data-testid={name}")
+
+
+def frame(title: str) -> None:
+    """Header with the workflow's pages, and the page title."""
+    ui.page_title(f"cempack - {title}")
+    with ui.header().classes("items-center bg-blue-grey-9 q-py-xs"):
+        ui.link("cempack", "/").classes("text-white text-h6 no-underline q-mr-lg")
+        for path, name, _ in PAGES:
+            cls = "text-white no-underline q-mx-sm" + (" text-bold" if name == title else "")
+            ui.link(name, path).classes(cls)
+    ui.label(title).classes("text-h5 q-mt-sm")
+
+
+def error(message: str, where: Any = None) -> None:
+    """A message on the page (red) and a notification."""
+    ui.notify(message, type="negative", multi_line=True, timeout=8000)
+    if where is not None:
+        with where:
+            tid(ui.label(message).classes("text-negative"), "error")
+
+
+def num(value: Any, digits: int = 4) -> str:
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            return str(value)
+        return f"{value:.{digits}g}"
+    return str(value)
+
+
+def table(columns: list[str], rows: list[list[Any]], testid: str, digits: int = 4) -> Any:
+    cols = [
+        {"name": f"c{i}", "label": c, "field": f"c{i}", "align": "left"}
+        for i, c in enumerate(columns)
+    ]
+    data = [{f"c{i}": num(v, digits) for i, v in enumerate(r)} for r in rows]
+    t = ui.table(columns=cols, rows=data).props("dense flat bordered hide-pagination")
+    t.props(f':pagination="{{rowsPerPage: {max(len(rows), 1)}}}"')
+    return tid(t, testid)
+
+
+def curve_figure(traces: list[dict], title: str, ytitle: str, log_y: bool = False) -> dict:
+    return {
+        "data": traces,
+        "layout": {
+            "title": {"text": title, "font": {"size": 13}},
+            "xaxis": {"type": "log", "title": f"size [{UM}]"},
+            "yaxis": {"title": ytitle, **({"type": "log"} if log_y else {})},
+            "margin": {"l": 55, "r": 10, "t": 35, "b": 45},
+            "legend": {"orientation": "h", "y": -0.3},
+            "height": 330,
+        },
+    }
+
+
+def mix_select(mixes: list[dict], testid: str) -> Any:
+    """A choice of the project's mixes, the newest file name last and chosen."""
+    sel = ui.select({r["stem"]: r["name"] for r in mixes}, value=mixes[-1]["stem"], label="mix")
+    return tid(sel.classes("w-72"), testid)
+
+
+# ---------------------------------------------------------------------- packing
+def job_panel(jid: str, where: Any, render_result: Any) -> None:
+    """Progress of a job, polled from its files; cancel; its result once done."""
+    folder = project().folder("runs") / jid
+    with where:
+        head = tid(ui.label(""), "job-status")
+        bar = tid(ui.linear_progress(value=0, show_value=False).classes("w-96"), "job-bar")
+        cancel_btn = tid(
+            ui.button("Cancel", on_click=lambda: jobs.cancel(folder)).props("color=negative flat"),
+            "job-cancel",
+        )
+        body = ui.column().classes("w-full")
+    shown = {"done": False}
+
+    def poll() -> None:
+        try:
+            s = jobs.status(folder)
+        except CempackError as exc:
+            head.set_text(str(exc))
+            timer.deactivate()
+            return
+        prog = s.get("progress", {})
+        total = prog.get("total") or 0
+        frac = (prog.get("done", 0) / total) if total else 0.0
+        note = prog.get("text", "") if s["status"] == "running" else s.get("message", "")
+        head.set_text(f"{jid}: {s['status']}" + (f" - {note}" if note != s["status"] else ""))
+        bar.set_value(frac if s["status"] == "running" else 1.0)
+        cancel_btn.set_visibility(s["status"] == "running")
+        if s["status"] != "running":
+            timer.deactivate()
+            bar.set_visibility(False)
+            if s["status"] == "done" and not shown["done"]:
+                shown["done"] = True
+                with body:
+                    render_result(s, folder)
+
+    timer = ui.timer(0.5, poll)
+    poll()
