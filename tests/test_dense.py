@@ -9,11 +9,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import cempack.simulation.packing.dense as D
+import cempack.simulation.packing.fire as D
 from cempack.errors import JammingError
 from cempack.simulation.packing import _fire_kernels as FK
 from cempack.simulation.packing import contact_network, pack_spheres, verify_packing
-from cempack.simulation.packing.dense import _search_grid
+from cempack.simulation.packing.fire import _search_grid
 from cempack.simulation.packing.relax import NEAR_CONTACT_GAP
 
 from .naive import (

@@ -304,6 +304,15 @@ def test_no_interface_module_composes_the_stages():
     assert offenders == []
 
 
+def test_no_module_is_longer_than_700_lines():
+    long = {
+        str(p.relative_to(ROOT)): n
+        for p in SRC.rglob("*.py")
+        if (n := len(p.read_text().splitlines())) > 700
+    }
+    assert long == {}
+
+
 @pytest.mark.parametrize(
     ("old", "new"),
     [

@@ -8,7 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cempack.errors import CempackError, JammingError
-from cempack.simulation.packing import _rsa_kernels as K
+from cempack.simulation.packing import _free_region_kernels as FR
+from cempack.simulation.packing import _voxel_kernels as VK
 from cempack.simulation.packing import pack_spheres, verify_packing
 from cempack.simulation.packing.verify import free_voronoi_vertices
 
@@ -161,8 +162,8 @@ def _listed_free_points(pos, rad, r_lo, L, h, periodic):
     vox = Voxels(np.full(nv**3, np.inf, dtype=np.float32), nv, vs, vs - h)
     for j in range(n):
         insert(j, pos, rad, grid)
-        K.update_voxels(*pos[j], rad[j], r_lo, vox, L, periodic)
-    codes, n_blocks = K.list_free_points(
+        VK.update_voxels(*pos[j], rad[j], r_lo, vox, L, periodic)
+    codes, n_blocks = FR.list_free_points(
         vox.t, nv, depth, vs - h, r_lo, pos, rad, grid, L, periodic, vs / 2**depth
     )
     m = (1 << 21) - 1
@@ -242,7 +243,7 @@ def test_exact_cell_test_matches_the_enumeration_twin_and_dense_sampling(seed):
     verdicts = []
     for _ in range(60):
         lo, hi, c, R = _random_cell_case(rng)
-        room = bool(K.cell_has_room(lo, hi, c.reshape(-1, 3), R))
+        room = bool(FR.cell_has_room(lo, hi, c.reshape(-1, 3), R))
         assert room == naive_cell_has_room(lo, hi, c, R)
         pts = rng.uniform(lo, hi, (4000, 3))
         free = np.ones(len(pts), bool)
@@ -260,9 +261,9 @@ def test_exact_cell_test_proves_a_cover_no_single_ball_gives():
     # neither does alone; with radius 0.8 they leave 0.374 < x < 0.626 free at the corners
     lo, hi = np.zeros(3), np.ones(3)
     c = np.array([[0.0, 0.5, 0.5], [1.0, 0.5, 0.5]])
-    assert K.cell_has_room(lo, hi, c, np.array([1.0, 1.0])) == 0
-    assert K.cell_has_room(lo, hi, c[:1], np.array([1.0])) == 1
-    assert K.cell_has_room(lo, hi, c, np.array([0.8, 0.8])) == 1
+    assert FR.cell_has_room(lo, hi, c, np.array([1.0, 1.0])) == 0
+    assert FR.cell_has_room(lo, hi, c[:1], np.array([1.0])) == 1
+    assert FR.cell_has_room(lo, hi, c, np.array([0.8, 0.8])) == 1
 
 
 def test_jam_raises_with_a_clear_message_or_stops():
@@ -358,9 +359,9 @@ def test_no_voxel_grid_falls_back_to_plain_redraws():
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_voxel_exclusion_bounds_match_the_literal_twin(periodic, seed):
     # update_voxels against naive_voxel_bounds on random spheres, a few so large that their
-    # voxel slabs are processed in parallel (K.PARALLEL_SLABS), and the bound it keeps is
+    # voxel slabs are processed in parallel (VK.PARALLEL_SLABS), and the bound it keeps is
     # safe: a sphere of radius r > t anywhere in such a voxel overlaps a sphere
-    from cempack.simulation.packing import _rsa_kernels as K
+    from cempack.simulation.packing import _voxel_kernels as VK
     from cempack.simulation.packing._primitives import Voxels
 
     rng = np.random.default_rng(seed)
@@ -374,8 +375,8 @@ def test_voxel_exclusion_bounds_match_the_literal_twin(periodic, seed):
     t = np.full(nv**3, np.inf, dtype=np.float32)
     vox = Voxels(t, nv, vs, ext)
     for j in range(n):
-        K.update_voxels(*pos[j], rad[j], r_now, vox, L, periodic)
-    assert 2 * (rad[0] + r_now) / vs + 1 >= K.PARALLEL_SLABS
+        VK.update_voxels(*pos[j], rad[j], r_now, vox, L, periodic)
+    assert 2 * (rad[0] + r_now) / vs + 1 >= VK.PARALLEL_SLABS
     want = np.array(naive_voxel_bounds(pos.tolist(), rad.tolist(), r_now, nv, vs, ext, L, periodic))
     np.testing.assert_allclose(t, want.astype(np.float32), rtol=1e-6, atol=1e-5)
     assert np.isfinite(t).sum() > nv**3 // 10
@@ -392,19 +393,19 @@ def test_voxel_exclusion_bounds_match_the_literal_twin(periodic, seed):
     # to come is r_cap
     capped = Voxels(np.full(nv**3, np.inf, dtype=np.float32), nv, vs, ext, 0.3)
     for j in range(n):
-        K.update_voxels(*pos[j], rad[j], r_now, capped, L, periodic)
+        VK.update_voxels(*pos[j], rad[j], r_now, capped, L, periodic)
     want = naive_voxel_bounds(pos.tolist(), rad.tolist(), 0.3, nv, vs, ext, L, periodic)
     np.testing.assert_allclose(capped.t, np.array(want).astype(np.float32), rtol=1e-6, atol=1e-5)
     assert np.isfinite(capped.t).sum() < np.isfinite(t).sum()
-    # the batch update shared among tasks by slabs (K._batch_voxels, K._voxel_updates) gives
+    # the batch update shared among tasks by slabs (VK._batch_voxels, VK._voxel_updates) gives
     # the bounds of the one-by-one updates bit for bit, for any number of tasks
     xyzr = np.column_stack([pos, rad])
     for tasks in (1, 2, 3, 7):
         shared = Voxels(np.full(nv**3, np.inf, dtype=np.float32), nv, vs, ext, np.inf, tasks)
-        K._voxel_updates(xyzr, n, r_now, shared, L, periodic)
+        VK._voxel_updates(xyzr, n, r_now, shared, L, periodic)
         np.testing.assert_array_equal(shared.t, t)
         batch = Voxels(np.full(nv**3, np.inf, dtype=np.float32), nv, vs, ext, np.inf, tasks)
-        K._batch_voxels(xyzr, n, r_now, batch, L, periodic)
+        VK._batch_voxels(xyzr, n, r_now, batch, L, periodic)
         np.testing.assert_array_equal(batch.t, t)
 
 

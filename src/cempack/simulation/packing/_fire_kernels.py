@@ -14,7 +14,7 @@ are hard constraints (a centre stays at least r_i from each face).
 
 Neighbours come from a Verlet list (pairs closer than r_i + r_j + skin) built on size-banded
 cell grids (radii within a factor 2 per band): the pairs of two bands are searched from the
-side that costs less (:func:`cempack.simulation.packing.dense._scan_plan`), and those within a band
+side that costs less (:func:`cempack.simulation.packing.fire._scan_plan`), and those within a band
 from each sphere to the later ones. The list is stored both ways (CSR), so forces are gathered
 per sphere in a fixed order: the result does not depend on the number of threads. The
 spheres themselves are kept in Morton order (:func:`morton_order`), the cell grids reach
@@ -241,13 +241,13 @@ def verlet_pairs(pos, rad, bnd, grid, scans, L, periodic, skin, guess, chunks):
     """Verlet list in CSR form, both directions: neighbours of i are nbr[off[i]:off[i+1]].
 
     ``grid``: the size bands' cell grids, a :class:`CellGrid`
-    (:func:`cempack.simulation.packing.dense._search_grid`, :func:`cell_sort`); ``bnd``: the
+    (:func:`cempack.simulation.packing.fire._search_grid`, :func:`cell_sort`); ``bnd``: the
     band of each sphere.
 
     ``scans[a, b]``: spheres of band a search band b for partners; for a != b exactly one of
     ``scans[a, b]`` and ``scans[b, a]`` must be set, and every ``scans[a, a]`` (each pair is
     found once, from the side that is cheaper to search from:
-    :func:`cempack.simulation.packing.dense._scan_plan`).
+    :func:`cempack.simulation.packing.fire._scan_plan`).
 
     ``guess[i]``: expected number of half-list partners of i (e.g. from the previous list);
     one search fills slots of that size plus a margin, and only the spheres that overflow

@@ -23,6 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ...errors import CempackError, JammingError
 from . import _rsa_kernels as K
+from . import _voxel_kernels as VK
 from ._primitives import Voxels
 from .core import (
     MAX_GRID_AXIS,
@@ -212,7 +213,7 @@ def _place_blind(pos, rad, start, stop, r_lo, box, grid, vox, key, counter, caps
         if status not in (K.SWITCH, K.PROBE) or not weigh:
             return placed, status, i
         left = (stop - i) / max(float(stats[K.ST_RATE]), 1e-12)
-        n_open = K.count_open(vox.t, vox.nv, vox.ext, r_lo, L, periodic, vox.vs, stride)
+        n_open = VK.count_open(vox.t, vox.nv, vox.ext, r_lo, L, periodic, vox.vs, stride)
         if left > LIST_COST_DRAWS * n_open:
             return placed, K.SWITCH, i
         probe = NEVER  # weighed again at the next failing streak
