@@ -32,6 +32,8 @@ __all__ = [
     "maximize_packing",
     "blend_for_target",
     "BlendResult",
+    "BlendSearch",
+    "blend_search",
     "MAX_GRID_ROWS",
 ]
 
@@ -463,3 +465,121 @@ def blend_for_target(
     return BlendResult(
         [m.name for m in materials], f, float(phi[0]), float(gamma[0]), ok, str(res.message)
     )
+
+
+@dataclass(frozen=True, eq=False)
+class BlendSearch:
+    """What :func:`blend_search` found: the grid, densest first, and optionally the refined
+    optimum and the blend closest to a target grading.
+
+    Attributes
+    ----------
+    grid : GridResult
+        Every blend of the grid by CPM packing density, densest first.
+    refined : BlendResult or None
+        The SLSQP optimum from the best grid point, when asked for.
+    fit : TargetFit or None
+        The grid blend closest to the target grading, when one was given.
+    fit_phi : float or None
+        The CPM packing density of that blend.
+    densest_deviation : float or None
+        RMS deviation of the CPM-densest blend from the target (fraction).
+    """
+
+    grid: GridResult
+    refined: BlendResult | None = None
+    fit: Any = None
+    fit_phi: float | None = None
+    densest_deviation: float | None = None
+
+    @property
+    def chosen(self) -> NDArray[np.float64]:
+        """The blend to use: the target-closest when a target was given, else the densest."""
+        return self.fit.fractions if self.fit is not None else self.grid.fractions[0]
+
+
+def blend_search(
+    materials: Sequence[Material],
+    step: float = 0.02,
+    K: float = DEFAULT_K,
+    *,
+    lower: ArrayLike | None = None,
+    upper: ArrayLike | None = None,
+    fixed: dict[int, float] | None = None,
+    classes_per_decade: int = CLASSES_PER_DECADE,
+    refine: bool = False,
+    target: str | None = None,
+    q: float | None = None,
+    target_d_min: float | None = None,
+    target_d_max: float | None = None,
+) -> BlendSearch:
+    """The blend search of ``cempack optimize`` and the app's Blend page: the CPM grid
+    (:func:`combination_grid`), optionally refined (:func:`maximize_packing`), and optionally
+    the grid blend closest to a target grading (:func:`cempack.mix.grading.closest_blend`)
+    with its packing density, beside the densest blend's deviation from the same target.
+
+    Parameters
+    ----------
+    materials : sequence of Material
+        The materials.
+    step : float
+        Grid step of the volume fractions.
+    K : float
+        Compaction index of the CPM.
+    lower, upper : array_like, optional
+        Bounds of each fraction.
+    fixed : dict, optional
+        Fractions held fixed (material index -> fraction).
+    classes_per_decade : int
+        Size classes per decade of the CPM, for the grid and the target blend alike.
+    refine : bool
+        Also the SLSQP optimum.
+    target : str, optional
+        ``fuller``, ``aa`` or ``modified-aa``.
+    q : float, optional
+        Distribution modulus of ``aa`` and ``modified-aa``.
+    target_d_min, target_d_max : float, optional
+        The target's size range (um; default: the materials').
+
+    Returns
+    -------
+    BlendSearch
+
+    Examples
+    --------
+    >>> from cempack.workflows.paper import load_paper_materials
+    >>> mats = load_paper_materials()[:3]
+    >>> s = blend_search(mats, 0.1, fixed={0: 0.3}, target="fuller")
+    >>> s.grid.phi[0] >= s.fit_phi, s.fit.fractions[0]
+    (True, 0.3)
+    """
+    from .grading import closest_blend
+
+    grid = combination_grid(
+        materials,
+        step,
+        K,
+        lower=lower,
+        upper=upper,
+        fixed=fixed,
+        classes_per_decade=classes_per_decade,
+    )
+    if grid.phi.size == 0:
+        raise CempackError("no blend on the grid meets the bounds")
+    refined = None
+    if refine:
+        refined = maximize_packing(
+            materials,
+            K,
+            lower=lower,
+            upper=upper,
+            fixed=fixed,
+            classes_per_decade=classes_per_decade,
+        )
+    if target is None:
+        return BlendSearch(grid, refined)
+    rng = {"q": q, "d_min": target_d_min, "d_max": target_d_max}
+    fit = closest_blend(materials, grid.fractions, target, **rng)
+    densest = closest_blend(materials, grid.fractions[:1], target, **rng)
+    mix = Mix(materials, list(fit.fractions), classes_per_decade=classes_per_decade)
+    return BlendSearch(grid, refined, fit, mix.packing_density(K), densest.deviation)

@@ -216,8 +216,6 @@ def run_study(
 
     from .._version import __version__
     from ..io import write_json, write_text
-    from ..mix.optimize import maximize_packing
-    from ..mix.paste import cement_spacing_factor_paper
     from ..simulation.pack_label_measure import versions
 
     t_start = time.perf_counter()
@@ -231,34 +229,8 @@ def run_study(
     hist = {}
     for p in pastes:
         t0 = time.perf_counter()
-        design = reproduce_paste(p)
-        best = maximize_packing(mats, K, fixed={0: p.pc_fraction})
+        row = _design_row(p, mats, K)
         stages["design_and_cpm"] += time.perf_counter() - t0
-        row = {
-            "mix": p.mix,
-            "series": p.series,
-            "pc_fraction": p.pc_fraction,
-            "paper": {
-                "volume_pc_dm3": p.volume_pc_dm3,
-                "mass_pc_kg": p.mass_pc_kg,
-                "mass_water_kg": p.mass_water_kg,
-                "wc": p.wc,
-                "pd_exp": p.pd_exp,
-                "cs_mpa": p.cs_mpa,
-                "nn100_um": p.nn100_um,
-                "air_percent": p.air_percent,
-            },
-            "design": design.to_dict(),
-            "cpm": {
-                "K": K,
-                "densest_filler_blend": best.to_dict()["fractions"],
-                "phi": best.phi,
-                "gamma": best.gamma,
-                "csf_paper_definition": cement_spacing_factor_paper(
-                    design.volume_pc_dm3 / 1000.0, best.phi
-                ),
-            },
-        }
         if simulate:
             mix = paper_mix(p, mats, K)
             runs, first = _simulate_paste(p, mix, seeds, box_edge, d_min, k, stages, progress)
@@ -267,24 +239,7 @@ def run_study(
             row["simulation"] = {"mix": mix.to_dict(), "runs": runs, **_seed_summary(runs)}
         rows.append(row)
     fits = strength_regressions(pastes)
-    materials = []
-    edges = _edges(mats)
-    for m in mats:
-        materials.append(
-            {
-                "name": m.name,
-                "role": m.role,
-                "density": m.density,
-                "d10_um": m.psd.d10,
-                "d50_um": m.psd.d50,
-                "d90_um": m.psd.d90,
-                "d_max_um": m.psd.d_max,
-                "specific_surface_cm2_g": m.psd.specific_surface(m.density),
-                "volume_share_above_d_min": 1.0 - float(m.psd.passing_at(d_min)),
-                "beta": m.beta_for(edges),
-                "note": m.note,
-            }
-        )
+    materials = _material_rows(mats, d_min)
     result = {
         "cempack_version": __version__,
         "versions": versions(),
@@ -321,6 +276,63 @@ def run_study(
     write_text(out / "report.md", write_paper_report(result, figs))
     write_json(out / "paper.json", result)
     return result
+
+
+def _design_row(p, mats, K):
+    """One paste's row of paper.json without the simulation: the mix design recomputed
+    (Tables 2-3) beside the printed one, and the CPM-densest filler blend at its PC fraction
+    (section 3) with the paper-defined cement spacing factor."""
+    from ..mix.optimize import maximize_packing
+    from ..mix.paste import cement_spacing_factor_paper
+
+    design = reproduce_paste(p)
+    best = maximize_packing(mats, K, fixed={0: p.pc_fraction})
+    return {
+        "mix": p.mix,
+        "series": p.series,
+        "pc_fraction": p.pc_fraction,
+        "paper": {
+            "volume_pc_dm3": p.volume_pc_dm3,
+            "mass_pc_kg": p.mass_pc_kg,
+            "mass_water_kg": p.mass_water_kg,
+            "wc": p.wc,
+            "pd_exp": p.pd_exp,
+            "cs_mpa": p.cs_mpa,
+            "nn100_um": p.nn100_um,
+            "air_percent": p.air_percent,
+        },
+        "design": design.to_dict(),
+        "cpm": {
+            "K": K,
+            "densest_filler_blend": best.to_dict()["fractions"],
+            "phi": best.phi,
+            "gamma": best.gamma,
+            "csf_paper_definition": cement_spacing_factor_paper(
+                design.volume_pc_dm3 / 1000.0, best.phi
+            ),
+        },
+    }
+
+
+def _material_rows(mats, d_min):
+    """The materials of paper.json: their PSD statistics, the share above d_min and beta."""
+    edges = _edges(mats)
+    return [
+        {
+            "name": m.name,
+            "role": m.role,
+            "density": m.density,
+            "d10_um": m.psd.d10,
+            "d50_um": m.psd.d50,
+            "d90_um": m.psd.d90,
+            "d_max_um": m.psd.d_max,
+            "specific_surface_cm2_g": m.psd.specific_surface(m.density),
+            "volume_share_above_d_min": 1.0 - float(m.psd.passing_at(d_min)),
+            "beta": m.beta_for(edges),
+            "note": m.note,
+        }
+        for m in mats
+    ]
 
 
 def _simulate_paste(p, mix, seeds, box_edge, d_min, k, stages, progress):

@@ -83,6 +83,68 @@ def _f(v: Any, fmt: str) -> str:
     return "-" if v is None else format(v, fmt)
 
 
+def _simulation_section(r: dict) -> list[str]:
+    """The report's section on the packing simulation and the k-NN PC spacing (paper,
+    section 7): one table row per paste, and a note where the container holds few coarse
+    particles."""
+    lines = [
+        f"## Packing simulation (paper section 7) and {r['k']}-NN PC spacing",
+        "",
+        f"Each paste at its measured PD (Table 4), PSDs cut at d_min = {r['d_min_um']:g} um, "
+        f"a {r['box_edge_um']:g} um cube with walls, centres on a 1 um lattice, largest "
+        f"first, PC labels drawn per size class; {r['seeds']} seed(s). Distances are "
+        "centre to centre; *mean* and *std* pool all N x k distances (the paper's "
+        "figures); *guarded* keeps only PC particles farther from every wall than their "
+        "k-th neighbour; *baseline* is the Poisson mean at the same PC number density.",
+        "",
+        "| mix | N placed / requested | solid fraction | PC particles | mean +- std um "
+        "| seed-to-seed std | guarded mean | baseline | ratio | paper um | CS MPa |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for row in r["pastes"]:
+        sim = row["simulation"]
+        run0 = sim["runs"][0]
+        if not sim["complete"]:
+            lines.append(
+                f"| {row['mix']} | {run0['n_placed']:,} / {run0['n_requested']:,} | "
+                f"{run0['realised_solid_fraction']:.4f} of "
+                f"{run0['requested_solid_fraction']:.4f} | - | jammed: "
+                f"{(run0['jam'] or {}).get('message', 'incomplete')} | | | | | "
+                f"{row['paper']['nn100_um']:.2f} | {row['paper']['cs_mpa']:.2f} |"
+            )
+            continue
+        lines.append(
+            f"| {row['mix']} | {run0['n_placed']:,} / {run0['n_requested']:,} "
+            f"| {run0['realised_solid_fraction']:.4f} | {run0['n_pc']:,} "
+            f"| {sim['mean_um']:.2f} +- {sim['std_um']:.2f} "
+            f"| {_f(sim['seed_to_seed_std_um'], '.3f')} | {sim['guarded_mean_um']:.2f} "
+            f"| {sim['poisson_baseline_um']:.2f} | {sim['ratio_to_baseline']:.3f} "
+            f"| {row['paper']['nn100_um']:.2f} | {row['paper']['cs_mpa']:.2f} |"
+        )
+    lines.append("")
+    sparse = [
+        (row["mix"], row["simulation"]["runs"][0].get("finite_size"))
+        for row in r["pastes"]
+        if row["simulation"]["runs"][0].get("finite_size")
+    ]
+    if sparse:
+        lines += [
+            "**Finite size.** In this container the coarsest size classes hold few "
+            "particles (fewer than 20 per class): "
+            + "; ".join(
+                f"{mix}: {w['n_particles']} particles of {w['d_from_um']:.0f}-"
+                f"{w['d_to_um']:.0f} um carry {100 * w['share_of_solids']:.1f} % of the solids"
+                for mix, w in sparse
+            )
+            + ". Their share is only as good as the rounding to whole particles, and so few "
+            "coarse spheres do not pack like a large sample. The paper's box of 2 x d_max "
+            "is in this regime whatever its size (`--box` keeps the ratio); a config with "
+            "`box_edge` several times `d_max` samples them better.",
+            "",
+        ]
+    return lines
+
+
 def write_paper_report(r: dict, figs: dict) -> str:
     """The Markdown report of the study."""
     lines = [
@@ -139,61 +201,7 @@ def write_paper_report(r: dict, figs: dict) -> str:
         "",
     ]
     if r["seeds"]:
-        lines += [
-            f"## Packing simulation (paper section 7) and {r['k']}-NN PC spacing",
-            "",
-            f"Each paste at its measured PD (Table 4), PSDs cut at d_min = {r['d_min_um']:g} um, "
-            f"a {r['box_edge_um']:g} um cube with walls, centres on a 1 um lattice, largest "
-            f"first, PC labels drawn per size class; {r['seeds']} seed(s). Distances are "
-            "centre to centre; *mean* and *std* pool all N x k distances (the paper's "
-            "figures); *guarded* keeps only PC particles farther from every wall than their "
-            "k-th neighbour; *baseline* is the Poisson mean at the same PC number density.",
-            "",
-            "| mix | N placed / requested | solid fraction | PC particles | mean +- std um "
-            "| seed-to-seed std | guarded mean | baseline | ratio | paper um | CS MPa |",
-            "|---|---|---|---|---|---|---|---|---|---|---|",
-        ]
-        for row in r["pastes"]:
-            sim = row["simulation"]
-            run0 = sim["runs"][0]
-            if not sim["complete"]:
-                lines.append(
-                    f"| {row['mix']} | {run0['n_placed']:,} / {run0['n_requested']:,} | "
-                    f"{run0['realised_solid_fraction']:.4f} of "
-                    f"{run0['requested_solid_fraction']:.4f} | - | jammed: "
-                    f"{(run0['jam'] or {}).get('message', 'incomplete')} | | | | | "
-                    f"{row['paper']['nn100_um']:.2f} | {row['paper']['cs_mpa']:.2f} |"
-                )
-                continue
-            lines.append(
-                f"| {row['mix']} | {run0['n_placed']:,} / {run0['n_requested']:,} "
-                f"| {run0['realised_solid_fraction']:.4f} | {run0['n_pc']:,} "
-                f"| {sim['mean_um']:.2f} +- {sim['std_um']:.2f} "
-                f"| {_f(sim['seed_to_seed_std_um'], '.3f')} | {sim['guarded_mean_um']:.2f} "
-                f"| {sim['poisson_baseline_um']:.2f} | {sim['ratio_to_baseline']:.3f} "
-                f"| {row['paper']['nn100_um']:.2f} | {row['paper']['cs_mpa']:.2f} |"
-            )
-        lines.append("")
-        sparse = [
-            (row["mix"], row["simulation"]["runs"][0].get("finite_size"))
-            for row in r["pastes"]
-            if row["simulation"]["runs"][0].get("finite_size")
-        ]
-        if sparse:
-            lines += [
-                "**Finite size.** In this container the coarsest size classes hold few "
-                "particles (fewer than 20 per class): "
-                + "; ".join(
-                    f"{mix}: {w['n_particles']} particles of {w['d_from_um']:.0f}-"
-                    f"{w['d_to_um']:.0f} um carry {100 * w['share_of_solids']:.1f} % of the solids"
-                    for mix, w in sparse
-                )
-                + ". Their share is only as good as the rounding to whole particles, and so few "
-                "coarse spheres do not pack like a large sample. The paper's box of 2 x d_max "
-                "is in this regime whatever its size (`--box` keeps the ratio); a config with "
-                "`box_edge` several times `d_max` samples them better.",
-                "",
-            ]
+        lines += _simulation_section(r)
     if "timings_s" in r:
         t = r["timings_s"]
         lines += [

@@ -194,66 +194,48 @@ def optimize_cmd(
     import time
 
     from ...io import load_optimize
-    from ...mix.optimize import combination_grid, maximize_packing
+    from ...mix.optimize import blend_search
 
     spec, mats = load_optimize(config)
-    lower = [m.min for m in spec.materials]
-    upper = [m.max for m in spec.materials]
-    fixed = {i: m.fixed for i, m in enumerate(spec.materials) if m.fixed is not None}
     t0 = time.perf_counter()
-    grid = combination_grid(
+    found = blend_search(
         mats,
         spec.step,
         spec.K,
-        lower=lower,
-        upper=upper,
-        fixed=fixed,
+        lower=[m.min for m in spec.materials],
+        upper=[m.max for m in spec.materials],
+        fixed={i: m.fixed for i, m in enumerate(spec.materials) if m.fixed is not None},
         classes_per_decade=spec.classes_per_decade,
+        refine=spec.refine,
+        target=target,
+        q=q,
+        target_d_min=target_d_min,
+        target_d_max=target_d_max,
     )
     seconds = time.perf_counter() - t0
-    n_top = top or spec.top
+    grid, fit = found.grid, found.fit
     res: dict[str, Any] = {
         "K": spec.K,
         "step": spec.step,
         "n_blends": int(grid.phi.size),
         "seconds": seconds,
-        "top": grid.table(n_top),
+        "top": grid.table(top or spec.top),
     }
-    if spec.refine:
-        res["refined"] = maximize_packing(
-            mats,
-            spec.K,
-            lower=lower,
-            upper=upper,
-            fixed=fixed,
-            classes_per_decade=spec.classes_per_decade,
-        ).to_dict()
-    fit = None
-    if target is not None:
-        from ...mix.grading import closest_blend
-        from ...mix.materials import Mix
-
-        fit = closest_blend(
-            mats, grid.fractions, target, q=q, d_min=target_d_min, d_max=target_d_max
-        )
-        densest = closest_blend(
-            mats, grid.fractions[:1], target, q=q, d_min=target_d_min, d_max=target_d_max
-        )
-        phi_fit = Mix(mats, list(fit.fractions), classes_per_decade=spec.classes_per_decade)
+    if found.refined is not None:
+        res["refined"] = found.refined.to_dict()
+    if fit is not None:
         res["target"] = {
             **fit.to_dict(),
-            "phi": phi_fit.packing_density(spec.K),
-            "densest_deviation_rms_percent_points": 100.0 * densest.deviation,
+            "phi": found.fit_phi,
+            "densest_deviation_rms_percent_points": 100.0 * found.densest_deviation,
         }
     if plot is not None:
         use_agg()
         ax = fit.plot() if fit is not None else grid.plot()
         res["plot"] = str(save_plot(ax, plot))
     if save_mix is not None:
-        chosen = fit.fractions if fit is not None else grid.fractions[0]
-        res["mix_file"] = str(
-            _write_mix(save_mix, config, spec, chosen, "target" if fit else "densest")
-        )
+        which = "target" if fit is not None else "densest"
+        res["mix_file"] = str(_write_mix(save_mix, config, spec, found.chosen, which))
     names = grid.names
     table(
         f"{grid.phi.size:,} blends in {seconds:.2f} s (K = {spec.K:g}), densest first",

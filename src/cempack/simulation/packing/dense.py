@@ -132,6 +132,147 @@ def _exact_check(
     return int(np.count_nonzero(bad)), share
 
 
+def _start_positions(rad, order, L, boundary, seed, threads, n_threads, start):
+    """Where the FIRE minimisation starts, for ``rad`` sorted largest first: a random
+    placement of the spheres shrunk to a solid fraction it reaches easily, or (``auto``) the
+    spheres of ``start`` where it put them and the others at the best of
+    :data:`N_CANDIDATES` uniform candidates. Returns (positions, shrink factor of the
+    random start, spheres placed by ``start``)."""
+    n = rad.size
+    periodic = boundary == "periodic"
+    target = float(np.sum(4 / 3 * np.pi * rad**3) / L**3)
+    pos = np.empty((n, 3))
+    if start is None:
+        # a random placement of the shrunk spheres at a solid fraction it reaches easily
+        s0 = min(1.0, (0.25 / target) ** (1 / 3))
+        while True:
+            first = pack_rsa(
+                rad * s0, L, boundary=boundary, seed=seed, on_jam="stop", threads=threads
+            )
+            if not first.jammed:
+                break
+            s0 *= 0.85
+        pos[first.index] = first.positions
+        rsa_n = 0
+    else:
+        s0 = 1.0
+        rsa_n = start.n
+        where = np.empty(n, dtype=np.int64)
+        where[order] = np.arange(n)
+        kept = np.zeros(n, dtype=bool)
+        kept[where[start.index]] = True
+        pos[where[start.index]] = start.positions
+        key = np.random.SeedSequence(seed).spawn(1)[0].generate_state(1, dtype=np.uint64)[0]
+        rest = np.flatnonzero(~kept)
+        grid = linked_grid(rad.max(), rad.min(), L, n)
+        with numba_threads(n_threads):
+            FK.insert_best_of(
+                pos,
+                rad,
+                np.flatnonzero(kept),
+                rest,
+                key,
+                N_CANDIDATES,
+                L,
+                periodic,
+                grid,
+                BEST_OF_BATCH,
+            )
+    return pos, s0, rsa_n
+
+
+def _jam_record(p, out_r, L, boundary, stats, res, target, what):
+    """The ``jam`` of a dense packing that stopped short of the target: why, the bracket
+    of the jamming point, and the contact network of the state returned (contacts within
+    :data:`CONTACT_GAP` of the contact distance)."""
+    n = out_r.size
+    net = contact_network(p, out_r, L, boundary, gap=CONTACT_GAP)
+    stats["contacts"] = net.to_dict()
+    return {
+        "criterion": "dense_jammed" if stats["converged"] else "dense_not_converged",
+        "reason": res["criterion"],
+        "converged": stats["converged"],
+        "bracket": stats["jamming_bracket"],
+        "contact_number": net.contact_number,
+        "rattler_fraction": net.rattler_fraction,
+        "packing_fraction_reached": stats["fraction_reached"],
+        "requested_packing_fraction": target,
+        "n_placed": n,
+        "n_requested": n,
+        "message": f"{what}; every radius scaled by {stats['scale_reached']:.6f} "
+        f"(on_jam 'stop'); contact number {net.contact_number:.2f} over the non-rattlers, "
+        f"{100 * net.rattler_fraction:.1f} % rattlers (contacts within {CONTACT_GAP:g} of "
+        "the contact distance)",
+    }
+
+
+def _run_stats(fire, res, start, n_dense, s0, clock, n_threads):
+    """The ``stats`` of a dense packing: what placed the spheres, the FIRE run (steps, list
+    builds, time by part, the trace of the largest overlap) and the threads."""
+    t_start, t0 = clock
+    return {
+        "algorithm": "dense" if start is None else "auto",
+        "method": "FIRE minimisation of the overlap energy",
+        "placed_by_random_placement": 0 if start is None else int(start.n),
+        "placed_by_dense": int(n_dense),
+        "initial_scale": s0,
+        "steps": fire.steps,
+        "neighbour_list_builds": fire.rebuilds,
+        "partial_list_updates": fire.partial_updates,
+        "seconds_by_part": dict(fire.seconds),
+        "overlap_trace": [list(t) for t in fire.trace],  # [step, largest overlap, s*]
+        "final_max_overlap": res["final_max_overlap"],
+        "start_seconds": t_start,
+        "wall_time_s": time.perf_counter() - t0,
+        "threads": n_threads,
+        "threads_fewest": fire.governor.fewest,
+    }
+
+
+def _final_state(fire, res, rad, target, fraction, max_steps, stats):
+    """The state a dense packing returns: every sphere at its exact radius where the target
+    was reached, else the densest overlap-free state met, all radii scaled down (recorded in
+    ``stats``). Returns (positions, radii, None or the sentence saying why the target was
+    not reached)."""
+    n = rad.size
+    what = None
+    if res["complete"]:
+        p = np.empty((n, 3))
+        p[fire.idx] = fire.pos
+        out_r = rad
+        stats["stopped"] = "at the target, as soon as no overlap was left (not relaxed further)"
+    else:
+        reached = fraction(res["best_scale"])
+        converged = bool(res.get("converged", False))
+        lo, hi = res.get("bracket", (res["best_scale"], 1.0))
+        bracket = [target * ((1 + EPS) * lo) ** 3, target * ((1 + EPS) * hi) ** 3]
+        stats.update(
+            converged=converged,
+            jamming_bracket=bracket,
+            bisections=res.get("bisections", 0),
+            force_residual=res.get("residual"),
+        )
+        if converged:
+            what = (
+                f"the spheres jam at solid fraction {reached:.4f} (bracket "
+                f"{bracket[0]:.4f}-{bracket[1]:.4f}), below the {target:.4f} requested"
+            )
+        else:
+            what = (
+                f"not converged: the step budget ({max_steps:,} FIRE steps) ran out before "
+                f"the jamming point was found (it lies above {bracket[0]:.4f}); the densest "
+                f"overlap-free state met has solid fraction {reached:.4f}, which is not a "
+                "jammed packing (raise max_steps)"
+            )
+        best_pos, best_idx = res["best"]
+        p = np.empty((n, 3))
+        p[best_idx] = best_pos
+        scale = (1 + EPS) * res["best_scale"] * (1 - 1e-9)
+        out_r = rad * scale
+        stats.update(scale_reached=scale, fraction_reached=reached)
+    return p, out_r, what
+
+
 def pack_dense(
     radii: ArrayLike,
     box_edge: float,
@@ -198,43 +339,7 @@ def pack_dense(
     target = float(np.sum(4 / 3 * np.pi * rad**3) / L**3)
     n_threads = thread_count(threads)
     t0 = time.perf_counter()
-    pos = np.empty((n, 3))
-    if start is None:
-        # a random placement of the shrunk spheres at a solid fraction it reaches easily
-        s0 = min(1.0, (0.25 / target) ** (1 / 3))
-        while True:
-            first = pack_rsa(
-                rad * s0, L, boundary=boundary, seed=seed, on_jam="stop", threads=threads
-            )
-            if not first.jammed:
-                break
-            s0 *= 0.85
-        pos[first.index] = first.positions
-        rsa_n = 0
-    else:
-        s0 = 1.0
-        rsa_n = start.n
-        where = np.empty(n, dtype=np.int64)
-        where[order] = np.arange(n)
-        kept = np.zeros(n, dtype=bool)
-        kept[where[start.index]] = True
-        pos[where[start.index]] = start.positions
-        key = np.random.SeedSequence(seed).spawn(1)[0].generate_state(1, dtype=np.uint64)[0]
-        rest = np.flatnonzero(~kept)
-        grid = linked_grid(rad.max(), rad.min(), L, n)
-        with numba_threads(n_threads):
-            FK.insert_best_of(
-                pos,
-                rad,
-                np.flatnonzero(kept),
-                rest,
-                key,
-                N_CANDIDATES,
-                L,
-                periodic,
-                grid,
-                BEST_OF_BATCH,
-            )
+    pos, s0, rsa_n = _start_positions(rad, order, L, boundary, seed, threads, n_threads, start)
     t_start = time.perf_counter() - t0
 
     def fraction(scale: float) -> float:
@@ -247,63 +352,14 @@ def pack_dense(
         fire.governor = ThreadGovernor(threads, n, n_threads)
         res = fire.densest(EPS / 2, int(max_steps), dense_progress, fraction)
     complete = res["complete"]
-    stats = {
-        "algorithm": "dense" if start is None else "auto",
-        "method": "FIRE minimisation of the overlap energy",
-        "placed_by_random_placement": int(rsa_n),
-        "placed_by_dense": int(n - rsa_n),
-        "initial_scale": s0,
-        "steps": fire.steps,
-        "neighbour_list_builds": fire.rebuilds,
-        "partial_list_updates": fire.partial_updates,
-        "seconds_by_part": dict(fire.seconds),
-        "overlap_trace": [list(t) for t in fire.trace],  # [step, largest overlap, s*]
-        "final_max_overlap": res["final_max_overlap"],
-        "start_seconds": t_start,
-        "wall_time_s": time.perf_counter() - t0,
-        "threads": n_threads,
-        "threads_fewest": fire.governor.fewest,
-    }
+    stats = _run_stats(fire, res, start, n - rsa_n, s0, (t_start, t0), n_threads)
     if start is not None:
         stats["random_placement"] = start.stats
-    if complete:
-        p = np.empty((n, 3))
-        p[fire.idx] = fire.pos
-        out_r = rad
-        stats["stopped"] = "at the target, as soon as no overlap was left (not relaxed further)"
-    else:
-        reached = fraction(res["best_scale"])
-        converged = bool(res.get("converged", False))
-        lo, hi = res.get("bracket", (res["best_scale"], 1.0))
-        bracket = [target * ((1 + EPS) * lo) ** 3, target * ((1 + EPS) * hi) ** 3]
-        stats.update(
-            converged=converged,
-            jamming_bracket=bracket,
-            bisections=res.get("bisections", 0),
-            force_residual=res.get("residual"),
+    p, out_r, what = _final_state(fire, res, rad, target, fraction, int(max_steps), stats)
+    if what is not None and not keep_best:
+        raise JammingError(
+            f"dense packing cannot reach {target:.4f}: {what}; no radii were changed"
         )
-        if converged:
-            what = (
-                f"the spheres jam at solid fraction {reached:.4f} (bracket "
-                f"{bracket[0]:.4f}-{bracket[1]:.4f}), below the {target:.4f} requested"
-            )
-        else:
-            what = (
-                f"not converged: the step budget ({int(max_steps):,} FIRE steps) ran out before "
-                f"the jamming point was found (it lies above {bracket[0]:.4f}); the densest "
-                f"overlap-free state met has solid fraction {reached:.4f}, which is not a "
-                "jammed packing (raise max_steps)"
-            )
-        if not keep_best:
-            raise JammingError(
-                f"dense packing cannot reach {target:.4f}: {what}; no radii were changed"
-            )
-        best_pos, best_idx = res["best"]
-        p = np.empty((n, 3))
-        p[best_idx] = best_pos
-        scale = (1 + EPS) * res["best_scale"] * (1 - 1e-9)
-        out_r = rad * scale
-        stats.update(scale_reached=scale, fraction_reached=reached)
     if periodic:
         p = np.mod(p, L)
     with numba_threads(n_threads):
@@ -317,26 +373,7 @@ def pack_dense(
     stats["exact_check"] = "passed: every centre distance >= r_i + r_j, every sphere inside"
     if complete:
         stats["near_contact_fraction"] = near
-    jam = None
-    if not complete:
-        net = contact_network(p, out_r, L, boundary, gap=CONTACT_GAP)
-        stats["contacts"] = net.to_dict()
-        jam = {
-            "criterion": "dense_jammed" if stats["converged"] else "dense_not_converged",
-            "reason": res["criterion"],
-            "converged": stats["converged"],
-            "bracket": stats["jamming_bracket"],
-            "contact_number": net.contact_number,
-            "rattler_fraction": net.rattler_fraction,
-            "packing_fraction_reached": stats["fraction_reached"],
-            "requested_packing_fraction": target,
-            "n_placed": n,
-            "n_requested": n,
-            "message": f"{what}; every radius scaled by {stats['scale_reached']:.6f} "
-            f"(on_jam 'stop'); contact number {net.contact_number:.2f} over the non-rattlers, "
-            f"{100 * net.rattler_fraction:.1f} % rattlers (contacts within {CONTACT_GAP:g} of "
-            "the contact distance)",
-        }
+    jam = None if complete else _jam_record(p, out_r, L, boundary, stats, res, target, what)
     return Packing(
         positions=p,
         radii=out_r,

@@ -298,106 +298,21 @@ def pack_rsa(
     n = rad.size
     pos = np.zeros((n, 3))
     grid = linked_grid(rad[0], rad[-1], L, n)
-    nv, vs, depth = voxel_grid(L, rad[-1], h, periodic, n) if tracking else (0, 1.0, 0)
-    vox = Voxels(
-        full_parallel(nv**3 if nv else 1, np.inf, np.float32, n_threads),
-        nv,
-        vs,
-        vs - h if h > 0.0 else vs,
-        float(rad[int(n * VOXEL_EXACT_BELOW_SHARE)]),
-        n_threads,
-    )
-    box = (L, periodic, h)
-    state = seed_state(seed)
-    key = seed_state(seed + 0x5EED)[0]
-    counter = np.zeros(1, dtype=np.int64)
+    vox, depth = _voxels(rad, L, h, periodic, n_threads, tracking)
     stats = np.zeros(K.N_STATS)
-    switch = SWITCH_FAILS if tracking else int(max_attempts) + 1
     t0 = time.perf_counter()
-    placed = 0
-    status = K.OK
-    first_status, first_fail = K.OK, -1
-    deferred: list[tuple[int, int]] = []
     # with threads=None, none are taken from CPUs other processes keep busy (re-measured
     # between groups); the packing is the same for any number of threads
     governor = ThreadGovernor(threads, n, n_threads)
+    draws = (seed_state(seed), seed_state(seed + 0x5EED)[0], np.zeros(1, dtype=np.int64))
+    switch = SWITCH_FAILS if tracking else int(max_attempts) + 1
+    limits = (int(max_attempts), switch, group_ratio, chunk, on_jam)
     with numba_threads(n_threads):
-        for start, stop in _groups(rad, group_ratio, chunk):
-            if governor.check():
-                vox = vox._replace(tasks=governor.now)
-            r_lo = float(rad[stop - 1])
-            k, status, nxt_i = _place_blind(
-                pos,
-                rad,
-                start,
-                stop,
-                r_lo,
-                box,
-                grid,
-                vox,
-                key,
-                counter,
-                (int(max_attempts), switch),
-                # weighed only where free-region sampling may start at all: with
-                # max_attempts <= switch (auto's quick hand-over to the dense algorithm) a
-                # sphere gives up first, as before
-                h > 0.0 and nv > 0 and int(max_attempts) > switch,
-                stats,
-            )
-            placed += k
-            fail = nxt_i
-            if status == K.SWITCH:
-                # free-region sampling for the rest of the group
-                if nv > 0:
-                    limits = (int(max_attempts), SPLIT_AFTER, BATCH_MAX)
-                    exact = None if h > 0.0 else True  # what to compile (see the kernel)
-                    k, status = K.place_group_tracked(
-                        pos,
-                        rad,
-                        nxt_i,
-                        stop,
-                        r_lo,
-                        box,
-                        grid,
-                        vox,
-                        depth,
-                        state,
-                        limits,
-                        stats,
-                        exact,
-                    )
-                else:  # no voxel grid fits: sequential blind draws until max_attempts
-                    k, status = K.place_group(
-                        pos, rad, nxt_i, stop, box, grid, state, int(max_attempts), stats
-                    )
-                placed += k
-                fail = nxt_i + k
-            if progress is not None:
-                progress(placed, n)
-            if status != K.OK:
-                if first_status == K.OK:
-                    first_status, first_fail = status, fail
-                if on_jam != "defer":
-                    break
-                deferred.append((fail, stop))
-                status = K.OK
-    wall = time.perf_counter() - t0
-    st = {
-        "algorithm": "rsa",
-        "attempts": int(stats[K.ST_ATTEMPTS]),
-        "attempts_per_sphere": float(stats[K.ST_ATTEMPTS]) / max(placed, 1),
-        "tracked_attempts": int(stats[K.ST_TRACKED_ATTEMPTS]),
-        "tracked_starts": int(stats[K.ST_TRACKED_STARTS]),
-        "tracked_voxels_listed": int(stats[K.ST_TRACKED_ENTRIES]),
-        "splits": int(stats[K.ST_SPLITS]),
-        "unresolved_volume_um3": float(stats[K.ST_UNRESOLVED_VOLUME]),
-        "exact_tests": int(stats[K.ST_EXACT_TESTS]),
-        "voxel_size_um": vs if nv else None,
-        "n_bands": int(grid.band_R.size),
-        "wall_time_s": wall,
-        "threads": n_threads,
-        "threads_fewest": governor.fewest,
-    }
+        placed, first_status, first_fail, deferred = _place_groups(
+            pos, rad, (L, periodic, h), grid, (vox, depth), draws, limits, stats, progress, governor
+        )
+    voxel_size = vox.vs if vox.nv else None
+    st = _stats_record(stats, placed, voxel_size, grid, t0, n_threads, governor)
     keep = np.zeros(n, dtype=bool)
     keep[: first_fail if first_status != K.OK and on_jam != "defer" else n] = True
     for a, b in deferred:
@@ -415,10 +330,124 @@ def pack_rsa(
     )
     if first_status == K.OK:
         return packing
-    f = first_fail
-    unresolved = st["unresolved_volume_um3"]
-    if first_status != K.JAM_NO_ROOM:
-        criterion = f"{int(max_attempts):,} candidates for one sphere all overlapped (max_attempts)"
+    jam = _jam_record(packing, rad, first_status, first_fail, h, int(max_attempts), deferred)
+    if on_jam == "raise":
+        f = first_fail
+        raise JammingError(
+            f"placement jammed at spheres of diameter {2 * rad[f]:g} um: {f:,} of "
+            f"{n:,} placed, packing fraction {packing.packing_fraction:.4f} of "
+            f"{jam['requested_packing_fraction']:.4f} requested; {jam['message']}"
+        )
+    if on_jam != "defer":
+        jam.pop("deferred_groups")
+    return replace(packing, jammed=True, jam=jam)
+
+
+def _voxels(rad, L, h, periodic, n_threads, tracking):
+    """The exclusion voxels of a placement of ``rad`` (sorted largest first) and the depth
+    of free-region splitting (:func:`voxel_grid`); none without ``tracking``."""
+    n = rad.size
+    nv, vs, depth = voxel_grid(L, rad[-1], h, periodic, n) if tracking else (0, 1.0, 0)
+    vox = Voxels(
+        full_parallel(nv**3 if nv else 1, np.inf, np.float32, n_threads),
+        nv,
+        vs,
+        vs - h if h > 0.0 else vs,
+        float(rad[int(n * VOXEL_EXACT_BELOW_SHARE)]),
+        n_threads,
+    )
+    return vox, depth
+
+
+def _place_groups(pos, rad, box, grid, voxels, draws, limits, stats, progress, governor):
+    """Place the size groups of ``rad`` largest first: blind draws, then free-region
+    sampling where they stop paying (:func:`_place_blind`, :func:`_place_rest`).
+
+    ``voxels = (vox, depth)``, ``draws = (state, key, counter)`` (the random streams),
+    ``limits = (max_attempts, switch_fails, group_ratio, chunk, on_jam)``. Returns (spheres
+    placed, status of the first group that jammed, its first sphere not placed, the
+    ``(first, stop)`` ranges left out with ``on_jam='defer'``).
+    """
+    vox, depth = voxels
+    state, key, counter = draws
+    max_attempts, switch, group_ratio, chunk, on_jam = limits
+    h = box[2]
+    n = rad.size
+    placed = 0
+    first_status, first_fail = K.OK, -1
+    deferred: list[tuple[int, int]] = []
+    for start, stop in _groups(rad, group_ratio, chunk):
+        if governor.check():
+            vox = vox._replace(tasks=governor.now)
+        r_lo = float(rad[stop - 1])
+        # the choice to switch is weighed only where free-region sampling may start at
+        # all: with max_attempts <= switch (auto's quick hand-over to the dense algorithm)
+        # a sphere gives up first, as before
+        weigh = h > 0.0 and vox.nv > 0 and max_attempts > switch
+        caps = (max_attempts, switch)
+        k, status, nxt_i = _place_blind(
+            pos, rad, start, stop, r_lo, box, grid, vox, key, counter, caps, weigh, stats
+        )
+        placed += k
+        fail = nxt_i
+        if status == K.SWITCH:  # free-region sampling for the rest of the group
+            k, status = _place_rest(
+                pos, rad, (nxt_i, stop, r_lo), box, grid, vox, depth, state, max_attempts, stats
+            )
+            placed += k
+            fail = nxt_i + k
+        if progress is not None:
+            progress(placed, n)
+        if status != K.OK:
+            if first_status == K.OK:
+                first_status, first_fail = status, fail
+            if on_jam != "defer":
+                break
+            deferred.append((fail, stop))
+    return placed, first_status, first_fail, deferred
+
+
+def _place_rest(pos, rad, group, box, grid, vox, depth, state, max_attempts, stats):
+    """The spheres ``group = (first, stop, r_lo)`` of a size group that blind draws left:
+    free-region sampling over the voxels, or, where no voxel grid fits, sequential blind
+    draws until ``max_attempts``. Returns (placed, status)."""
+    first, stop, r_lo = group
+    if vox.nv > 0:
+        limits = (int(max_attempts), SPLIT_AFTER, BATCH_MAX)
+        exact = None if box[2] > 0.0 else True  # what to compile (see the kernel)
+        return K.place_group_tracked(
+            pos, rad, first, stop, r_lo, box, grid, vox, depth, state, limits, stats, exact
+        )
+    return K.place_group(pos, rad, first, stop, box, grid, state, int(max_attempts), stats)
+
+
+def _stats_record(stats, placed, voxel_size, grid, t0, n_threads, governor) -> dict:
+    """The ``stats`` of a :func:`pack_rsa` packing from the kernels' counters."""
+    return {
+        "algorithm": "rsa",
+        "attempts": int(stats[K.ST_ATTEMPTS]),
+        "attempts_per_sphere": float(stats[K.ST_ATTEMPTS]) / max(placed, 1),
+        "tracked_attempts": int(stats[K.ST_TRACKED_ATTEMPTS]),
+        "tracked_starts": int(stats[K.ST_TRACKED_STARTS]),
+        "tracked_voxels_listed": int(stats[K.ST_TRACKED_ENTRIES]),
+        "splits": int(stats[K.ST_SPLITS]),
+        "unresolved_volume_um3": float(stats[K.ST_UNRESOLVED_VOLUME]),
+        "exact_tests": int(stats[K.ST_EXACT_TESTS]),
+        "voxel_size_um": voxel_size,
+        "n_bands": int(grid.band_R.size),
+        "wall_time_s": time.perf_counter() - t0,
+        "threads": n_threads,
+        "threads_fewest": governor.fewest,
+    }
+
+
+def _jam_record(packing, rad, status, f, h, max_attempts, deferred) -> dict:
+    """What stopped a :func:`pack_rsa` placement at sphere ``f`` (radii sorted largest
+    first): the criterion, whether it is proven, and the groups left out (``defer``)."""
+    unresolved = packing.stats["unresolved_volume_um3"]
+    n = rad.size
+    if status != K.JAM_NO_ROOM:
+        criterion = f"{max_attempts:,} candidates for one sphere all overlapped (max_attempts)"
     elif h > 0.0:
         criterion = (
             f"no room left anywhere for radius {rad[f]:g} um (proven: every lattice point "
@@ -434,30 +463,23 @@ def pack_rsa(
             f"no room found for radius {rad[f]:g} um, but not proven: {unresolved:.3g} um3 "
             "of cells had room at a vertex too thin for any draw to hit"
         )
-    jam = {
+    return {
         "sphere": int(f),
         "radius_um": float(rad[f]),
         "diameter_um": float(2 * rad[f]),
         "n_placed": int(packing.n),
         "n_requested": int(n),
         "packing_fraction_reached": packing.packing_fraction,
-        "requested_packing_fraction": float(np.sum(4 / 3 * np.pi * rad**3) / L**3),
-        "criterion": "no_room" if first_status == K.JAM_NO_ROOM else "max_attempts",
-        "proven": first_status == K.JAM_NO_ROOM and (h > 0.0 or unresolved == 0.0),
+        "requested_packing_fraction": float(np.sum(4 / 3 * np.pi * rad**3) / packing.box_edge**3),
+        "criterion": "no_room" if status == K.JAM_NO_ROOM else "max_attempts",
+        "proven": status == K.JAM_NO_ROOM and (h > 0.0 or unresolved == 0.0),
         "message": criterion,
-    }
-    if on_jam == "defer":  # the left-out spheres: those not in packing.index
-        jam["deferred_groups"] = [
+        # the left-out spheres of on_jam='defer': those not in packing.index
+        "deferred_groups": [
             {"n": b - a, "diameter_um": [float(2 * rad[b - 1]), float(2 * rad[a])]}
             for a, b in deferred
-        ]
-    if on_jam == "raise":
-        raise JammingError(
-            f"placement jammed at spheres of diameter {2 * rad[f]:g} um: {f:,} of "
-            f"{n:,} placed, packing fraction {packing.packing_fraction:.4f} of "
-            f"{jam['requested_packing_fraction']:.4f} requested; {criterion}"
-        )
-    return replace(packing, jammed=True, jam=jam)
+        ],
+    }
 
 
 def voxel_bytes(n: float) -> float:

@@ -409,6 +409,76 @@ def _cell_stats(
     return out[0], out[1], out[2], out[3], hist, hist_g
 
 
+def _checked(x, n, box_edge, radii, surface):
+    """The radii and box edge of :func:`knn_spacing`, checked (one sentence per fault)."""
+    if surface and radii is None:
+        raise CempackError("surface gaps need the radii")
+    r = None if radii is None else np.asarray(radii, dtype=float).ravel()
+    L = None if box_edge is None else float(box_edge)
+    if not np.all(np.isfinite(x)):
+        raise CempackError("positions hold values that are not finite (NaN or inf)")
+    if L is not None:
+        if not (math.isfinite(L) and L > 0):
+            raise CempackError(f"box_edge must be a positive size in um, got {box_edge!r}")
+        if np.any(x < 0) or np.any(x > L):
+            raise CempackError(f"positions lie outside the box [0, {L:g}] um")
+    if r is not None:
+        if r.size != n:
+            raise CempackError(f"{r.size} radii for {n} positions")
+        if not np.all(np.isfinite(r)) or np.any(r <= 0):
+            raise CempackError("radii must be positive and finite")
+    return r, L
+
+
+def _tree_stats(x, r, k, L, periodic, surface, use_guard, edges, chunk, workers):
+    """Per-particle statistics and histograms of :func:`knn_spacing` from k-d tree queries
+    in chunks (any boundary); the same outputs as :func:`_cell_stats`."""
+    n = x.shape[0]
+    mean_i, var_i, kth = np.empty(n), np.empty(n), np.empty(n)
+    hist = np.zeros(N_BINS, dtype=np.int64)
+    guard_keep = np.zeros(n, dtype=bool)
+    hist_g = np.zeros(N_BINS, dtype=np.int64)
+    query = NeighbourQuery(x, L, periodic, workers)
+    for s, d, idx in query.chunks(k, chunk=chunk, exclude_self=True):
+        rows = slice(s, s + d.shape[0])
+        dk_centre = d[:, -1].copy()
+        if surface:
+            d = d - r[rows, None] - r[idx]
+        mean_i[rows] = d.mean(axis=1)
+        var_i[rows] = d.var(axis=1)
+        kth[rows] = d[:, -1]
+        hist += np.histogram(d.ravel(), bins=edges)[0]
+        if use_guard:
+            c = x[rows]
+            wall = np.minimum(c.min(axis=1), (L - c).min(axis=1))
+            keep = wall >= dk_centre
+            guard_keep[rows] = keep
+            if keep.any():
+                hist_g += np.histogram(d[keep].ravel(), bins=edges)[0]
+    return mean_i, var_i, kth, guard_keep, hist, hist_g
+
+
+def _per_class(classes, class_labels, mean_i, var_i, guard_keep, edges):
+    """The statistics of :func:`knn_spacing` per size class (and within the guard zone when
+    ``guard_keep`` is given)."""
+    cls = np.asarray(classes).ravel()
+    no_hist = np.zeros(0, dtype=np.int64)
+    per_class = []
+    for c in np.unique(cls):
+        sel = cls == c
+        row = {"class": c.item() if hasattr(c, "item") else c}
+        if class_labels is not None:
+            row["label"] = class_labels[int(c)]
+        st = _statistics(Neighbourhoods(mean_i[sel], var_i[sel], no_hist, edges))
+        row.update({key: v for key, v in st.items() if key != "percentiles_um"})
+        if guard_keep is not None:
+            g = sel & guard_keep
+            gst = _statistics(Neighbourhoods(mean_i[g], var_i[g], no_hist, edges))
+            row["guarded"] = {key: v for key, v in gst.items() if key != "percentiles_um"}
+        per_class.append(row)
+    return per_class
+
+
 def knn_spacing(
     positions: ArrayLike,
     k: int = K_NEIGHBOURS,
@@ -471,25 +541,7 @@ def knn_spacing(
         raise CempackError(f"k must be >= 1, got {k}")
     if n < k + 1:
         raise CempackError(f"k = {k} neighbours need at least {k + 1} particles, got {n}")
-    if surface and radii is None:
-        raise CempackError("surface gaps need the radii")
-    r = None if radii is None else np.asarray(radii, dtype=float).ravel()
-    L = None if box_edge is None else float(box_edge)
-    if not np.all(np.isfinite(x)):
-        raise CempackError("positions hold values that are not finite (NaN or inf)")
-    if L is not None:
-        if not (math.isfinite(L) and L > 0):
-            raise CempackError(f"box_edge must be a positive size in um, got {box_edge!r}")
-        if np.any(x < 0) or np.any(x > L):
-            raise CempackError(f"positions lie outside the box [0, {L:g}] um")
-    if r is not None:
-        if r.size != n:
-            raise CempackError(f"{r.size} radii for {n} positions")
-        if not np.all(np.isfinite(r)) or np.any(r <= 0):
-            raise CempackError("radii must be positive and finite")
-    mean_i = np.empty(n)
-    var_i = np.empty(n)
-    kth = np.empty(n)
+    r, L = _checked(x, n, box_edge, radii, surface)
     # the box, or without one the points' bounding box
     extent = np.full(3, L) if L is not None else np.ptp(x, axis=0)
     volume = float(np.prod(extent))
@@ -502,9 +554,6 @@ def knn_spacing(
     diag = math.sqrt(3.0) * float(extent.max())
     lo = -0.01 * diag if surface else 0.0
     edges = np.linspace(lo, diag, N_BINS + 1)
-    hist = np.zeros(N_BINS, dtype=np.int64)
-    guard_keep = np.zeros(n, dtype=bool)
-    hist_g = np.zeros(N_BINS, dtype=np.int64)
     use_guard = L is not None and not periodic
     if method not in ("auto", "cells", "tree"):
         raise CempackError(f"method must be 'auto', 'cells' or 'tree', got {method!r}")
@@ -515,23 +564,10 @@ def knn_spacing(
         mean_i, var_i, kth, guard_keep, hist, hist_g = _cell_stats(
             x, r, k, L, surface, use_guard, edges, workers
         )
-    query = None if cells else NeighbourQuery(x, L, periodic, workers)
-    for s, d, idx in query.chunks(k, chunk=chunk, exclude_self=True) if query else ():
-        rows = slice(s, s + d.shape[0])
-        dk_centre = d[:, -1].copy()
-        if surface:
-            d = d - r[rows, None] - r[idx]
-        mean_i[rows] = d.mean(axis=1)
-        var_i[rows] = d.var(axis=1)
-        kth[rows] = d[:, -1]
-        hist += np.histogram(d.ravel(), bins=edges)[0]
-        if use_guard:
-            c = x[rows]
-            wall = np.minimum(c.min(axis=1), (L - c).min(axis=1))
-            keep = wall >= dk_centre
-            guard_keep[rows] = keep
-            if keep.any():
-                hist_g += np.histogram(d[keep].ravel(), bins=edges)[0]
+    else:  # the k-d tree, in chunks
+        mean_i, var_i, kth, guard_keep, hist, hist_g = _tree_stats(
+            x, r, k, L, periodic, surface, use_guard, edges, chunk, workers
+        )
 
     stats = _statistics(Neighbourhoods(mean_i, var_i, hist, edges))
     guarded = None
@@ -539,22 +575,13 @@ def knn_spacing(
     if use_guard:
         n_guarded = int(guard_keep.sum())
         guarded = _statistics(Neighbourhoods(mean_i[guard_keep], var_i[guard_keep], hist_g, edges))
-    per_class = []
-    if classes is not None:
-        cls = np.asarray(classes).ravel()
-        no_hist = np.zeros(0, dtype=np.int64)
-        for c in np.unique(cls):
-            sel = cls == c
-            row = {"class": c.item() if hasattr(c, "item") else c}
-            if class_labels is not None:
-                row["label"] = class_labels[int(c)]
-            st = _statistics(Neighbourhoods(mean_i[sel], var_i[sel], no_hist, edges))
-            row.update({key: v for key, v in st.items() if key != "percentiles_um"})
-            if use_guard:
-                g = sel & guard_keep
-                gst = _statistics(Neighbourhoods(mean_i[g], var_i[g], no_hist, edges))
-                row["guarded"] = {key: v for key, v in gst.items() if key != "percentiles_um"}
-            per_class.append(row)
+    per_class = (
+        []
+        if classes is None
+        else _per_class(
+            classes, class_labels, mean_i, var_i, guard_keep if use_guard else None, edges
+        )
+    )
     return SpacingResult(
         k=k,
         n=n,

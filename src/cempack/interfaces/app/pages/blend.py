@@ -27,27 +27,31 @@ def _blend_compute(
     target: str | None,
     q: float | None,
 ) -> dict[str, Any]:
-    """The CPM grid search and the target fit (in a worker thread)."""
+    """The CPM grid search and the target fit (in a worker thread):
+    :func:`cempack.mix.optimize.blend_search`, as ``cempack optimize`` does."""
     from ....io import load_material
-    from ....mix.grading import closest_blend
-    from ....mix.materials import Mix
-    from ....mix.optimize import combination_grid
+    from ....mix.optimize import blend_search
     from ....psd import blend
 
     mats = [load_material(project().material_path(s)) for s in stems]
-    lower = [bounds[s][0] for s in stems]
-    upper = [bounds[s][1] for s in stems]
     fixed = {i: pc for i, m in enumerate(mats) if m.role == "cement"} if pc is not None else {}
     if pc is not None and not fixed:
         raise CempackError("a PC share is set but no chosen material has the role 'cement'")
-    grid = combination_grid(mats, step, K, lower=lower, upper=upper, fixed=fixed)
-    if grid.phi.size == 0:
-        raise CempackError("no blend on the grid meets the bounds")
+    found = blend_search(
+        mats,
+        step,
+        K,
+        lower=[bounds[s][0] for s in stems],
+        upper=[bounds[s][1] for s in stems],
+        fixed=fixed,
+        target=target or None,
+        q=q,
+    )
+    grid, fit = found.grid, found.fit
     out: dict[str, Any] = {"grid": grid, "mats": mats, "stems": stems}
-    if target:
-        fit = closest_blend(mats, grid.fractions, target, q=q)
+    if fit is not None:
         out["fit"] = fit
-        out["fit_phi"] = Mix(mats, list(fit.fractions)).packing_density(K)
+        out["fit_phi"] = found.fit_phi
         out["curve"] = (fit.sizes, fit.passing, fit.target, fit.target_name)
     else:
         b = blend([m.psd for m in mats], list(grid.fractions[0]))
