@@ -154,7 +154,9 @@ def test_forces_match_the_pairwise_twin(seed, periodic):
     F, rel, smin = np.zeros_like(p), np.zeros(r.size), np.zeros(r.size)
     none = (np.zeros(0, dtype=np.uint8), np.zeros(1, dtype=np.int64), nbr[:0])
     no_jump, flag = np.zeros(0), np.zeros(r.size, dtype=np.uint8)
-    FK.forces(np.arange(r.size), p, r, off, nbr, none, L, periodic, F, rel, smin, no_jump, flag)
+    FK.forces(
+        np.arange(r.size), (p, r), (off, nbr, none), (L, periodic), (F, rel, smin), no_jump, flag
+    )
     nF, nrel, nsmin = naive_overlap_forces(p.tolist(), r.tolist(), L, periodic)
     assert rel.max() > 0.1  # the configuration does overlap
     np.testing.assert_allclose(F, nF, rtol=1e-9, atol=1e-9 * np.abs(nF).max())

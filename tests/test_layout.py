@@ -243,6 +243,7 @@ def test_the_top_level_holds_the_stages_and_a_few_shared_modules():
         "_compat",
         "_defaults",
         "_files",
+        "_lazy",
         "_version",
         "config",
         "errors",
@@ -311,6 +312,32 @@ def test_no_module_is_longer_than_700_lines():
         if (n := len(p.read_text().splitlines())) > 700
     }
     assert long == {}
+
+
+def test_no_function_outside_the_kernels_is_longer_than_120_lines():
+    long = {}
+    for p in SRC.rglob("*.py"):
+        for n in ast.walk(ast.parse(p.read_text())):
+            if not isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            kernel = any("jit" in ast.unparse(d) for d in n.decorator_list)
+            if not kernel and n.end_lineno - n.lineno + 1 > 120:
+                long[f"{p.relative_to(ROOT)}:{n.name}"] = n.end_lineno - n.lineno + 1
+    assert long == {}
+
+
+def test_no_kernel_takes_more_than_12_parameters():
+    """Kernel state travels in named bundles (docs/architecture.md), not long argument
+    lists."""
+    wide = {}
+    for p in SRC.rglob("*.py"):
+        for n in ast.walk(ast.parse(p.read_text())):
+            if isinstance(n, ast.FunctionDef) and any(
+                "jit" in ast.unparse(d) for d in n.decorator_list
+            ):
+                if len(n.args.args) > 12:
+                    wide[f"{p.relative_to(ROOT)}:{n.name}"] = len(n.args.args)
+    assert wide == {}
 
 
 @pytest.mark.parametrize(

@@ -60,11 +60,13 @@ def _run_kernel(knn_stats, xs, rs, start, c, nc, k, h0, surface, L, guard, edges
     n, nb = len(xs), len(edges) - 1
     mean, var, kth, keep = np.empty(n), np.empty(n), np.empty(n), np.zeros(n, dtype=bool)
     hist, hist_g = np.zeros(nb, dtype=np.int64), np.zeros(nb, dtype=np.int64)
+    from cempack.simulation.spacing._knn_kernels import KnnCells, KnnOut, KnnQuery
+
+    cells = KnnCells(xs, rs, start, 0.0, c, nc)
+    query = KnnQuery(k, h0, surface, L, guard, edges)
+    out = KnnOut(mean, var, kth, keep, hist, hist_g)
     for q0, q1 in ((0, n // 3), (n // 3, n // 2), (n // 2, n)):
-        knn_stats(
-            xs, rs, start, 0.0, c, nc, k, h0, surface, L, guard, edges, q0, q1,
-            mean, var, kth, keep, hist, hist_g,
-        )  # fmt: skip
+        knn_stats(cells, query, q0, q1, out)
     return mean, var, kth, keep, hist, hist_g
 
 

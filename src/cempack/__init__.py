@@ -18,6 +18,7 @@ DeprecationWarning (:mod:`cempack._compat`).
 from __future__ import annotations
 
 from ._compat import install as _install_aliases
+from ._lazy import lazy_names
 from ._version import __version__
 from .errors import CempackError, ConfigError, JammingError, PSDError
 
@@ -38,19 +39,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    if name in _LAZY:
-        import importlib
-
-        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'cempack' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
-
+__getattr__, __dir__ = lazy_names(__name__, _LAZY, globals())
 
 __all__ = [
     "pack_spheres",

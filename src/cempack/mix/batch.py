@@ -257,6 +257,47 @@ def wc_for_water(
     return wc
 
 
+def _rows(mats, fr, v_s, w_add, sp, scale):
+    """The batch sheet's rows (kg and dm3 per m3, kg per batch): each constituent, the water
+    to add and the superplasticiser (``sp = (mass, solids share, density)``), and the binder
+    mass (cement plus k x each addition)."""
+    m_sp, F, rho_sp = sp
+    rows = []
+    binder = 0.0
+    for m, f in zip(mats, fr, strict=True):
+        mass = v_s * f * m.density
+        binder += mass * (1.0 if m.is_cement else m.k)
+        rows.append(
+            {
+                "constituent": m.name,
+                "role": m.role,
+                "kg_per_m3": mass,
+                "dm3_per_m3": v_s * f,
+                "kg_per_batch": mass * scale,
+            }
+        )
+    rows.append(
+        {
+            "constituent": "water to add",
+            "role": "water",
+            "kg_per_m3": w_add,
+            "dm3_per_m3": w_add / WATER_DENSITY,
+            "kg_per_batch": w_add * scale,
+        }
+    )
+    if m_sp > 0:
+        rows.append(
+            {
+                "constituent": f"superplasticiser ({100 * F:g} % solids)",
+                "role": "admixture",
+                "kg_per_m3": m_sp,
+                "dm3_per_m3": m_sp / rho_sp,
+                "kg_per_batch": m_sp * scale,
+            }
+        )
+    return rows, binder
+
+
 def batch_sheet(
     mix: Mix,
     wc: float,
@@ -322,40 +363,7 @@ def batch_sheet(
             f"the superplasticiser brings {(1 - F) * m_sp:.1f} kg of water, more than the "
             f"{m_w:.1f} kg w/c = {wc:g} allows; lower --sp or raise --wc"
         )
-    scale = vol / 1000.0
-    rows = []
-    binder = 0.0
-    for m, f in zip(mats, fr, strict=True):
-        mass = v_s * f * m.density
-        binder += mass * (1.0 if m.is_cement else m.k)
-        rows.append(
-            {
-                "constituent": m.name,
-                "role": m.role,
-                "kg_per_m3": mass,
-                "dm3_per_m3": v_s * f,
-                "kg_per_batch": mass * scale,
-            }
-        )
-    rows.append(
-        {
-            "constituent": "water to add",
-            "role": "water",
-            "kg_per_m3": w_add,
-            "dm3_per_m3": w_add / WATER_DENSITY,
-            "kg_per_batch": w_add * scale,
-        }
-    )
-    if m_sp > 0:
-        rows.append(
-            {
-                "constituent": f"superplasticiser ({100 * F:g} % solids)",
-                "role": "admixture",
-                "kg_per_m3": m_sp,
-                "dm3_per_m3": m_sp / rho_sp,
-                "kg_per_batch": m_sp * scale,
-            }
-        )
+    rows, binder = _rows(mats, fr, v_s, w_add, (m_sp, F, rho_sp), vol / 1000.0)
     phi = mix.packing_density(K)
     v_w = m_w / WATER_DENSITY
     excess = v_w - v_s * (1.0 - phi) / phi

@@ -550,7 +550,7 @@ def blend_search(
     >>> from cempack.workflows.paper import load_paper_materials
     >>> mats = load_paper_materials()[:3]
     >>> s = blend_search(mats, 0.1, fixed={0: 0.3}, target="fuller")
-    >>> s.grid.phi[0] >= s.fit_phi, s.fit.fractions[0]
+    >>> bool(s.grid.phi[0] >= s.fit_phi), float(s.fit.fractions[0])
     (True, 0.3)
     """
     from .grading import closest_blend

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -15,7 +16,7 @@ from numpy.typing import NDArray
 from ..errors import PSDError
 from .curve import PSD
 
-__all__ = ["PSDFit", "from_rrsb", "from_lognormal", "fit_rrsb", "fit_lognormal"]
+__all__ = ["PSDFit", "from_rrsb", "from_lognormal", "fit_rrsb", "fit_lognormal", "characterise"]
 
 
 def _rrsb_cdf(d: NDArray, x_prime: float, n: float) -> NDArray:
@@ -189,3 +190,42 @@ def fit_lognormal(psd: PSD) -> PSDFit:
     d16, d50, d84 = (float(v) for v in psd.quantile([0.16, 0.5, 0.84]))
     sigma0 = max(0.05, 0.5 * math.log(d84 / d16))
     return _fit(psd, _lognormal_cdf, (d50, sigma0), ("d50", "sigma"), "lognormal")
+
+
+def characterise(
+    psd: PSD, *, density: float | None = None, d_min: float | None = None
+) -> dict[str, Any]:
+    """What ``cempack psd`` reports of a curve: d10/d50/d90, its range, the specific surface
+    of spheres (per cm3, and per g with a ``density``), the RRSB and log-normal fits, and the
+    volume share below ``d_min``.
+
+    Parameters
+    ----------
+    psd : PSD
+        The curve.
+    density : float, optional
+        Particle density (g/cm3).
+    d_min : float, optional
+        A cut (um) whose truncation is reported.
+
+    Returns
+    -------
+    dict
+    """
+    fits = {f.model: f for f in (fit_rrsb(psd), fit_lognormal(psd))}
+    res: dict[str, Any] = {
+        "d10_um": psd.d10,
+        "d50_um": psd.d50,
+        "d90_um": psd.d90,
+        "d_lo_um": psd.d_min,
+        "d_hi_um": psd.d_max,
+        "specific_surface_cm2_cm3": psd.specific_surface(),
+        "fits": {k: {"params": f.params, "rmse": f.rmse, "r2": f.r2} for k, f in fits.items()},
+        "meta": psd.meta,
+    }
+    if density is not None:
+        res["specific_surface_cm2_g"] = psd.specific_surface(density)
+    if d_min is not None:
+        tr = psd.truncate(d_min=d_min)
+        res["truncation"] = {"d_min_um": d_min, "removed_below": tr.removed_below, "kept": tr.kept}
+    return res

@@ -45,7 +45,7 @@ from ..errors import CempackError, PSDError
 from .curve import PSD
 from .readers import read_export_text
 
-__all__ = ["FORMATS", "read_instrument", "detect_format", "column_kind"]
+__all__ = ["FORMATS", "read_instrument", "detect_format", "column_kind", "read_lab_file"]
 
 #: The layouts :func:`read_instrument` knows, with a one-line description each.
 FORMATS = {
@@ -498,3 +498,65 @@ def _wide(text: str) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
         sizes = np.append(sizes, sizes[-1] * sizes[-1] / sizes[-2])
         passing = np.append(passing, passing[-1] + share[-1])
     return (*_trim(sizes, passing, meta), meta)
+
+
+def read_lab_file(
+    path: str | Path,
+    fmt: str | None = None,
+    *,
+    size_col: int | str | None = None,
+    passing_col: int | str | None = None,
+    share_col: int | str | None = None,
+    retained_col: int | str | None = None,
+    density_col: int | str | None = None,
+    unit: str = "auto",
+    share_bound: str = "upper",
+    decimal: str | None = None,
+    delimiter: str | None = None,
+    size_unit: str | None = None,
+) -> PSD:
+    """A PSD from a lab file, with the overrides a user can give (``cempack psd``'s flags):
+    a retained or q3 density column read from the detected layout, explicit columns read as
+    a table (:func:`cempack.psd.readers.read_psd`), else the layout detected or named.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    fmt : str, optional
+        Its layout (:data:`FORMATS`; detected if not given).
+    size_col, passing_col, share_col : int or str, optional
+        Columns of a table (index from 0 or header name).
+    retained_col, density_col : int or str, optional
+        A cumulative retained, or q3 density, column of the detected layout (a density per um
+        when its header says so, else per log of size).
+    unit, share_bound, decimal, delimiter, size_unit : str, optional
+        How the table's values are written (:func:`cempack.psd.readers.parse_psd_table`).
+
+    Returns
+    -------
+    PSD
+    """
+    from .readers import read_psd
+
+    if retained_col is not None or density_col is not None:
+        which = retained_col if retained_col is not None else density_col
+        if retained_col is not None:
+            kind = "retained"
+        else:
+            kind = "density_lin" if column_kind(str(which)) == "density_lin" else "density_log"
+        return read_instrument(path, fmt, value_col=which, value_kind=kind)
+    flags = (size_col, passing_col, share_col, decimal, delimiter, size_unit)
+    if any(f is not None for f in flags) and fmt is None:
+        return read_psd(
+            path,
+            size_col=size_col if size_col is not None else 0,
+            passing_col=passing_col,
+            share_col=share_col,
+            unit=unit,
+            share_bound=share_bound,
+            decimal=decimal or ".",
+            delimiter=delimiter,
+            size_unit=size_unit or "um",
+        )
+    return read_instrument(path, fmt)

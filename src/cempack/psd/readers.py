@@ -56,6 +56,137 @@ def _resolve_column(col: int | str, header: list[str] | None, source: str, what:
     return names.index(key)
 
 
+def _data_rows(lines, delim, decimal, cols, what, source):
+    """The size and value of each data row (numbered lines), one sentence per bad cell."""
+    icol_size, icol_val = cols
+    sizes, values, rows = [], [], []
+    for lineno, ln in lines:
+        cells = _split(ln, delim)
+        for icol, label in ((icol_size, "size"), (icol_val, what)):
+            if icol >= len(cells):
+                raise PSDError(
+                    f"{source}, line {lineno}: has {len(cells)} columns, no column {icol} ({label})"
+                )
+        try:
+            s = _parse_float(cells[icol_size], decimal)
+        except ValueError:
+            raise PSDError(
+                f"{source}, line {lineno}: size {cells[icol_size]!r} is not a number"
+            ) from None
+        try:
+            v = _parse_float(cells[icol_val], decimal)
+        except ValueError:
+            raise PSDError(
+                f"{source}, line {lineno}: {what} {cells[icol_val]!r} is not a number"
+            ) from None
+        for val, label in ((s, "size"), (v, what)):
+            if not math.isfinite(val):
+                raise PSDError(f"{source}, line {lineno}: {label} is {val}, not a finite number")
+        sizes.append(s)
+        values.append(v)
+        rows.append(lineno)
+    return sizes, values, rows
+
+
+def _ordered_sizes(sizes, values, rows, size_unit, source, meta):
+    """Sizes in um, ascending (a descending table reversed, said in ``meta``), with the rows
+    and values in the same order; refuses sizes <= 0, out of order, or too fine for um."""
+    sizes_a = np.asarray(sizes)
+    vals = np.asarray(values)
+    rows_a = np.asarray(rows)
+    if sizes_a.size < 2:
+        raise PSDError(f"{source}: needs at least two data rows, got {sizes_a.size}")
+    bad = np.flatnonzero(sizes_a <= 0)
+    if bad.size:
+        i = bad[0]
+        raise PSDError(f"{source}, line {rows_a[i]}: size {sizes_a[i]:g} must be > 0")
+    if size_unit == "mm":
+        sizes_a = sizes_a * 1000.0
+        meta["size_unit"] = "mm (converted to um)"
+    if np.all(np.diff(sizes_a) < 0):
+        sizes_a, vals, rows_a = sizes_a[::-1], vals[::-1], rows_a[::-1]
+        meta["reversed"] = True
+    d = np.diff(sizes_a)
+    if np.any(d <= 0):
+        i = int(np.flatnonzero(d <= 0)[0]) + 1
+        raise PSDError(
+            f"{source}, line {rows_a[i]}: size {sizes_a[i]:g} um does not follow the sizes "
+            "before it in order; sizes must strictly increase (or strictly decrease)"
+        )
+    if size_unit == "um" and sizes_a[-1] < 1.0:
+        raise PSDError(
+            f"{source}: the largest size is {sizes_a[-1]:g}, which as micrometres is finer than "
+            "any cement or filler; were the sizes given in mm? (set size_unit='mm')"
+        )
+    return sizes_a, vals, rows_a
+
+
+def _cumulative(sizes_a, vals, rows_a, what, unit, share_bound, source, meta):
+    """Cumulative passing 0..1 from the values read (passing, or class shares bounded above
+    or below), checked and rescaled to end at 100 % within rounding (said in ``meta``)."""
+    if unit == "auto":
+        unit = "percent" if np.max(vals) > 1.0 + 1e-9 else "fraction"
+        meta["unit_detected"] = unit
+    scale = 100.0 if unit == "percent" else 1.0
+    sym = " %" if unit == "percent" else ""
+    neg = np.flatnonzero(vals < 0)
+    if neg.size:
+        i = neg[0]
+        raise PSDError(f"{source}, line {rows_a[i]}: {what} {vals[i]:g}{sym} is negative")
+    frac = vals / scale
+
+    if what == "passing":
+        over = np.flatnonzero(frac > 1.0 + 1e-9)
+        if over.size:
+            i = over[0]
+            raise PSDError(f"{source}, line {rows_a[i]}: passing {vals[i]:g}{sym} is above 100 %")
+        dec = np.flatnonzero(np.diff(frac) < 0)
+        if dec.size:
+            i = dec[0] + 1
+            raise PSDError(
+                f"{source}, line {rows_a[i]}: passing {vals[i]:g}{sym} is below the previous "
+                f"value {vals[i - 1]:g}{sym}; a cumulative curve cannot decrease"
+            )
+        passing = frac
+    else:
+        if share_bound == "upper":
+            if frac[0] > 0:
+                raise PSDError(
+                    f"{source}, line {rows_a[0]}: share {vals[0]:g}{sym} belongs to a class "
+                    f"below {sizes_a[0]:g} um with no lower bound; the first row's share must "
+                    "be 0 (or use share_bound='lower')"
+                )
+            passing = np.cumsum(frac)
+        else:
+            if frac[-1] > 0:
+                raise PSDError(
+                    f"{source}, line {rows_a[-1]}: share {vals[-1]:g}{sym} belongs to a class "
+                    f"above {sizes_a[-1]:g} um with no upper bound; the last row's share must "
+                    "be 0 (or use share_bound='upper')"
+                )
+            passing = np.concatenate([[0.0], np.cumsum(frac[:-1])])
+    if passing[0] > 1e-9:
+        raise PSDError(
+            f"{source}, line {rows_a[0]}: passing at the smallest size {sizes_a[0]:g} um is "
+            f"{vals[0]:g}{sym}, not 0; the curve must start where nothing passes"
+        )
+    top = passing[-1]
+    if abs(top - 1.0) > ROUNDING_TOLERANCE:
+        label = "passing at the largest size" if what == "passing" else "the shares sum to"
+        raise PSDError(
+            f"{source}: {label} {top * scale:g}{sym}, not 100 % (more than "
+            f"{ROUNDING_TOLERANCE * 100:g} percentage points off)"
+        )
+    if top != 1.0:
+        warnings.warn(
+            f"{source}: curve ends at {top * 100:.3f} %, rescaled to 100 % (rounding)",
+            stacklevel=3,
+        )
+        meta["rescaled_from"] = float(top)
+        passing = passing / top
+    return passing
+
+
 def parse_psd_table(
     text: str,
     *,
@@ -140,122 +271,12 @@ def parse_psd_table(
     what = "passing" if passing_col is not None else "share"
     icol_val = _resolve_column(value_col, header, source, what)
 
-    sizes, values, rows = [], [], []
-    for lineno, ln in lines[start:]:
-        cells = _split(ln, delim)
-        for icol, label in ((icol_size, "size"), (icol_val, what)):
-            if icol >= len(cells):
-                raise PSDError(
-                    f"{source}, line {lineno}: has {len(cells)} columns, no column {icol} ({label})"
-                )
-        try:
-            s = _parse_float(cells[icol_size], decimal)
-        except ValueError:
-            raise PSDError(
-                f"{source}, line {lineno}: size {cells[icol_size]!r} is not a number"
-            ) from None
-        try:
-            v = _parse_float(cells[icol_val], decimal)
-        except ValueError:
-            raise PSDError(
-                f"{source}, line {lineno}: {what} {cells[icol_val]!r} is not a number"
-            ) from None
-        for val, label in ((s, "size"), (v, what)):
-            if not math.isfinite(val):
-                raise PSDError(f"{source}, line {lineno}: {label} is {val}, not a finite number")
-        sizes.append(s)
-        values.append(v)
-        rows.append(lineno)
-
-    sizes_a = np.asarray(sizes)
-    vals = np.asarray(values)
-    rows_a = np.asarray(rows)
-    if sizes_a.size < 2:
-        raise PSDError(f"{source}: needs at least two data rows, got {sizes_a.size}")
-    bad = np.flatnonzero(sizes_a <= 0)
-    if bad.size:
-        i = bad[0]
-        raise PSDError(f"{source}, line {rows_a[i]}: size {sizes_a[i]:g} must be > 0")
+    sizes, values, rows = _data_rows(
+        lines[start:], delim, decimal, (icol_size, icol_val), what, source
+    )
     meta: dict[str, Any] = {"source": source, "columns": {"size": size_col, what: value_col}}
-    if size_unit == "mm":
-        sizes_a = sizes_a * 1000.0
-        meta["size_unit"] = "mm (converted to um)"
-    if np.all(np.diff(sizes_a) < 0):
-        sizes_a, vals, rows_a = sizes_a[::-1], vals[::-1], rows_a[::-1]
-        meta["reversed"] = True
-    d = np.diff(sizes_a)
-    if np.any(d <= 0):
-        i = int(np.flatnonzero(d <= 0)[0]) + 1
-        raise PSDError(
-            f"{source}, line {rows_a[i]}: size {sizes_a[i]:g} um does not follow the sizes "
-            "before it in order; sizes must strictly increase (or strictly decrease)"
-        )
-    if size_unit == "um" and sizes_a[-1] < 1.0:
-        raise PSDError(
-            f"{source}: the largest size is {sizes_a[-1]:g}, which as micrometres is finer than "
-            "any cement or filler; were the sizes given in mm? (set size_unit='mm')"
-        )
-
-    if unit == "auto":
-        unit = "percent" if np.max(vals) > 1.0 + 1e-9 else "fraction"
-        meta["unit_detected"] = unit
-    scale = 100.0 if unit == "percent" else 1.0
-    sym = " %" if unit == "percent" else ""
-    neg = np.flatnonzero(vals < 0)
-    if neg.size:
-        i = neg[0]
-        raise PSDError(f"{source}, line {rows_a[i]}: {what} {vals[i]:g}{sym} is negative")
-    frac = vals / scale
-
-    if what == "passing":
-        over = np.flatnonzero(frac > 1.0 + 1e-9)
-        if over.size:
-            i = over[0]
-            raise PSDError(f"{source}, line {rows_a[i]}: passing {vals[i]:g}{sym} is above 100 %")
-        dec = np.flatnonzero(np.diff(frac) < 0)
-        if dec.size:
-            i = dec[0] + 1
-            raise PSDError(
-                f"{source}, line {rows_a[i]}: passing {vals[i]:g}{sym} is below the previous "
-                f"value {vals[i - 1]:g}{sym}; a cumulative curve cannot decrease"
-            )
-        passing = frac
-    else:
-        if share_bound == "upper":
-            if frac[0] > 0:
-                raise PSDError(
-                    f"{source}, line {rows_a[0]}: share {vals[0]:g}{sym} belongs to a class "
-                    f"below {sizes_a[0]:g} um with no lower bound; the first row's share must "
-                    "be 0 (or use share_bound='lower')"
-                )
-            passing = np.cumsum(frac)
-        else:
-            if frac[-1] > 0:
-                raise PSDError(
-                    f"{source}, line {rows_a[-1]}: share {vals[-1]:g}{sym} belongs to a class "
-                    f"above {sizes_a[-1]:g} um with no upper bound; the last row's share must "
-                    "be 0 (or use share_bound='upper')"
-                )
-            passing = np.concatenate([[0.0], np.cumsum(frac[:-1])])
-    if passing[0] > 1e-9:
-        raise PSDError(
-            f"{source}, line {rows_a[0]}: passing at the smallest size {sizes_a[0]:g} um is "
-            f"{vals[0]:g}{sym}, not 0; the curve must start where nothing passes"
-        )
-    top = passing[-1]
-    if abs(top - 1.0) > ROUNDING_TOLERANCE:
-        label = "passing at the largest size" if what == "passing" else "the shares sum to"
-        raise PSDError(
-            f"{source}: {label} {top * scale:g}{sym}, not 100 % (more than "
-            f"{ROUNDING_TOLERANCE * 100:g} percentage points off)"
-        )
-    if top != 1.0:
-        warnings.warn(
-            f"{source}: curve ends at {top * 100:.3f} %, rescaled to 100 % (rounding)",
-            stacklevel=2,
-        )
-        meta["rescaled_from"] = float(top)
-        passing = passing / top
+    sizes_a, vals, rows_a = _ordered_sizes(sizes, values, rows, size_unit, source, meta)
+    passing = _cumulative(sizes_a, vals, rows_a, what, unit, share_bound, source, meta)
     return PSD(sizes_a, passing, name=name or Path(source).stem, meta=meta)
 
 

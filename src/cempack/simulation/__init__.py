@@ -11,6 +11,8 @@
   hash) and its check.
 """
 
+from .._lazy import lazy_names
+
 # imported on first use (PEP 562): reading a config needs the population's constants, not
 # the compiled kernels
 _LAZY = {
@@ -25,18 +27,6 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    if name in _LAZY:
-        import importlib
-
-        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
-
+__getattr__, __dir__ = lazy_names(__name__, _LAZY, globals())
 
 __all__ = list(_LAZY)

@@ -73,55 +73,32 @@ def psd_cmd(
 
     Exports of the common laser-diffraction instruments are read as they are, their layout
     detected; column flags read any other table."""
-    from ...psd import fit_lognormal, fit_rrsb, read_psd
-    from ...psd.formats import read_instrument
+    from ...psd.formats import read_lab_file
 
     def col(v: str | None) -> int | str | None:
         return int(v) if v is not None and v.isdigit() else v
 
-    flags = (size_col, passing_col, share_col, decimal, delimiter, size_unit)
-    if retained_col is not None or density_col is not None:
-        from ...psd.formats import column_kind
-
-        which = retained_col if retained_col is not None else density_col
-        kind = "retained" if retained_col is not None else None
-        if kind is None:
-            kind = "density_lin" if column_kind(str(which)) == "density_lin" else "density_log"
-        psd = read_instrument(file, fmt, value_col=col(which), value_kind=kind)
-    elif any(f is not None for f in flags) and fmt is None:
-        psd = read_psd(
-            file,
-            size_col=col(size_col) if size_col is not None else 0,
-            passing_col=col(passing_col),
-            share_col=col(share_col),
-            unit=unit,
-            share_bound=share_bound,
-            decimal=decimal or ".",
-            delimiter=delimiter,
-            size_unit=size_unit or "um",
-        )
-    else:
-        psd = read_instrument(file, fmt)
+    psd = read_lab_file(
+        file,
+        fmt,
+        size_col=col(size_col),
+        passing_col=col(passing_col),
+        share_col=col(share_col),
+        retained_col=col(retained_col),
+        density_col=col(density_col),
+        unit=unit,
+        share_bound=share_bound,
+        decimal=decimal,
+        delimiter=delimiter,
+        size_unit=size_unit,
+    )
     if preview:
         _preview(psd, json_)
         return
-    fits = {f.model: f for f in (fit_rrsb(psd), fit_lognormal(psd))}
-    res: dict[str, Any] = {
-        "file": str(file),
-        "d10_um": psd.d10,
-        "d50_um": psd.d50,
-        "d90_um": psd.d90,
-        "d_lo_um": psd.d_min,
-        "d_hi_um": psd.d_max,
-        "specific_surface_cm2_cm3": psd.specific_surface(),
-        "fits": {k: {"params": f.params, "rmse": f.rmse, "r2": f.r2} for k, f in fits.items()},
-        "meta": psd.meta,
-    }
-    if density is not None:
-        res["specific_surface_cm2_g"] = psd.specific_surface(density)
-    if d_min is not None:
-        tr = psd.truncate(d_min=d_min)
-        res["truncation"] = {"d_min_um": d_min, "removed_below": tr.removed_below, "kept": tr.kept}
+    from ...psd.fits import characterise
+
+    res = {"file": str(file), **characterise(psd, density=density, d_min=d_min)}
+    fits = res["fits"]
     if plot is not None:
         use_agg()
         ax = psd.plot(d_min=d_min)
@@ -137,15 +114,15 @@ def psd_cmd(
     rows.append(
         [
             "RRSB x' [\u00b5m], n (R2)",
-            f"{fits['rrsb'].params['x_prime']:.3g}, {fits['rrsb'].params['n']:.3g} "
-            f"({fits['rrsb'].r2:.4f})",
+            f"{fits['rrsb']['params']['x_prime']:.3g}, {fits['rrsb']['params']['n']:.3g} "
+            f"({fits['rrsb']['r2']:.4f})",
         ]
     )
     rows.append(
         [
             "log-normal d50 [\u00b5m], sigma (R2)",
-            f"{fits['lognormal'].params['d50']:.3g}, "
-            f"{fits['lognormal'].params['sigma']:.3g} ({fits['lognormal'].r2:.4f})",
+            f"{fits['lognormal']['params']['d50']:.3g}, "
+            f"{fits['lognormal']['params']['sigma']:.3g} ({fits['lognormal']['r2']:.4f})",
         ]
     )
     if d_min is not None:

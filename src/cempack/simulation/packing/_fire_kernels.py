@@ -356,9 +356,12 @@ def _contact(i, j, pos, rad, L, periodic, near, flag):
 
 
 @nb.njit(cache=True, inline="always")
-def _gather(i, nbr, q0, q1, skip_redone, redone, pos, rad, L, periodic, near, flag, acc):
+def _gather(i, nbr, rows, skip_redone, redone, spheres, box, near, flag, acc):
     """Adds the contacts of i with ``nbr[q0:q1]`` (without the spheres with ``redone[j]``
     if ``skip_redone``) to ``acc`` = (fx, fy, fz, largest h / s, smallest d / s)."""
+    q0, q1 = rows
+    pos, rad = spheres
+    L, periodic = box
     fx, fy, fz, worst, lo = acc
     for q in range(q0, q1):
         j = nbr[q]
@@ -375,8 +378,10 @@ def _gather(i, nbr, q0, q1, skip_redone, redone, pos, rad, L, periodic, near, fl
 
 
 @nb.njit(cache=True, parallel=True)
-def forces(rows, pos, rad, off, nbr, extra, L, periodic, F, rel, smin, jump, flag):
-    """Contact forces on the spheres ``rows``; per sphere the largest relative overlap
+def forces(rows, spheres, lists, box, out, jump, flag):
+    """Contact forces ``F`` on the spheres ``rows`` (``spheres = (pos, rad)``, the Verlet
+    list ``lists = (off, nbr, extra)``, ``box = (L, periodic)``, ``out = (F, rel, smin)``);
+    per sphere the largest relative overlap
     ``rel[i]`` (h / (r_i + r_j)) and the smallest ``d / (r_i + r_j)`` over its overlapping
     neighbours, ``smin[i]`` (infinite without overlaps). Walls are hard (:func:`md_step`),
     so they add nothing.
@@ -390,6 +395,8 @@ def forces(rows, pos, rad, off, nbr, extra, L, periodic, F, rel, smin, jump, fla
     d_ij < r_i + r_j + jump_i, the only ones whose forces can have changed too (an unmoved j
     overlapped i before the move only if then d_ij < r_i + r_j, and the move changed d_ij
     by at most jump_i). The others keep their forces exactly."""
+    off, nbr, extra = lists
+    F, rel, smin = out
     redone, xoff, xnbr = extra
     partial = redone.size > 0
     marking = jump.size > 0
@@ -399,11 +406,11 @@ def forces(rows, pos, rad, off, nbr, extra, L, periodic, F, rel, smin, jump, fla
         acc = (0.0, 0.0, 0.0, 0.0, np.inf)  # force, largest h / s, smallest d / s
         if not (partial and redone[i] != 0):
             acc = _gather(
-                i, nbr, off[i], off[i + 1], partial, redone, pos, rad, L, periodic, near, flag, acc
+                i, nbr, (off[i], off[i + 1]), partial, redone, spheres, box, near, flag, acc
             )
         if partial:
             acc = _gather(
-                i, xnbr, xoff[i], xoff[i + 1], False, redone, pos, rad, L, periodic, near, flag, acc
+                i, xnbr, (xoff[i], xoff[i + 1]), False, redone, spheres, box, near, flag, acc
             )
         fx, fy, fz, worst, lo = acc
         F[i, 0] = fx
@@ -414,13 +421,17 @@ def forces(rows, pos, rad, off, nbr, extra, L, periodic, F, rel, smin, jump, fla
 
 
 @nb.njit(cache=True)
-def _scan_new(i, ref, rad, s, redone, new, R, grid, L, periodic, out, at, end):
-    """Partners of sphere i (just moved past its skin: new reference position ``ref[i]``
+def _scan_new(i, spheres, redone, new, R, grid, box, dest):
+    """Partners of sphere i (``spheres = (ref, rad, s)``, ``box = (L, periodic)``, written
+    into ``dest = (out, at, end)``; just moved past its skin: new reference position ``ref[i]``
     and skin ``s[i]``): every j with |ref_i - ref_j| < (r_i + s_i) + (r_j + s_j). Spheres
     never updated come from the cell grid of the last full build (still valid for them);
     those updated since (``R``, ``redone[j] = 1``) from a grid of their own
     (:func:`_grid_of`), the ones updated now (``new[j] = 1``) only for j > i. Writes into
     ``out[at:end]`` as far as they fit; returns their number."""
+    ref, rad, s = spheres
+    L, periodic = box
+    out, at, end = dest
     band_R, band_cs, band_n, band_off, start, members = grid
     c = 0
     ri = rad[i] + s[i]
@@ -496,18 +507,19 @@ def new_pairs(moved_now, R, ref, rad, s, redone, new, grid, L, periodic):
     those of the last full build, and those found at earlier partial updates. ``grid``:
     (band_R, band_cs, band_n, band_off, start, members) of the last full build."""
     m = moved_now.size
+    box = (L, periodic)
     cnt = np.zeros(m, dtype=np.int64)
     none = np.empty(0, dtype=np.int32)
     R = _grid_of(R, ref, rad, s, L)
     for q in nb.prange(m):
-        cnt[q] = _scan_new(moved_now[q], ref, rad, s, redone, new, R, grid, L, periodic, none, 0, 0)
+        cnt[q] = _scan_new(moved_now[q], (ref, rad, s), redone, new, R, grid, box, (none, 0, 0))
     at = np.zeros(m + 1, dtype=np.int64)
     for q in range(m):
         at[q + 1] = at[q] + cnt[q]
     b = np.empty(at[m], dtype=np.int32)
     a = np.empty(at[m], dtype=np.int32)
     for q in nb.prange(m):
-        _scan_new(moved_now[q], ref, rad, s, redone, new, R, grid, L, periodic, b, at[q], at[q + 1])
+        _scan_new(moved_now[q], (ref, rad, s), redone, new, R, grid, box, (b, at[q], at[q + 1]))
         a[at[q] : at[q + 1]] = moved_now[q]
     return a, b
 
@@ -586,16 +598,20 @@ def power(rows, F, v, mass):
 
 
 @nb.njit(cache=True, parallel=True)
-def md_step(
-    rows, pos, v, F, mass, rad, dt, alpha, vnorm, anorm, ref, L, periodic, disp, moved, jump
-):
-    """Semi-implicit Euler step with FIRE's velocity mixing for the spheres ``rows`` (those
+def md_step(rows, state, fire, ref, box, out):
+    """Semi-implicit Euler step with FIRE's velocity mixing (``state = (pos, v, F, mass,
+    rad)``, ``fire = (dt, alpha, vnorm, anorm)``, ``box = (L, periodic)``, ``out = (disp,
+    moved, jump)``) for the spheres ``rows`` (those
     with a velocity or a force; the step leaves the others where they are); ``disp[i]``
     receives the squared displacement since the Verlet list was built (positions ``ref``),
     ``moved[i] = 1`` if the centre changed, and then ``jump[i]`` grows by the length of the
     move (it holds the move of :func:`retreat` if there was one since the forces).
     Periodic: centres wrap. Walls: hard, a centre is put back at r_i from a face it crossed
     and its velocity towards the face is removed."""
+    pos, v, F, mass, rad = state
+    dt, alpha, vnorm, anorm = fire
+    L, periodic = box
+    disp, moved, jump = out
     mix = alpha * vnorm / anorm if anorm > 0 else 0.0
     for t in nb.prange(rows.size):
         i = rows[t]

@@ -301,9 +301,7 @@ def _pretest_points(cand, nb_, r_reach, r_floor, pos, rad, grid, L, periodic, cl
 
 
 @nb.njit(error_model="numpy", cache=True)
-def place_group_tracked(
-    pos, rad, start, stop, r_lo, box, grid, vox, depth, state, limits, stats, exact
-):
+def place_group_tracked(pos, rad, group, box, grid, vox, depth, state, limits, stats, exact):
     """Free-region sampling for spheres start..stop-1, candidates tested in parallel.
 
     The free lattice points for ``r_lo`` (on a lattice, :func:`list_free_points`) or the
@@ -323,6 +321,7 @@ def place_group_tracked(
     and the splitting of continuous positions, nor a continuous run the test of lattice
     points.
     """
+    start, stop, r_lo = group
     L, periodic, h = box
     max_attempts, split_after, batch_max = limits
     vox_t, nv, vs = vox.t, vox.nv, vox.vs

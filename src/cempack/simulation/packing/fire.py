@@ -273,15 +273,15 @@ class _Fire:
         if out.size:
             self._update(out)
         t0 = time.perf_counter()
-        args = (self.pos, self.rad, self.off, self.nbr, self.extra, self.L, self.periodic)
+        args = ((self.pos, self.rad), (self.off, self.nbr, self.extra), (self.L, self.periodic))
         out_ = (self.F, self.rel, self.smin)
         moved = np.flatnonzero(self.moved)
         if self.fresh or moved.size > ACTIVE_SHARE * self.rad.size:
-            FK.forces(self.all, *args, *out_, self.none, self.flag)
+            FK.forces(self.all, *args, out_, self.none, self.flag)
         else:  # the moved spheres, then the neighbours they may have touched
             self.flag[:] = 0
-            FK.forces(moved, *args, *out_, self.jump, self.flag)
-            FK.forces(np.flatnonzero(self.flag > self.moved), *args, *out_, self.none, self.flag)
+            FK.forces(moved, *args, out_, self.jump, self.flag)
+            FK.forces(np.flatnonzero(self.flag > self.moved), *args, out_, self.none, self.flag)
         self.fresh = False
         self.moved[:] = 0
         out = float(self.rel.max()), float(min(1.0, self.smin.min()))
@@ -378,21 +378,11 @@ class _Fire:
                 )
             FK.md_step(
                 rows,
-                self.pos,
-                self.v,
-                self.F,
-                self.mass,
-                self.rad,
-                dt,
-                alpha,
-                vnorm,
-                anorm,
+                (self.pos, self.v, self.F, self.mass, self.rad),
+                (dt, alpha, vnorm, anorm),
                 self.ref,
-                self.L,
-                self.periodic,
-                self.disp,
-                self.moved,
-                self.jump,
+                (self.L, self.periodic),
+                (self.disp, self.moved, self.jump),
             )
             self.steps += 1
             self.seconds["moves"] += time.perf_counter() - t0

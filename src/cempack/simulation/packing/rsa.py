@@ -416,7 +416,7 @@ def _place_rest(pos, rad, group, box, grid, vox, depth, state, max_attempts, sta
         limits = (int(max_attempts), SPLIT_AFTER, BATCH_MAX)
         exact = None if box[2] > 0.0 else True  # what to compile (see the kernel)
         return K.place_group_tracked(
-            pos, rad, first, stop, r_lo, box, grid, vox, depth, state, limits, stats, exact
+            pos, rad, group, box, grid, vox, depth, state, limits, stats, exact
         )
     return K.place_group(pos, rad, first, stop, box, grid, state, int(max_attempts), stats)
 

@@ -18,6 +18,8 @@ Their slow twin is ``tests.naive.naive_knn_stats``.
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 from numba import njit
 
@@ -76,68 +78,44 @@ def _bin(v, edges, nbins, lo, norm):
     return i
 
 
+#: The points of :func:`knn_stats`, sorted by cell (:func:`build_cells`): ``xs`` (N, 3),
+#: their radii ``rs`` (used for surface gaps), the start of each cell's run ``start``
+#: (nc**3 + 1), the cells' origin ``lo`` and edge ``c``, and ``nc`` cells per axis.
+KnnCells = namedtuple("KnnCells", ["xs", "rs", "start", "lo", "c", "nc"])
+#: What :func:`knn_stats` measures: ``k`` neighbours, the first cube's half-width ``h0``
+#: (cells), ``surface`` gaps d - r_i - r_j of the k nearest by centre instead of centre
+#: distances, the box edge ``L`` of the guard zone (walls at 0 and L), ``guard`` (a point is
+#: kept when its k-th centre distance is at most its distance to the nearest wall) and the
+#: uniform histogram ``edges``.
+KnnQuery = namedtuple("KnnQuery", ["k", "h0", "surface", "L", "guard", "edges"])
+#: The outputs of :func:`knn_stats`: per point ``mean`` and ``var`` of its k values, ``kth``
+#: (its k-th value by centre), ``keep`` (kept by the guard zone), and the histograms of all
+#: values ``hist`` and of the kept points ``hist_g``.
+KnnOut = namedtuple("KnnOut", ["mean", "var", "kth", "keep", "hist", "hist_g"])
+
+
 @njit(nogil=True, cache=True, error_model="python")
-def knn_stats(
-    xs,
-    rs,
-    start,
-    lo,
-    c,
-    nc,
-    k,
-    h0,
-    surface,
-    L,
-    guard,
-    edges,
-    q0,
-    q1,
-    mean,
-    var,
-    kth,
-    keep,
-    hist,
-    hist_g,
-):
+def knn_stats(cells, query, q0, q1, out):
     """The k-NN statistics of the points ``q0 .. q1 - 1`` of ``xs`` (sorted by cell) among
     all the others, written into the outputs (the GIL released: threads run ranges side by
     side, each with its own histograms).
 
     Parameters
     ----------
-    xs : (N, 3) float64
-        Points sorted by cell (:func:`build_cells`).
-    rs : (N,) float64
-        Their radii (used when ``surface``).
-    start : (nc**3 + 1,) int64
-        Start of each cell's run.
-    lo, c : float
-        Origin and edge of the cells.
-    nc : int
-        Cells per axis.
-    k : int
-        Neighbours.
-    h0 : int
-        First half-width of the cube searched (cells).
-    surface : bool
-        Gaps d - r_i - r_j of the k nearest by centre instead of centre distances.
-    L : float
-        Box edge of the guard zone (walls at 0 and L).
-    guard : bool
-        Take the guard-zone statistics (a point is kept when its k-th centre distance is
-        at most its distance to the nearest wall).
-    edges : (nbins + 1,) float64
-        Uniform histogram edges.
+    cells : KnnCells
+        The points sorted by cell (:func:`build_cells`) with their radii and the grid.
+    query : KnnQuery
+        Neighbours, first cube, surface gaps or centre distances, the guard zone and the
+        histogram edges.
     q0, q1 : int
         The range of points done by this call.
-    mean, var, kth : (N,) float64
-        Written for the range: mean and variance of each point's k values, and the value of
-        its k-th nearest neighbour by centre.
-    keep : (N,) bool
-        Written for the range: kept by the guard zone.
-    hist, hist_g : (nbins,) int64
-        Incremented: all values, and those of the kept points.
+    out : KnnOut
+        Written for the range (``mean``, ``var``, ``kth``, ``keep``) and incremented
+        (``hist``, ``hist_g``).
     """
+    xs, rs, start, lo, c, nc = cells
+    k, h0, surface, L, guard, edges = query
+    mean, var, kth, keep, hist, hist_g = out
     nbins = edges.size - 1
     e0 = edges[0]
     span = edges[-1] - edges[0]

@@ -362,7 +362,7 @@ def _cell_stats(
     CPUs this process may run on), results in the points' order."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from ._knn_kernels import build_cells, knn_stats
+    from ._knn_kernels import KnnCells, KnnOut, KnnQuery, build_cells, knn_stats
 
     n = x.shape[0]
     lo = 0.0 if L is not None else float(x.min())
@@ -385,13 +385,12 @@ def _cell_stats(
     bounds = np.linspace(0, n, 4 * threads + 1).astype(np.int64)
     nb = edges.size - 1
     hists = np.zeros((bounds.size - 1, 2, nb), dtype=np.int64)
-    L_ = L if L is not None else 0.0
+    cells = KnnCells(xs, rs, start, lo, c, nc)
+    query = KnnQuery(k, h0, surface, L if L is not None else 0.0, guard, edges)
 
     def one(i: int) -> None:
-        knn_stats(
-            xs, rs, start, lo, c, nc, k, h0, surface, L_, guard, edges,
-            bounds[i], bounds[i + 1], mean, var, kth, keep, hists[i, 0], hists[i, 1],
-        )  # fmt: skip
+        out = KnnOut(mean, var, kth, keep, hists[i, 0], hists[i, 1])
+        knn_stats(cells, query, bounds[i], bounds[i + 1], out)
 
     if threads == 1:
         for i in range(bounds.size - 1):

@@ -147,6 +147,59 @@ def blend_page() -> None:
     find_btn.on_click(find)
 
 
+def _map_figure(grid: Any, nm: list[str]) -> None:
+    """The grid's packing density as a ternary map (three materials) or a curve against
+    the second one's share (two)."""
+    if len(nm) == 3:
+        F = grid.fractions
+        ui.plotly(
+            {
+                "data": [
+                    {
+                        "type": "scatterternary",
+                        "mode": "markers",
+                        "a": F[:, 0].tolist(),
+                        "b": F[:, 1].tolist(),
+                        "c": F[:, 2].tolist(),
+                        "marker": {
+                            "color": grid.phi.tolist(),
+                            "colorscale": "Viridis",
+                            "size": 6,
+                            "colorbar": {"title": "Phi"},
+                        },
+                        "text": [f"Phi {p:.4f}" for p in grid.phi],
+                    }
+                ],
+                "layout": {
+                    "ternary": {
+                        "aaxis": {"title": nm[0]},
+                        "baxis": {"title": nm[1]},
+                        "caxis": {"title": nm[2]},
+                    },
+                    "title": {"text": "CPM packing density", "font": {"size": 13}},
+                    "height": 360,
+                    "margin": {"l": 40, "r": 40, "t": 50, "b": 30},
+                },
+            }
+        ).classes("w-1/2")
+    elif len(nm) == 2:
+        ui.plotly(
+            curve_figure(
+                [
+                    {
+                        "x": grid.fractions[:, 1].tolist(),
+                        "y": grid.phi.tolist(),
+                        "mode": "markers",
+                        "name": "Phi",
+                    }
+                ],
+                "CPM packing density",
+                "Phi",
+            )
+            | {"layout": {"xaxis": {"title": f"share of {nm[1]}"}, "height": 330}}
+        ).classes("w-1/2")
+
+
 def _blend_results(r: dict[str, Any], where: Any, K: float) -> None:
     grid, mats, stems = r["grid"], r["mats"], r["stems"]
     nm = [m.name for m in mats]
@@ -201,54 +254,7 @@ def _blend_results(r: dict[str, Any], where: Any, K: float) -> None:
                     }
                 )
             ui.plotly(curve_figure(traces, "the blend's curve", "passing [%]")).classes("w-1/2")
-            if len(mats) == 3:
-                F = grid.fractions
-                ui.plotly(
-                    {
-                        "data": [
-                            {
-                                "type": "scatterternary",
-                                "mode": "markers",
-                                "a": F[:, 0].tolist(),
-                                "b": F[:, 1].tolist(),
-                                "c": F[:, 2].tolist(),
-                                "marker": {
-                                    "color": grid.phi.tolist(),
-                                    "colorscale": "Viridis",
-                                    "size": 6,
-                                    "colorbar": {"title": "Phi"},
-                                },
-                                "text": [f"Phi {p:.4f}" for p in grid.phi],
-                            }
-                        ],
-                        "layout": {
-                            "ternary": {
-                                "aaxis": {"title": nm[0]},
-                                "baxis": {"title": nm[1]},
-                                "caxis": {"title": nm[2]},
-                            },
-                            "title": {"text": "CPM packing density", "font": {"size": 13}},
-                            "height": 360,
-                            "margin": {"l": 40, "r": 40, "t": 50, "b": 30},
-                        },
-                    }
-                ).classes("w-1/2")
-            elif len(mats) == 2:
-                ui.plotly(
-                    curve_figure(
-                        [
-                            {
-                                "x": grid.fractions[:, 1].tolist(),
-                                "y": grid.phi.tolist(),
-                                "mode": "markers",
-                                "name": "Phi",
-                            }
-                        ],
-                        "CPM packing density",
-                        "Phi",
-                    )
-                    | {"layout": {"xaxis": {"title": f"share of {nm[1]}"}, "height": 330}}
-                ).classes("w-1/2")
+            _map_figure(grid, nm)
         with ui.row().classes("items-end"):
             name = tid(ui.input("mix name", value=""), "mix-name")
             which = tid(
