@@ -306,8 +306,9 @@ class PackSpec(Strict):
     )
 
     options: dict[str, Any] = _d(
-        "options of the algorithm, as it declares them (cempack pack --help lists the "
-        "registered algorithms; docs/architecture.md)",
+        "options of the algorithm, checked against what it declares (kind, bounds): e.g. "
+        "resolution, max_attempts, tracking, group_ratio, chunk for rsa, max_steps for dense "
+        "(docs/architecture.md)",
         default_factory=dict,
     )
 
