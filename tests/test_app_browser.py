@@ -527,3 +527,73 @@ def test_a_restarted_server_loses_nothing(server, page):
             page.get_by_test_id("spacing-table").wait_for()
     finally:
         _stop(proc2)
+
+
+ATTACKER_PAGE = """<!doctype html><title>elsewhere</title><script>
+window.results = {};
+async function probe(app) {
+  const ws = new WebSocket(app.replace('http', 'ws')
+    + '/_nicegui_ws/socket.io/?EIO=4&transport=websocket');
+  window.results.socket = await new Promise(done => {
+    ws.onopen = () => done('open'); ws.onerror = () => done('refused');
+    ws.onclose = () => done('refused');
+  });
+  const form = new FormData();
+  form.append('file', new Blob(['size,passing\\n1,0\\n10,100\\n']), 'x.csv');
+  try {
+    const r = await fetch(app + '/_nicegui/client/x/upload/y', {method: 'POST', body: form});
+    window.results.upload = r.status;
+  } catch (e) { window.results.upload = 'refused'; }
+}
+</script>"""
+
+
+def test_a_foreign_host_name_mapped_to_loopback_reaches_nothing(server, browser):
+    """DNS rebinding (issue 25, item 1): Chromium resolves evil.example to 127.0.0.1. The
+    app's pages under that name, its websocket and its uploads from that origin are refused;
+    the same page under the app's own address still loads."""
+    import threading
+    from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+    url, project, _proc = server
+    app_port = int(url.rsplit(":", 1)[1])
+
+    class Attacker(BaseHTTPRequestHandler):
+        def do_GET(self):  # noqa: N802 - the http.server protocol
+            body = ATTACKER_PAGE.encode()
+            self.send_response(200)
+            self.send_header("content-type", "text/html")
+            self.send_header("content-length", str(len(body)))
+            self.end_headers()
+            self.wfile.write(body)
+
+        def log_message(self, *args):
+            pass
+
+    attacker = ThreadingHTTPServer(("127.0.0.1", 0), Attacker)
+    threading.Thread(target=attacker.serve_forever, daemon=True).start()
+    uploads = project / "uploads"
+    before = set(uploads.iterdir()) if uploads.exists() else set()
+    try:
+        # a browser of its own, from the same Playwright, with the name mapped
+        b = browser.browser_type.launch(
+            executable_path=_chromium(),
+            args=[*FLAGS, "--host-resolver-rules=MAP evil.example 127.0.0.1"],
+        )
+        pg = b.new_page()
+        r = pg.goto(f"http://evil.example:{app_port}/packing")
+        assert r.status == 403 and "own address" in pg.content()
+        r = pg.goto(f"http://localhost:{app_port}/packing")
+        assert r.status == 200
+        pg.goto(f"http://evil.example:{attacker.server_port}/")
+        pg.evaluate(f"probe('http://evil.example:{app_port}')")
+        assert pg.evaluate("window.results.socket") == "refused"
+        assert pg.evaluate("window.results.upload") in ("refused", 403)
+        pg.evaluate(f"probe('http://127.0.0.1:{app_port}')")  # a cross-site request
+        assert pg.evaluate("window.results.socket") == "refused"
+        assert pg.evaluate("window.results.upload") in ("refused", 403)
+        b.close()
+    finally:
+        attacker.shutdown()
+    after = set(uploads.iterdir()) if uploads.exists() else set()
+    assert after == before  # nothing was stored

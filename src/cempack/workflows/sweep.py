@@ -357,19 +357,47 @@ def check_scheduler_address(address: str) -> str:
     return address
 
 
+def _connect(client_class, address: str):
+    """A client of the scheduler at ``address``, or one sentence after
+    :data:`CONNECT_TIMEOUT_S` (plus a margin) for the whole handshake: distributed's own
+    timeout covers the TCP connect, not a listener that accepts and never answers (an HTTP
+    port, a dashboard), where it waited for ever. The attempt runs in a daemon thread, so a
+    handshake that never ends cannot hold the process at exit."""
+    import queue
+    import threading
+
+    box: queue.Queue = queue.Queue(maxsize=1)
+
+    def attempt() -> None:
+        try:
+            box.put(("ok", client_class(address, timeout=f"{CONNECT_TIMEOUT_S}s")))
+        except Exception as exc:  # handed to the caller, which says it in one sentence
+            box.put(("error", exc))
+
+    threading.Thread(target=attempt, name="cempack-dask-connect", daemon=True).start()
+    try:
+        kind, value = box.get(timeout=CONNECT_TIMEOUT_S + 5)
+    except queue.Empty:
+        raise CempackError(
+            f"the Dask scheduler at {address} did not complete the handshake within "
+            f"{CONNECT_TIMEOUT_S + 5} s (is that port a Dask scheduler, not a dashboard or "
+            "another service?)"
+        ) from None
+    if kind == "error":
+        raise CempackError(
+            f"cannot reach the Dask scheduler at {address} within {CONNECT_TIMEOUT_S} s "
+            f"({type(value).__name__}); is it running?"
+        ) from None
+    return value
+
+
 def _client(address: str | None, n_workers: int | None):
     """A client of the scheduler at ``address`` (checked by :func:`run_sweep`), or of a new
     LocalCluster on 127.0.0.1 if None."""
     from distributed import Client, LocalCluster
 
     if address:
-        try:
-            return Client(address, timeout=f"{CONNECT_TIMEOUT_S}s"), None
-        except (OSError, TimeoutError) as exc:
-            raise CempackError(
-                f"cannot reach the Dask scheduler at {address} within {CONNECT_TIMEOUT_S} s "
-                f"({type(exc).__name__}); is it running?"
-            ) from None
+        return _connect(Client, address), None
     n = n_workers or os.cpu_count() or 1
     cluster = LocalCluster(
         n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, host="127.0.0.1"

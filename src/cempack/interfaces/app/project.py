@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from ...errors import CempackError
+from ...io import file_stem
 
 __all__ = ["MAX_UPLOAD_BYTES", "FOLDERS", "Project", "safe_name"]
 
@@ -71,11 +72,6 @@ def safe_name(name: str, *, default: str = "file", max_length: int = 80) -> str:
         keep = f".{suffix}" if dot and len(suffix) <= 8 else ""
         clean = clean[: max_length - len(keep)].rstrip("._-") + keep
     return clean
-
-
-def _stem(name: str) -> str:
-    """A lower-case file stem of a material or mix name."""
-    return safe_name(name, default="unnamed").lower().replace(".", "_")
 
 
 class Project:
@@ -223,7 +219,7 @@ class Project:
             if not path.is_file():
                 raise CempackError(f"no material {replace!r} to edit")
         else:
-            path = self._free("materials", f"{_stem(doc['material']['name'])}.toml")
+            path = self._free("materials", f"{file_stem(doc['material']['name'])}.toml")
         write_toml(path, doc)
         load_material(path)
         return path
@@ -356,7 +352,7 @@ class Project:
         if not name.strip():
             raise CempackError("the mix needs a name")
         comps = [(self.material_path(s), f) for s, f in components]
-        path = self._free("mixes", f"{_stem(name)}.toml")
+        path = self._free("mixes", f"{file_stem(name)}.toml")
         return write_mix_file(path, comps, name=name, K=K, classes_per_decade=classes_per_decade)
 
     def mixes(self) -> list[dict[str, Any]]:

@@ -208,12 +208,13 @@ def material_new_cmd(
         Path | None,
         typer.Option(help="Material file to write (default: NAME.toml in the materials folder)."),
     ] = None,
+    force: Annotated[
+        bool, typer.Option("--force", help="Replace a material file that exists already.")
+    ] = False,
     json_: JsonOpt = False,
 ) -> None:
     """Make a material file from a measured PSD (kept inline) and the material's data."""
-    import re
-
-    from ...io import material_document, user_materials_dir, write_toml
+    from ...io import file_stem, material_document, user_materials_dir, write_toml
     from ...psd.formats import read_instrument
 
     if beta is None and packing_density is None:
@@ -252,8 +253,9 @@ def material_new_cmd(
             msg = msg.replace(f"field '{key}'", flag)
         raise CempackError(msg) from None
     if out is None:
-        stem = re.sub(r"[^A-Za-z0-9]+", "_", name).strip("_").lower() or "material"
-        out = user_materials_dir() / f"{stem}.toml"
+        out = user_materials_dir() / f"{file_stem(name)}.toml"
+    if out.exists() and not force:
+        raise CempackError(f"{out} exists already{_what_it_holds(out)}; pass --force to replace it")
     check_output_dir(out.parent)
     path = write_toml(out, doc)
     res = {"file": str(path), "name": name, "role": role, "d50_um": psd.d50, "note": note}
@@ -261,6 +263,18 @@ def material_new_cmd(
         emit_json(res)
         return
     console.print(f"wrote {escape(str(path))}: {escape(name)} ({role}), d50 {psd.d50:.3g} \u00b5m")
+
+
+def _what_it_holds(path: Path) -> str:
+    """`` (material 'NAME', ROLE)`` of an existing material file, or nothing if it does not
+    read as one."""
+    from ...io import load_material
+
+    try:
+        m = load_material(path)
+    except CempackError:
+        return ""
+    return f" (material {m.name!r}, {m.role})"
 
 
 @material_app.command("list")

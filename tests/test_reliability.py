@@ -1,0 +1,129 @@
+"""Reliability II (issue 25): one test per defect found by the hostile test, each failing on
+the code before its fix. The web app's request guard has its own module
+(tests/test_app_guard.py) and a browser test (tests/test_app_browser.py)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from cempack.io import file_stem, load_material
+
+from .test_hostile import one_sentence
+
+EXPORT = Path(__file__).parent / "data" / "instruments" / "horiba_la960.txt"
+
+
+def _new(run_cli, name: str, role: str, *extra: str):
+    return run_cli(
+        "material", "new", EXPORT, "--name", name, "--role", role, "--density", "3.1",
+        "--beta", "0.6", *extra,
+    )  # fmt: skip
+
+
+# ---------------------------------------------------------------------- item 2
+def test_material_new_never_replaces_a_material_file_silently(run_cli, tmp_path, monkeypatch):
+    """'CEM I 52,5 R' and 'CEM I 52.5 R' map to the same file: the second, an inert filler,
+    once overwrote the cement of every mix naming the file."""
+    monkeypatch.setenv("CEMPACK_MATERIALS", str(tmp_path))
+    code, _, err = _new(run_cli, "CEM I 52.5 R", "cement")
+    assert code == 0, err
+    path = tmp_path / "cem_i_52_5_r.toml"
+    assert load_material(path).role == "cement"
+    msg = one_sentence(*_new(run_cli, "CEM I 52,5 R", "inert")[::2])
+    assert "exists already" in msg and "--force" in msg and "'CEM I 52.5 R', cement" in msg
+    assert load_material(path).role == "cement"  # untouched
+    code, _, err = _new(run_cli, "CEM I 52,5 R", "inert", "--force")
+    assert code == 0, err
+    assert load_material(path).role == "inert" and load_material(path).name == "CEM I 52,5 R"
+    # an explicit --out is protected the same way
+    out = tmp_path / "mine.toml"
+    assert _new(run_cli, "A", "inert", "--out", str(out))[0] == 0
+    assert "--force" in one_sentence(*_new(run_cli, "B", "inert", "--out", str(out))[::2])
+
+
+@pytest.mark.parametrize(
+    ("name", "stem"),
+    [
+        ("CEM II/A-LL 42.5 R", "cem_ii_a_ll_42_5_r"),
+        ("No. 2 filler", "no_2_filler"),
+        ("Kalksteinmehl (Füller)", "kalksteinmehl_fuller"),
+        ("../../etc/passwd", "etc_passwd"),
+    ],
+)
+def test_the_file_of_a_name_is_found_again_from_the_name(tmp_path, name, stem):
+    """The app saved 'No. 2 filler' as no__2_filler.toml and could not read it back, and
+    'CEM II/A-LL 42.5 R' as a-ll_42_5_r.toml: the CLI and the app now share one stem."""
+    pytest.importorskip("nicegui")
+    from cempack.interfaces.app.project import Project
+    from cempack.io import material_document
+    from cempack.psd.formats import read_instrument
+
+    assert file_stem(name) == stem
+    p = Project(tmp_path / "project")
+    doc = material_document(read_instrument(EXPORT), name=name, role="inert", density=2.7, beta=0.6)
+    saved = p.save_material(doc)
+    assert saved == p.material_path(file_stem(name))
+    assert load_material(p.material_path(file_stem(name))).name == name
+
+
+@given(st.text(max_size=60))
+def test_a_stem_is_its_own_stem_and_a_safe_file_name(name):
+    pytest.importorskip("nicegui")
+    from cempack.interfaces.app.project import safe_name
+
+    s = file_stem(name)
+    assert s and file_stem(s) == s and safe_name(s) == s
+    assert set(s) <= set("abcdefghijklmnopqrstuvwxyz0123456789_")
+
+
+# ---------------------------------------------------------------------- item 3
+@pytest.mark.parametrize("kind", ["silent", "http"])
+def test_a_scheduler_address_that_never_answers_ends_in_one_sentence(tmp_path, kind):
+    """--scheduler pointing at a port that accepts and never speaks Dask (a silent listener,
+    or an HTTP server such as the dashboard) waited more than 240 s with no output: the
+    whole handshake now has a deadline. The subprocess's own limit only catches a hang."""
+    import socket
+    import subprocess
+    import sys
+    import threading
+    from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+    from .conftest import EXAMPLES
+
+    if kind == "http":
+
+        class Page(BaseHTTPRequestHandler):
+            def do_GET(self):  # noqa: N802 - the http.server protocol
+                self.send_response(200)
+                self.end_headers()
+
+            def log_message(self, *args):
+                pass
+
+        server = ThreadingHTTPServer(("127.0.0.1", 0), Page)
+        threading.Thread(target=server.serve_forever, daemon=True).start()
+        port, stop = server.server_port, server.shutdown
+    else:
+        listener = socket.socket()
+        listener.bind(("127.0.0.1", 0))
+        listener.listen(8)
+        held = []
+        threading.Thread(
+            target=lambda: held.append(listener.accept()), daemon=True
+        ).start()  # accepts, then says nothing
+        port, stop = listener.getsockname()[1], listener.close
+    sweep = next((EXAMPLES / "sweep").glob("*.toml"))
+    try:
+        r = subprocess.run(
+            [sys.executable, "-m", "cempack", "sweep", str(sweep), "--out", str(tmp_path / "o"),
+             "--scheduler", f"tcp://127.0.0.1:{port}"],
+            capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+    finally:
+        stop()
+    msg = one_sentence(r.returncode, r.stderr)
+    assert f"127.0.0.1:{port}" in msg and "Dask scheduler" in msg
