@@ -127,3 +127,51 @@ def test_a_scheduler_address_that_never_answers_ends_in_one_sentence(tmp_path, k
         stop()
     msg = one_sentence(r.returncode, r.stderr)
     assert f"127.0.0.1:{port}" in msg and "Dask scheduler" in msg
+
+
+# ---------------------------------------------------------------------- item 12
+def test_a_negative_passing_value_is_refused_not_clipped(run_cli, tmp_path):
+    """A curve with a negative passing value was clipped to 0 without a word, and its
+    d10/d50/d90 changed."""
+    f = tmp_path / "curve.csv"
+    f.write_text(
+        "Size (um),Cumulative passing (%)\n1,0\n2,-5\n5,20\n10,50\n20,80\n50,100\n",
+        encoding="utf-8",
+    )
+    msg = one_sentence(*run_cli("psd", f)[::2])
+    assert "-5" in msg and "2 um" in msg and "negative" in msg
+    f.write_text(
+        "Size (um),Cumulative passing (%)\n1,0\n2,5\n5,20\n10,50\n20,80\n50,100\n",
+        encoding="utf-8",
+    )
+    code, out, err = run_cli("psd", f, "--json")
+    assert code == 0, err
+
+
+# ---------------------------------------------------------------------- item 10
+@pytest.mark.parametrize("damage", ["reversed", "renamed"])
+def test_the_content_hash_covers_the_material_column(run_cli, tmp_path, damage):
+    """Reversing the material column of particles.parquet (or renaming a material in its
+    dictionary) was accepted by 'cempack spacing': every column a later stage reads is now
+    in the hash."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from .test_hostile import small_config
+
+    out = tmp_path / "o"
+    assert run_cli("pack", small_config(tmp_path), "--out", out)[0] == 0
+    assert run_cli("spacing", out, "--k", "3")[0] == 0  # the intact folder is measured
+    p = out / "particles.parquet"
+    t = pq.read_table(p)
+    col = t["material"].combine_chunks()
+    idx, names = col.indices.to_numpy(), col.dictionary.to_pylist()
+    if damage == "reversed":
+        assert len(set(idx)) > 1  # a change that matters
+        new = pa.DictionaryArray.from_arrays(pa.array(idx[::-1].copy()), pa.array(names))
+    else:
+        new = pa.DictionaryArray.from_arrays(pa.array(idx), pa.array([n + "x" for n in names]))
+    i = t.column_names.index("material")
+    pq.write_table(t.set_column(i, "material", new).replace_schema_metadata(t.schema.metadata), p)
+    msg = one_sentence(*run_cli("spacing", out, "--k", "3")[::2])
+    assert "does not match" in msg

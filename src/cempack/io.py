@@ -563,7 +563,9 @@ def write_particles(
     return p
 
 
-def read_particles(path: str | Path, *, material: bool = True) -> dict[str, Any]:
+def read_particles(
+    path: str | Path, *, material: bool = True, codes: bool = False
+) -> dict[str, Any]:
     """Read a particle file written by :func:`write_particles` (Parquet or CSV).
 
     Parameters
@@ -573,6 +575,10 @@ def read_particles(path: str | Path, *, material: bool = True) -> dict[str, Any]
     material : bool
         Also read the material name of every particle (a Python string each: most of the
         reading time of a large Parquet file; the spacing does not need it).
+    codes : bool
+        Also the material index of every particle and the names they refer to
+        (``material_codes``, ``material_names``; cheap: the column is stored
+        dictionary-encoded). Parquet only.
 
     Returns
     -------
@@ -598,7 +604,8 @@ def read_particles(path: str | Path, *, material: bool = True) -> dict[str, Any]
     try:
         schema = pq.read_schema(p)
         names = [c for c in ("x", "y", "z", "r", "is_pc", "material") if c in schema.names]
-        t = pq.read_table(p, columns=names if material else [c for c in names if c != "material"])
+        want = names if material or codes else [c for c in names if c != "material"]
+        t = pq.read_table(p, columns=want)
     except Exception as exc:  # pyarrow raises several types for a bad file
         raise CempackError(f"{p}: not a readable Parquet particle file ({exc})") from None
     for c in ("x", "y", "z", "r", "is_pc"):
@@ -612,13 +619,30 @@ def read_particles(path: str | Path, *, material: bool = True) -> dict[str, Any]
             if "material" in t.column_names
             else np.full(t.num_rows, "")
         )
-    return {
+    out = {
         "positions": np.column_stack([t[c].to_numpy() for c in ("x", "y", "z")]),
         "radii": t["r"].to_numpy(),
         "material": names_of,
         "is_pc": t["is_pc"].to_numpy(zero_copy_only=False),
         "metadata": json.loads(meta[b"cempack"]) if b"cempack" in meta else {},
     }
+    if codes:
+        out["material_codes"], out["material_names"] = _material_codes(t, p)
+    return out
+
+
+def _material_codes(t: Any, p: Path) -> tuple[np.ndarray, list[str]]:
+    """The material indices and names of a particle table's dictionary-encoded column."""
+    import pyarrow as pa
+
+    if "material" not in t.column_names:
+        raise CempackError(f"{p}: particle file lacks column 'material'")
+    col = t["material"].combine_chunks()
+    if not pa.types.is_dictionary(col.type) or not pa.types.is_string(col.type.value_type):
+        raise CempackError(f"{p}: its material column is not a column of material names")
+    if col.null_count:
+        raise CempackError(f"{p}: its material column has empty entries")
+    return col.indices.to_numpy().astype(np.int32), [str(n) for n in col.dictionary.to_pylist()]
 
 
 def write_particles_csv(path: str | Path, positions, radii, material_names_per_particle, is_pc):

@@ -394,6 +394,13 @@ def _vertical(
     if descending:
         meta["sizes_descending"] = True
     sizes, vals = sizes[order], vals[order]
+    neg = np.flatnonzero(vals < 0)
+    if neg.size:  # never clipped: a negative volume share says the file is not what it seems
+        i = int(neg[0])
+        raise PSDError(
+            f"{labels[col]} is {vals[i]:g} at {sizes[i]:g} um, below 0; a volume share or a "
+            "cumulative curve cannot be negative"
+        )
     unit = 100.0 if np.nanmax(vals) > 1.0 + 1e-9 or kind in ("differential",) else 1.0
     if kind == "passing":
         passing = vals / unit
@@ -441,7 +448,11 @@ def _trim(sizes: np.ndarray, passing: np.ndarray, meta: dict) -> tuple[np.ndarra
     if top != 1.0:
         meta["rescaled_from"] = float(top)
         passing = passing / top
-    passing = np.clip(passing, 0.0, 1.0)
+    outside = np.flatnonzero((passing < -1e-9) | (passing > 1.0 + 1e-9))
+    if outside.size:
+        i = int(outside[0])
+        raise PSDError(f"passing is {100 * passing[i]:.4g} % at {sizes[i]:g} um, outside 0-100 %")
+    passing = np.clip(passing, 0.0, 1.0)  # rounding of at most 1e-9
     if np.any(np.diff(passing) < -1e-9):
         i = int(np.flatnonzero(np.diff(passing) < -1e-9)[0]) + 1
         raise PSDError(

@@ -25,6 +25,7 @@ from .pack_label_measure import MeasureOptions, Simulation, pc_spacing
 
 __all__ = [
     "PACK_FILES",
+    "CONTENT_COLUMNS",
     "packing_content_id",
     "write_packing_folder",
     "read_packing_folder",
@@ -36,11 +37,23 @@ __all__ = [
 PACK_FILES = ("particles.parquet", "particles.csv", "particles.vtu")
 
 
-def packing_content_id(positions: NDArray, radii: NDArray, is_pc: NDArray) -> str:
-    """SHA-256 of a packing's geometry and labels (x, y, z, r as float64, is_pc as bytes).
+#: The particle columns the content hash covers: every one a later stage reads.
+CONTENT_COLUMNS = ["x", "y", "z", "r", "is_pc", "material"]
 
-    The id ties ``summary.json`` to the particle file it describes: :func:`spacing_of_files`
-    recomputes it from the particles it reads.
+
+def packing_content_id(
+    positions: NDArray,
+    radii: NDArray,
+    is_pc: NDArray,
+    material: NDArray,
+    material_names: list[str],
+) -> str:
+    """SHA-256 of a packing's particles: x, y, z, r as float64, is_pc as bytes, the material
+    index of each particle as int32 and the material names (:data:`CONTENT_COLUMNS`).
+
+    The id ties ``summary.json`` to the particle file it describes:
+    :func:`read_packing_folder` recomputes it from the particles it reads, so a changed
+    coordinate, label or material is found.
 
     Parameters
     ----------
@@ -50,6 +63,10 @@ def packing_content_id(positions: NDArray, radii: NDArray, is_pc: NDArray) -> st
         Radii (um).
     is_pc : ndarray (N,)
         Portland cement labels.
+    material : ndarray (N,)
+        Material index of each particle.
+    material_names : list of str
+        The names the indices refer to.
 
     Returns
     -------
@@ -62,6 +79,8 @@ def packing_content_id(positions: NDArray, radii: NDArray, is_pc: NDArray) -> st
     for a in (pos[:, 0], pos[:, 1], pos[:, 2], np.asarray(radii, dtype=np.float64)):
         h.update(np.ascontiguousarray(a).tobytes())
     h.update(np.ascontiguousarray(np.asarray(is_pc, dtype=bool)).tobytes())
+    h.update(np.ascontiguousarray(np.asarray(material, dtype=np.int32)).tobytes())
+    h.update("\0".join(material_names).encode("utf-8"))
     return h.hexdigest()
 
 
@@ -112,7 +131,11 @@ def write_packing_folder(
     pk = run.packing
     if summary is None:
         summary = run.summary(config)
-    summary["content_sha256"] = packing_content_id(pk.positions, pk.radii, run.is_pc)
+    names = list(run.population.materials)
+    summary["content_sha256"] = packing_content_id(
+        pk.positions, pk.radii, run.is_pc, run.material, names
+    )
+    summary["content_columns"] = CONTENT_COLUMNS
     meta_keys = ("box_edge_um", "boundary", "seed", "d_min_um", "n_placed", "content_sha256")
     paths = {
         "particles": write_particles(
@@ -200,14 +223,14 @@ def read_packing_folder(folder: str | Path, *, allow_jammed: bool = False) -> Pa
         raise CempackError(f"{summary_path}: not a cempack summary (a JSON object expected)")
     need = ("box_edge_um", "boundary", "n_placed", "seed", "jammed", "content_sha256")
     missing = [key for key in need if key not in summary]
-    if missing == ["content_sha256"]:
+    if "content_sha256" in missing or summary.get("content_columns") != CONTENT_COLUMNS:
         raise CempackError(
-            f"{summary_path}: written by an older cempack, without the content hash that ties "
-            "it to its particles; pack it again"
+            f"{summary_path}: written by an older cempack, without a content hash of every "
+            "particle column that ties it to its particles; pack it again"
         )
     if missing:
         raise CempackError(f"{summary_path}: lacks {', '.join(missing)} (not a complete summary)")
-    parts = read_particles(d / "particles.parquet", material=False)
+    parts = read_particles(d / "particles.parquet", material=False, codes=True)
     meta = parts["metadata"]
     pos, rad, is_pc = parts["positions"], parts["radii"], parts["is_pc"]
     L, boundary = summary["box_edge_um"], summary["boundary"]
@@ -232,7 +255,8 @@ def read_packing_folder(folder: str | Path, *, allow_jammed: bool = False) -> Pa
         raise CempackError(f"{d}: particles.parquet holds radii <= 0 (smallest {rad.min():g})")
     if np.any(pos < 0) or np.any(pos > L):
         raise CempackError(f"{d}: particles.parquet holds centres outside the {L:g} um box")
-    if packing_content_id(pos, rad, is_pc) != summary["content_sha256"]:
+    got = packing_content_id(pos, rad, is_pc, parts["material_codes"], parts["material_names"])
+    if got != summary["content_sha256"]:
         raise CempackError(
             f"{d}: particles.parquet does not match summary.json (content hash differs: the "
             "files are from different packings, or one was changed)"
