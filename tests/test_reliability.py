@@ -175,3 +175,57 @@ def test_the_content_hash_covers_the_material_column(run_cli, tmp_path, damage):
     pq.write_table(t.set_column(i, "material", new).replace_schema_metadata(t.schema.metadata), p)
     msg = one_sentence(*run_cli("spacing", out, "--k", "3")[::2])
     assert "does not match" in msg
+
+
+# ---------------------------------------------------------------------- items 5 and 6
+def test_a_job_parameter_cannot_name_a_folder_outside_runs(tmp_path):
+    """/study?job=study-<id>/../../../x read a job.json outside runs/ and showed the file its
+    state named; Cancel would signal the pid it named."""
+    pytest.importorskip("nicegui")
+    from cempack.errors import CempackError
+    from cempack.interfaces.app import jobs
+    from cempack.interfaces.app.project import Project
+
+    p = Project(tmp_path / "project")
+    good = "study-" + "0" * 16
+    assert jobs.job_folder(p, good) == (p.root / "runs" / good).resolve()
+    for bad in (f"{good}/../../../x", "../x", "study-XYZ", "", f"{good}/", "pack-" + "a" * 17):
+        with pytest.raises(CempackError, match="not the ID of a job"):
+            jobs.job_folder(p, bad)
+    folder = jobs.job_folder(p, good)
+    folder.mkdir(parents=True)
+    assert jobs.job_file(folder, "study/report.md") == folder / "study" / "report.md"
+    for bad in ("../../../etc/passwd", "/etc/passwd", "study/../../x"):
+        with pytest.raises(CempackError, match="outside its folder"):
+            jobs.job_file(folder, bad)
+
+
+def test_a_reused_pid_is_neither_trusted_nor_signalled(tmp_path):
+    """A killed worker whose pid an unrelated process took: the job showed 'running' and
+    Cancel killed the other process. The worker's start time is recorded and checked."""
+    pytest.importorskip("nicegui")
+    import json
+    import subprocess
+    import sys
+
+    from cempack.interfaces.app import jobs
+
+    other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        start = jobs.process_start(other.pid)
+        if start is None:
+            pytest.skip("no process start times on this system (/proc)")
+        d = tmp_path / "runs" / ("pack-" + "1" * 16)
+        d.mkdir(parents=True)
+        job = {"id": d.name, "kind": "pack", "params": {}, "pid": other.pid, "created": 0.0}
+        (d / "job.json").write_text(json.dumps({**job, "pid_start": str(int(start) - 1)}))
+        assert jobs.status(d)["status"] == "failed"  # not this job's worker
+        jobs.cancel(d)
+        assert other.poll() is None  # the unrelated process lives on
+        # the worker itself (the start time it was recorded with) is trusted and stopped
+        (d / "job.json").write_text(json.dumps({**job, "pid_start": start}))
+        (d / "cancel").unlink()
+        assert jobs.status(d)["status"] == "running"
+    finally:
+        other.kill()
+        other.wait()

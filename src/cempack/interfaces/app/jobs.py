@@ -32,7 +32,17 @@ from typing import Any
 from ...errors import CempackError
 from .project import Project
 
-__all__ = ["KINDS", "job_id", "start", "status", "cancel", "list_jobs", "pack_options"]
+__all__ = [
+    "KINDS",
+    "job_id",
+    "job_folder",
+    "job_file",
+    "start",
+    "status",
+    "cancel",
+    "list_jobs",
+    "pack_options",
+]
 
 #: What a job can be.
 KINDS = ("pack", "study", "sweep")
@@ -66,6 +76,50 @@ def pack_options(params: dict[str, Any]) -> Any:
         seed=int(params.get("seed", 0)),
         on_jam="stop",
     )
+
+
+def job_folder(project: Project, jid: str) -> Path:
+    """The run folder of job ``jid``: ``runs/ID`` of the project, and nothing else. An ID
+    that is not one :func:`job_id` makes (``pack-`` and 16 hex digits, ...) is refused, so a
+    page's ``?job=`` cannot name a folder elsewhere (``study-x/../../..``).
+
+    Parameters
+    ----------
+    project : Project
+        The project.
+    jid : str
+        The job's ID.
+
+    Returns
+    -------
+    Path
+    """
+    import re
+
+    if not isinstance(jid, str) or not re.fullmatch(rf"({'|'.join(KINDS)})-[0-9a-f]{{16}}", jid):
+        raise CempackError(f"{str(jid)[:80]!r} is not the ID of a job")
+    return project.inside(project.folder("runs") / jid)
+
+
+def job_file(folder: Path, name: str) -> Path:
+    """A file a job's result names (``study/report.md``), inside the job's folder only.
+
+    Parameters
+    ----------
+    folder : Path
+        The job's run folder.
+    name : str
+        The relative path the result gives.
+
+    Returns
+    -------
+    Path
+    """
+    base = Path(folder).resolve()
+    p = (base / str(name)).resolve()
+    if base not in p.parents:
+        raise CempackError(f"the job's result names {str(name)[:80]!r}, outside its folder")
+    return p
 
 
 def _read_json(path: Path) -> dict[str, Any] | None:
@@ -129,22 +183,53 @@ def job_id(project: Project, kind: str, params: dict[str, Any]) -> str:
     return f"{kind}-{h.hexdigest()[:16]}"
 
 
-def _alive(pid: int | None) -> bool:
+def process_start(pid: int) -> str | None:
+    """When process ``pid`` started, as the system says (Linux: the start time in clock ticks
+    since boot, field 22 of ``/proc/PID/stat``), or None where that cannot be read (another
+    system, or no such process). With the pid it names one process: a pid reused by another
+    program has another start time.
+
+    Parameters
+    ----------
+    pid : int
+        A process ID.
+
+    Returns
+    -------
+    str or None
+    """
+    try:
+        stat = Path(f"/proc/{int(pid)}/stat").read_text()
+    except (OSError, ValueError):
+        return None
+    # the command name (field 2) may hold spaces and parentheses: split after the last ')'
+    fields = stat[stat.rfind(")") + 2 :].split()
+    return fields[19] if len(fields) > 19 else None
+
+
+def _alive(job: dict[str, Any]) -> bool:
+    """Whether the worker a job names is still running: its pid alive and, where the
+    system says it, started at the time recorded when the job started (a pid reused by an
+    unrelated process is not the worker)."""
+    pid = job.get("pid")
     if pid is None:  # written a moment before the pid
         return True
-    if pid <= 0:
+    if not isinstance(pid, int) or pid <= 0:
         return False
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:
-        return True
+        return job.get("pid_start") is None
     try:  # a zombie child of this server has exited
         done, _ = os.waitpid(pid, os.WNOHANG)
     except ChildProcessError:
-        return True
-    return done == 0
+        done = 0
+    if done != 0:
+        return False
+    recorded = job.get("pid_start")
+    return recorded is None or process_start(pid) == recorded
 
 
 def status(folder: str | Path) -> dict[str, Any]:
@@ -170,7 +255,7 @@ def status(folder: str | Path) -> dict[str, Any]:
         raise CempackError(f"{d.name}: not a job folder")
     state = _read_json(d / "state.json") or {"status": "running", "message": "starting"}
     out = {**job, **state, "progress": _read_json(d / "progress.json") or {}}
-    if out["status"] == "running" and not _alive(job.get("pid")):
+    if out["status"] == "running" and not _alive(job):
         if (d / "cancel").exists():
             out.update(status="cancelled", message="cancelled")
         else:
@@ -203,7 +288,7 @@ def start(project: Project, kind: str, params: dict[str, Any]) -> str:
     str
     """
     jid = job_id(project, kind, params)
-    d = project.inside(project.folder("runs") / jid)
+    d = job_folder(project, jid)
     if (d / "job.json").is_file() and status(d)["status"] in ("running", "done"):
         return jid
     d.mkdir(parents=True, exist_ok=True)
@@ -232,7 +317,7 @@ def start(project: Project, kind: str, params: dict[str, Any]) -> str:
         )
     finally:
         log.close()
-    write_json(d / "job.json", {**job, "pid": proc.pid})
+    write_json(d / "job.json", {**job, "pid": proc.pid, "pid_start": process_start(proc.pid)})
     return jid
 
 
@@ -251,8 +336,8 @@ def cancel(folder: str | Path) -> None:
         raise CempackError(f"{d.name}: not a job folder")
     (d / "cancel").touch()
     pid = job.get("pid")
-    if not isinstance(pid, int) or pid <= 0:
-        return
+    if not isinstance(pid, int) or pid <= 0 or not _alive(job):
+        return  # no worker, or the pid now names another process: signal nothing
     for sig in (signal.SIGTERM, signal.SIGKILL):
         try:
             os.killpg(pid, sig)
@@ -260,7 +345,7 @@ def cancel(folder: str | Path) -> None:
             return
         t0 = time.monotonic()
         while time.monotonic() - t0 < CANCEL_GRACE_S:
-            if not _alive(pid):
+            if not _alive(job):
                 return
             time.sleep(0.05)
 

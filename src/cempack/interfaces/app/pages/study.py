@@ -25,7 +25,7 @@ def _study_result(s: dict[str, Any], folder: Path) -> None:
     r = s["result"]
     for f in r["regressions"].values():
         ui.label(f"strength vs {f['x_name']}: R2 = {f['r2']:.3f} (paper {f['paper_r2']})")
-    report = folder / r["report"]
+    report = jobs.job_file(folder, r["report"])
     text = report.read_text(encoding="utf-8")
     base = f"/runs/{folder.name}/{Path(r['report']).parent.as_posix()}"
     import re
@@ -45,7 +45,7 @@ def _sweep_result(s: dict[str, Any], folder: Path) -> None:
 
     r = s["result"]
     ui.label(f"{r['n_tasks']} packings: {r['n_ok']} ok, {r['n_failed']} failed")
-    with open(folder / r["results_csv"], encoding="utf-8", newline="") as fh:
+    with open(jobs.job_file(folder, r["results_csv"]), encoding="utf-8", newline="") as fh:
         rows = list(csv.reader(fh))
     if rows:
         keep = [

@@ -112,7 +112,11 @@ def mix_select(mixes: list[dict], testid: str) -> Any:
 # ---------------------------------------------------------------------- packing
 def job_panel(jid: str, where: Any, render_result: Any) -> None:
     """Progress of a job, polled from its files; cancel; its result once done."""
-    folder = project().folder("runs") / jid
+    try:
+        folder = jobs.job_folder(project(), jid)
+    except CempackError as exc:
+        error(str(exc), where)
+        return
     with where:
         head = tid(ui.label(""), "job-status")
         bar = tid(ui.linear_progress(value=0, show_value=False).classes("w-96"), "job-bar")
