@@ -548,15 +548,15 @@ async function probe(app) {
 </script>"""
 
 
-def test_a_foreign_host_name_mapped_to_loopback_reaches_nothing(server, browser):
+def test_a_foreign_host_name_mapped_to_loopback_reaches_nothing(browser, tmp_path):
     """DNS rebinding (issue 25, item 1): Chromium resolves evil.example to 127.0.0.1. The
     app's pages under that name, its websocket and its uploads from that origin are refused;
     the same page under the app's own address still loads."""
     import threading
     from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
-    url, project, _proc = server
-    app_port = int(url.rsplit(":", 1)[1])
+    project = tmp_path / "project"
+    proc, app_port, _ = _start(project)  # a server of its own: the module's is restarted
 
     class Attacker(BaseHTTPRequestHandler):
         def do_GET(self):  # noqa: N802 - the http.server protocol
@@ -595,5 +595,6 @@ def test_a_foreign_host_name_mapped_to_loopback_reaches_nothing(server, browser)
         b.close()
     finally:
         attacker.shutdown()
+        _stop(proc)
     after = set(uploads.iterdir()) if uploads.exists() else set()
     assert after == before  # nothing was stored

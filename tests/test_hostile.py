@@ -240,7 +240,10 @@ def test_particles_from_another_packing_are_refused(run_cli, packed, tmp_path):
     assert run_cli("pack", cfg, "--out", other, "--seed", "5")[0] == 0
     (other / "particles.parquet").replace(out / "particles.parquet")
     msg = one_sentence(*run_cli("spacing", out)[::2])
-    assert "not the packing summary.json describes" in msg or "does not match" in msg
+    assert any(
+        words in msg
+        for words in ("not the packing summary.json describes", "does not match", "manifest")
+    )
 
 
 def test_a_pack_interrupted_before_its_summary_leaves_nothing_to_measure(run_cli, packed):

@@ -174,7 +174,23 @@ def test_the_content_hash_covers_the_material_column(run_cli, tmp_path, damage):
     i = t.column_names.index("material")
     pq.write_table(t.set_column(i, "material", new).replace_schema_metadata(t.schema.metadata), p)
     msg = one_sentence(*run_cli("spacing", out, "--k", "3")[::2])
+    assert "manifest" in msg  # the folder's manifest finds the changed file first
+    _rehash(out)  # and with the manifest made to agree, the content hash still finds it
+    msg = one_sentence(*run_cli("spacing", out, "--k", "3")[::2])
     assert "does not match" in msg
+
+
+def _rehash(folder: Path) -> None:
+    """Make a folder's manifest list its files as they are now (an edit that kept the
+    manifest in step)."""
+    import hashlib
+    import json
+
+    m = folder / "manifest.json"
+    d = json.loads(m.read_text())
+    for name in d["files"]:
+        d["files"][name] = hashlib.sha256((folder / name).read_bytes()).hexdigest()
+    m.write_text(json.dumps(d))
 
 
 # ---------------------------------------------------------------------- items 5 and 6

@@ -26,3 +26,160 @@ def atomic_path(path: str | Path) -> Path:
     if p.is_dir():
         raise CempackError(f"{str(p)!r} is a folder; give the name of a file to write")
     return p.with_name(f".{p.name}.{os.getpid()}.tmp{p.suffix}")
+
+
+#: The file of an output folder that lists every other file with its SHA-256, written last.
+MANIFEST = "manifest.json"
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths atomically (Linux ``renameat2(RENAME_EXCHANGE)``); False where the
+    system cannot."""
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    rc = renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange)
+    if rc == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (38, 22, 95):  # ENOSYS, EINVAL (file system without it), EOPNOTSUPP
+        return False
+    raise OSError(err, os.strerror(err), str(b))
+
+
+def _running(pid: int) -> bool:
+    """Whether a process ``pid`` exists (one of another user counts)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError):
+        return True
+    return True
+
+
+def file_sha256(path: Path) -> str:
+    """SHA-256 of a file, read in blocks."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(2**20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+class OutputFolder:
+    """An output folder written as one unit: everything goes into a staging folder beside
+    it, a manifest (:data:`MANIFEST`) listing every file with its SHA-256 is written last, and
+    the staging folder is then swapped in whole. Until that swap the old result stays as it
+    was; after it the new one is complete. A reader checks the manifest
+    (:func:`check_manifest`), so a folder changed by hand or left half-copied is refused.
+
+    The swap is one atomic exchange where the system has one (Linux ``renameat2``); elsewhere
+    it is two renames, and a kill between them leaves the old result under
+    ``.NAME.old-PID`` and no folder ``NAME``.
+
+    Use as a context manager: ``with OutputFolder(out) as d: ...write into d...``; an error
+    inside leaves the old result and removes the staging folder.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output folder.
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self.staging = self.path.with_name(f".{self.path.name}.staging-{os.getpid()}")
+
+    def __enter__(self) -> Path:
+        import shutil
+
+        if self.path.exists() and not self.path.is_dir():
+            raise CempackError(f"{str(self.path)!r} is a file; give a folder for the outputs")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        for stale in self.path.parent.glob(f".{self.path.name}.staging-*"):
+            pid = stale.name.rsplit("-", 1)[-1]
+            if stale == self.staging or not (pid.isdigit() and _running(int(pid))):
+                shutil.rmtree(stale, ignore_errors=True)  # left by a run that was killed
+        self.staging.mkdir()
+        return self.staging
+
+    def __exit__(self, kind, value, tb) -> None:  # noqa: ANN001 - the context protocol
+        import shutil
+
+        if kind is not None:
+            shutil.rmtree(self.staging, ignore_errors=True)
+            return
+        self.commit()
+
+    def commit(self) -> None:
+        """Write the manifest and swap the staging folder in."""
+        import json
+        import shutil
+
+        files = sorted(
+            str(p.relative_to(self.staging))
+            for p in self.staging.rglob("*")
+            if p.is_file() and p.name != MANIFEST
+        )
+        manifest = {"files": {f: file_sha256(self.staging / f) for f in files}}
+        tmp = atomic_path(self.staging / MANIFEST)
+        tmp.write_text(json.dumps(manifest, indent=1, sort_keys=True), encoding="utf-8")
+        os.replace(tmp, self.staging / MANIFEST)
+        if not self.path.exists():
+            os.rename(self.staging, self.path)
+            return
+        if _exchange(self.staging, self.path):
+            shutil.rmtree(self.staging, ignore_errors=True)  # it now holds the old result
+            return
+        old = self.path.with_name(f".{self.path.name}.old-{os.getpid()}")
+        os.rename(self.path, old)
+        os.rename(self.staging, self.path)
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def check_manifest(folder: str | Path) -> dict[str, str]:
+    """The manifest of an output folder, checked: every file it lists is there with the
+    SHA-256 it lists. A folder without one is accepted as it is (written by an older
+    cempack); one whose files differ is refused in one sentence.
+
+    Parameters
+    ----------
+    folder : str or Path
+        An output folder (:class:`OutputFolder`).
+
+    Returns
+    -------
+    dict
+        File -> SHA-256 ({} without a manifest).
+    """
+    import json
+
+    d = Path(folder)
+    m = d / MANIFEST
+    if not m.is_file():
+        return {}
+    try:
+        files = json.loads(m.read_text(encoding="utf-8"))["files"]
+        assert isinstance(files, dict)
+    except (ValueError, KeyError, TypeError, AssertionError):
+        raise CempackError(f"{m}: not a readable manifest") from None
+    for name, digest in files.items():
+        p = (d / name).resolve()
+        if d.resolve() not in p.parents:
+            raise CempackError(f"{m}: names {name!r}, outside the folder")
+        if not p.is_file():
+            raise CempackError(f"{d}: {name} is missing (the manifest lists it)")
+        if file_sha256(p) != digest:
+            raise CempackError(
+                f"{d}: {name} is not the file the manifest lists (changed after it was written)"
+            )
+    return files

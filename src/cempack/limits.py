@@ -178,8 +178,9 @@ def check_memory(estimate: float, what: str, max_memory_gb: float | None = None)
 def check_output_dir(path: str | Path) -> Path:
     """Make sure ``path`` is (or can be made) a writable folder, before any work.
 
-    Creates it and writes and removes a probe file; a path that is a file, lies under a file,
-    has a name too long for the file system or cannot be written is a :class:`CempackError`.
+    Writes and removes a probe file in it (folders made for the probe are removed again, so a
+    run refused later leaves nothing); a path that is a file, lies under a file, has a name
+    too long for the file system or cannot be written is a :class:`CempackError`.
 
     Parameters
     ----------
@@ -197,10 +198,13 @@ def check_output_dir(path: str | Path) -> Path:
         for parent in p.parents:
             if parent.exists() and not parent.is_dir():
                 raise CempackError(f"output folder {str(p)!r} lies under {str(parent)!r}, a file")
+        made = [d for d in (p, *p.parents) if not d.exists()]
         p.mkdir(parents=True, exist_ok=True)
         probe = atomic_path(p / ".cempack-write-test")
         probe.write_bytes(b"")
         probe.unlink()
+        for d in made:  # nothing is left behind by a check (the output is made at the end)
+            d.rmdir()
     except OSError as exc:
         raise CempackError(
             f"cannot write to the output folder {str(p)!r}: {exc.strerror or exc}"

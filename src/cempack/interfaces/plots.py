@@ -486,6 +486,7 @@ def save_figure(ax: Any, path: str | Path, dpi: int = 120) -> Path:
 
     fig = getattr(ax, "figure", ax)
     p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
     tmp = atomic_path(p)
     fig.tight_layout()
     fig.savefig(tmp, dpi=dpi, bbox_inches="tight")

@@ -11,6 +11,8 @@ box, boundary and seed, finite coordinates inside the box, positive radii);
 from __future__ import annotations
 
 import math
+import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._defaults import K_NEIGHBOURS
+from .._files import OutputFolder, check_manifest, file_sha256
 from ..errors import CempackError
 from ..io import write_json, write_particles, write_particles_csv, write_vtu
 from .pack_label_measure import MeasureOptions, Simulation, pc_spacing
@@ -92,14 +95,15 @@ def write_packing_folder(
     csv: bool = False,
     config: dict | None = None,
     summary: dict | None = None,
+    also: Callable[[Path], dict[str, Path]] | None = None,
 ) -> dict[str, Path]:
     """Write ``particles.parquet``, optionally ``particles.vtu`` and ``particles.csv``, and
-    ``summary.json`` last, as one unit.
+    ``summary.json``, as one unit.
 
-    Every file is written to a temporary name and renamed into place. The old summary and
-    particle files of an earlier packing in the folder are removed first, so that a run
-    killed half-way leaves particles without a summary (refused by :func:`spacing_of_files`),
-    never new particles beside an old summary. The summary records the packing's content id
+    Everything is written into a staging folder beside ``out_dir``, with a manifest of every
+    file and its SHA-256, and swapped in whole (:class:`cempack._files.OutputFolder`): a run
+    killed or failing half-way leaves the earlier result in ``out_dir`` as it was, never a
+    mix of the two. The summary records the packing's content id
     (:func:`packing_content_id`), also stored in the Parquet metadata, and the files written.
 
     Parameters
@@ -118,16 +122,26 @@ def write_packing_folder(
     summary : dict, optional
         The summary to write (default ``run.summary(config)``); it gains the content id and
         the list of files (in place).
+    also : callable, optional
+        ``also(folder) -> {name: path}`` writes more files of the same unit (figures) into
+        the staging folder.
 
     Returns
     -------
     dict of str to Path
-        What was written: ``particles``, ``csv``, ``vtu``, ``summary``.
+        What was written: ``particles``, ``csv``, ``vtu``, ``summary`` and what ``also``
+        wrote, as their paths in ``out_dir``.
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    for name in ("summary.json", *PACK_FILES):
-        (out / name).unlink(missing_ok=True)
+    final = Path(out_dir)
+    with OutputFolder(final) as out:
+        paths = _write_files(run, out, vtu, csv, config, summary)
+        if also is not None:
+            paths.update(also(out))
+    return {k: final / p.relative_to(out) for k, p in paths.items()}
+
+
+def _write_files(run, out, vtu, csv, config, summary) -> dict[str, Path]:
+    """The files of a packing folder, written into ``out`` (the staging folder)."""
     pk = run.packing
     if summary is None:
         summary = run.summary(config)
@@ -221,6 +235,11 @@ def read_packing_folder(folder: str | Path, *, allow_jammed: bool = False) -> Pa
         ) from None
     if not isinstance(summary, dict):
         raise CempackError(f"{summary_path}: not a cempack summary (a JSON object expected)")
+    if not check_manifest(d):
+        raise CempackError(
+            f"{d}: no manifest.json (written by an older cempack, or the folder was changed); "
+            "pack it again"
+        )
     need = ("box_edge_um", "boundary", "n_placed", "seed", "jammed", "content_sha256")
     missing = [key for key in need if key not in summary]
     if "content_sha256" in missing or summary.get("content_columns") != CONTENT_COLUMNS:
@@ -304,5 +323,27 @@ def spacing_of_files(
     s["spacing"]["histogram"] = sp.coarse_histogram()
     if s["jammed"]:
         s["spacing"]["from_jammed_packing"] = True
-    write_json(f.path / "summary.json", s)
+    _rewrite_summary(f.path, s)
     return s["spacing"]
+
+
+def _rewrite_summary(folder: Path, summary: dict[str, Any]) -> None:
+    """A new ``summary.json`` in a packing folder, its manifest entry updated with it: both
+    written to temporary names first, then renamed into place one after the other."""
+    import json
+
+    from .._files import MANIFEST, atomic_path
+    from ..io import to_json
+
+    tmp = atomic_path(folder / "summary.json")
+    tmp.write_text(to_json(summary) + "\n", encoding="utf-8")
+    manifest = folder / MANIFEST
+    if not manifest.is_file():  # a folder of an older cempack: the summary alone
+        os.replace(tmp, folder / "summary.json")
+        return
+    m = json.loads(manifest.read_text(encoding="utf-8"))
+    m["files"]["summary.json"] = file_sha256(tmp)
+    tmp_m = atomic_path(manifest)
+    tmp_m.write_text(json.dumps(m, indent=1, sort_keys=True), encoding="utf-8")
+    os.replace(tmp, folder / "summary.json")
+    os.replace(tmp_m, manifest)

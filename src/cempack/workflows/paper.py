@@ -214,6 +214,7 @@ def run_study(
 
     import numpy as np
 
+    from .._files import OutputFolder
     from .._version import __version__
     from ..io import write_json, write_text
     from ..simulation.pack_label_measure import versions
@@ -221,8 +222,6 @@ def run_study(
     t_start = time.perf_counter()
     stages = {"design_and_cpm": 0.0, "population": 0.0, "placement": 0.0, "labels": 0.0}
     stages.update(spacing=0.0, figures_and_report=0.0)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     pastes = paper_pastes()
     mats = load_paper_materials(materials_dir)
     rows = []
@@ -267,14 +266,16 @@ def run_study(
         fits["simulated_nn_um"] = f
     from .report import write_paper_figures, write_paper_report
 
-    write_json(out / "paper.json", result)  # the numbers first, whatever the figures do
-    t0 = time.perf_counter()
-    figs = write_paper_figures(result, mats, pastes, fits, hist, out, d_min)
-    stages["figures_and_report"] = time.perf_counter() - t0
-    stages["total"] = time.perf_counter() - t_start
-    result["timings_s"] = stages  # per stage, summed over the pastes ("Where the time went")
-    write_text(out / "report.md", write_paper_report(result, figs))
-    write_json(out / "paper.json", result)
+    # paper.json, the figures and the report are one unit: swapped in whole when complete,
+    # the earlier study in out_dir intact until then
+    with OutputFolder(out_dir) as out:
+        t0 = time.perf_counter()
+        figs = write_paper_figures(result, mats, pastes, fits, hist, out, d_min)
+        stages["figures_and_report"] = time.perf_counter() - t0
+        stages["total"] = time.perf_counter() - t_start
+        result["timings_s"] = stages  # per stage, summed over the pastes ("Where the time went")
+        write_text(out / "report.md", write_paper_report(result, figs))
+        write_json(out / "paper.json", result)
     return result
 
 

@@ -231,10 +231,9 @@ def run(
     resolved = dict(raw, pack=resolved_pack(spec.pack, sim), spacing=sp.model_dump())
     summary = sim.summary(resolved)
     files: dict[str, Path] = {}
-    if out is not None:
-        files = write_packing_folder(sim, out, vtu=vtu, config=resolved, summary=summary)
-        if figures:
-            files.update(_run_figures(sim, Path(out)))
+    if out is not None:  # the packing and its figures, one unit
+        also = (lambda d: _run_figures(sim, d)) if figures else None
+        files = write_packing_folder(sim, out, vtu=vtu, config=resolved, summary=summary, also=also)
     return Result(pack=sim, spacing=sim.spacing, cross=sim.cross, summary=summary, files=files)
 
 
