@@ -245,3 +245,74 @@ def test_a_reused_pid_is_neither_trusted_nor_signalled(tmp_path):
     finally:
         other.kill()
         other.wait()
+
+
+# ---------------------------------------------------------------------- item 14 (options)
+@pytest.mark.parametrize(
+    ("args", "given"),
+    [
+        (["pack", "x.toml", "--seed", "-1"], "--seed -1"),
+        (["run", "x.toml", "--threads", "0"], "--threads 0"),
+        (["spacing", "x", "--k", "0"], "--k 0"),
+        (["pack", "x.toml", "--max-memory", "nan"], "--max-memory nan"),
+    ],
+)
+def test_a_bad_option_value_is_one_sentence_with_the_value(run_cli, args, given):
+    """--seed -1, --threads 0, --k 0 and --max-memory nan printed a multi-line usage box."""
+    code, out, err = run_cli(*args)
+    msg = one_sentence(code, err)
+    assert given in msg and "--help" in msg and "\u256d" not in err
+
+
+# ---------------------------------------------------------------------- item 8
+DEEP = "a = " + "[" * 100_000 + "]" * 100_000 + "\n"
+
+
+@pytest.mark.parametrize("command", ["pack", "run", "cpm", "sweep", "optimize-pc"])
+def test_a_deeply_nested_toml_is_one_sentence(run_cli, tmp_path, command):
+    f = tmp_path / "deep.toml"
+    f.write_text(DEEP)
+    msg = one_sentence(*run_cli(command, f)[::2])
+    assert "nested too deeply" in msg
+
+
+def _packed_folder(run_cli, tmp_path, **pack):
+    from .test_hostile import small_config
+
+    out = tmp_path / "o"
+    code, _, err = run_cli("pack", small_config(tmp_path, **pack), "--out", out)
+    assert code == 0, err
+    return out
+
+
+def test_a_summary_of_nested_arrays_is_one_sentence(run_cli, tmp_path):
+    out = _packed_folder(run_cli, tmp_path)
+    (out / "summary.json").write_text("[" * 100_000 + "]" * 100_000)
+    assert "nested too deeply" in one_sentence(*run_cli("spacing", out)[::2])
+
+
+def test_a_particle_column_of_strings_is_one_sentence(run_cli, tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    out = _packed_folder(run_cli, tmp_path)
+    p = out / "particles.parquet"
+    t = pq.read_table(p)
+    x = pa.array([str(v) for v in t["x"].to_pylist()])
+    pq.write_table(t.set_column(0, "x", x).replace_schema_metadata(t.schema.metadata), p)
+    _rehash(out)  # past the manifest, to the reader's own check
+    msg = one_sentence(*run_cli("spacing", out)[::2])
+    assert "'x'" in msg and "not numbers" in msg
+
+
+def test_a_jammed_summary_without_its_requested_count_is_one_sentence(run_cli, tmp_path):
+    import json
+
+    out = _packed_folder(run_cli, tmp_path, packing_density=0.95, resolution=4.0)  # jams
+    s = json.loads((out / "summary.json").read_text())
+    assert s["jammed"]
+    del s["n_requested"]
+    (out / "summary.json").write_text(json.dumps(s))
+    _rehash(out)
+    msg = one_sentence(*run_cli("spacing", out)[::2])
+    assert "jammed" in msg and "of ? particles" in msg

@@ -523,6 +523,10 @@ def load_toml(path: str | Path) -> dict[str, Any]:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+    except RecursionError:  # tomllib reads nested arrays and tables recursively
+        raise ConfigError(
+            f"{p}: its arrays or tables are nested too deeply to be a cempack config"
+        ) from None
 
 
 def validate(model: type[Strict], data: dict[str, Any], source: str) -> Any:

@@ -608,9 +608,19 @@ def read_particles(
         t = pq.read_table(p, columns=want)
     except Exception as exc:  # pyarrow raises several types for a bad file
         raise CempackError(f"{p}: not a readable Parquet particle file ({exc})") from None
+    import pyarrow as pa
+
     for c in ("x", "y", "z", "r", "is_pc"):
         if c not in t.column_names:
             raise CempackError(f"{p}: particle file lacks column {c!r}")
+    for c in ("x", "y", "z", "r"):
+        kind = t.schema.field(c).type
+        if not (pa.types.is_floating(kind) or pa.types.is_integer(kind)):
+            raise CempackError(f"{p}: column {c!r} holds {kind}, not numbers")
+    if not pa.types.is_boolean(t.schema.field("is_pc").type):
+        raise CempackError(
+            f"{p}: column 'is_pc' holds {t.schema.field('is_pc').type}, not true/false"
+        )
     meta = schema.metadata or {}
     names_of = None
     if material:

@@ -233,6 +233,8 @@ def read_packing_folder(folder: str | Path, *, allow_jammed: bool = False) -> Pa
         raise CempackError(
             f"{summary_path}: not valid JSON ({exc.msg}, line {exc.lineno})"
         ) from None
+    except RecursionError:
+        raise CempackError(f"{summary_path}: nested too deeply to be a cempack summary") from None
     if not isinstance(summary, dict):
         raise CempackError(f"{summary_path}: not a cempack summary (a JSON object expected)")
     if not check_manifest(d):
@@ -282,11 +284,16 @@ def read_packing_folder(folder: str | Path, *, allow_jammed: bool = False) -> Pa
         )
     if summary["jammed"] and not allow_jammed:
         raise CempackError(
-            f"{d}: the packing is jammed ({summary['n_placed']:,} of "
-            f"{summary.get('n_requested', '?'):,} particles placed); its spacing is not that of "
-            "the mix (pass --allow-jammed to measure it anyway)"
+            f"{d}: the packing is jammed ({_count(summary['n_placed'])} of "
+            f"{_count(summary.get('n_requested'))} particles placed); its spacing is not that "
+            "of the mix (pass --allow-jammed to measure it anyway)"
         )
     return PackingFolder(d, summary, pos, rad, is_pc)
+
+
+def _count(n: Any) -> str:
+    """A particle count of a summary for a message (``?`` where it is missing or odd)."""
+    return f"{n:,}" if isinstance(n, int) and not isinstance(n, bool) else "?"
 
 
 def spacing_of_files(
