@@ -316,3 +316,65 @@ def test_a_jammed_summary_without_its_requested_count_is_one_sentence(run_cli, t
     _rehash(out)
     msg = one_sentence(*run_cli("spacing", out)[::2])
     assert "jammed" in msg and "of ? particles" in msg
+
+
+# ---------------------------------------------------------------------- item 9
+def test_the_app_runs_its_jobs_in_a_queue_under_one_memory_budget(tmp_path, monkeypatch):
+    """The web app started every job at once (15 packings together; four 0.84 GB jobs used
+    1.85 GB against a 1 GB budget). Three packings whose estimates fit the budget one at a
+    time run one after the other; the others wait, saying for what."""
+    pytest.importorskip("nicegui")
+    import time
+
+    from cempack.interfaces.app import jobs
+    from cempack.interfaces.app.project import Project
+    from cempack.io import material_document
+    from cempack.psd.formats import read_instrument
+
+    p = Project(tmp_path / "project")
+    data = Path(__file__).parent / "data" / "instruments"
+    stems = []
+    for f, name, role in (
+        ("horiba_la960.txt", "CEM I", "cement"),
+        ("microtrac_s3500.csv", "LF", "limestone"),
+    ):
+        doc = material_document(
+            read_instrument(data / f), name=name, role=role, density=3.0, beta=0.6
+        )
+        stems.append(p.save_material(doc).stem)
+    p.save_mix("m", [(stems[0], 0.4), (stems[1], 0.6)], K=9.0, classes_per_decade=10)
+    params = [
+        {
+            "mix": "mixes/m.toml",
+            "packing_density": 0.5,
+            "box_edge": 250.0,
+            "d_min": 15.0,
+            "seed": s,
+            "k": 5,
+        }
+        for s in range(3)
+    ]
+    need = jobs.job_bytes(p, "pack", params[0])
+    monkeypatch.setenv("CEMPACK_MAX_MEMORY_GB", str(1.5 * need / 1e9))  # room for one
+    ids = [jobs.start(p, "pack", prm) for prm in params]
+    folders = [jobs.job_folder(p, j) for j in ids]
+    first = [jobs.status(d)["status"] for d in folders]
+    assert first.count("running") + first.count("done") == 1 and first.count("queued") == 2
+    waiting = jobs.status(folders[first.index("queued")])
+    assert "GB in use by 1 job" in waiting["message"]
+    most = 0
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 240:
+        states = [jobs.status(d)["status"] for d in folders]
+        most = max(most, states.count("running"))
+        if all(s == "done" for s in states):
+            break
+        time.sleep(0.1)
+    assert states == ["done"] * 3, states
+    assert most == 1  # never two at once
+    # a job that alone needs more than the budget is refused, in one sentence
+    monkeypatch.setenv("CEMPACK_MAX_MEMORY_GB", str(0.5 * need / 1e9))
+    from cempack.errors import CempackError
+
+    with pytest.raises(CempackError, match="more than the"):
+        jobs.start(p, "pack", {**params[0], "seed": 9})

@@ -48,6 +48,12 @@ __all__ = [
 KINDS = ("pack", "study", "sweep")
 #: Seconds a cancelled worker has to stop on SIGTERM before it is killed.
 CANCEL_GRACE_S = 5.0
+#: Memory of a worker process before its computation (Python, numpy, numba, the kernels).
+WORKER_BASE_BYTES = 300e6
+#: Rough allowances for the jobs whose memory is not estimated particle by particle: the
+#: paper's study packs one paste at a time; a sweep runs one packing per Dask worker.
+STUDY_BYTES = 1.0e9
+SWEEP_TASK_BYTES = 0.5e9
 
 
 def pack_options(params: dict[str, Any]) -> Any:
@@ -232,7 +238,7 @@ def _alive(job: dict[str, Any]) -> bool:
     return recorded is None or process_start(pid) == recorded
 
 
-def status(folder: str | Path) -> dict[str, Any]:
+def status(folder: str | Path, *, queue: bool = True) -> dict[str, Any]:
     """The state of a job as its files say: ``id``, ``kind``, ``params``, ``status``
     (``running``, ``done``, ``failed``, ``cancelled``), ``message``, ``result`` and
     ``progress``.
@@ -244,6 +250,8 @@ def status(folder: str | Path) -> dict[str, Any]:
     ----------
     folder : str or Path
         The job's run folder.
+    queue : bool
+        A queued job moves the queue on (:func:`dispatch`) before it is read again.
 
     Returns
     -------
@@ -254,6 +262,10 @@ def status(folder: str | Path) -> dict[str, Any]:
     if job is None:
         raise CempackError(f"{d.name}: not a job folder")
     state = _read_json(d / "state.json") or {"status": "running", "message": "starting"}
+    if queue and state.get("status") == "queued" and job.get("project"):
+        dispatch(Project(job["project"]))
+        job = _read_json(d / "job.json") or job
+        state = _read_json(d / "state.json") or state
     out = {**job, **state, "progress": _read_json(d / "progress.json") or {}}
     if out["status"] == "running" and not _alive(job):
         if (d / "cancel").exists():
@@ -268,11 +280,51 @@ def status(folder: str | Path) -> dict[str, Any]:
     return out
 
 
-def start(project: Project, kind: str, params: dict[str, Any]) -> str:
-    """Start a job (or re-attach to it): returns its ID.
+def job_bytes(project: Project, kind: str, params: dict[str, Any]) -> float:
+    """What a job is expected to hold in memory: a packing's estimate from the particles it
+    will place (:func:`cempack.simulation.estimate`), a rough allowance for the study and per
+    sweep worker, plus :data:`WORKER_BASE_BYTES`.
 
-    A job with the same ID that is running or done is left as it is; one that failed or
-    was cancelled is started again.
+    Parameters
+    ----------
+    project : Project
+        The project.
+    kind : str
+        One of :data:`KINDS`.
+    params : dict
+        The job's parameters.
+
+    Returns
+    -------
+    float
+        Bytes.
+    """
+    if kind == "pack":
+        from ...io import load_mix
+        from ...simulation import estimate
+
+        mix, _ = load_mix(project.inside(project.root / params["mix"]))
+        need = estimate(mix, pack_options(params), max_memory_gb=1e9)["bytes"]
+    elif kind == "study":
+        need = STUDY_BYTES
+    else:
+        need = SWEEP_TASK_BYTES * int(params.get("workers", 2))
+    return float(need) + WORKER_BASE_BYTES
+
+
+def max_running() -> int:
+    """How many jobs run at once at most: one per CPU this process may use."""
+    from ...limits import available_cpus
+
+    return available_cpus()
+
+
+def start(project: Project, kind: str, params: dict[str, Any]) -> str:
+    """Queue a job (or re-attach to it): returns its ID. It starts at once when the jobs
+    running leave room for it in the memory budget (:func:`dispatch`), else when they end.
+
+    A job with the same ID that is queued, running or done is left as it is; one that failed
+    or was cancelled is queued again. A job that alone needs more than the budget is refused.
 
     Parameters
     ----------
@@ -287,24 +339,88 @@ def start(project: Project, kind: str, params: dict[str, Any]) -> str:
     -------
     str
     """
+    from ...io import write_json
+    from ...limits import memory_budget
+
     jid = job_id(project, kind, params)
     d = job_folder(project, jid)
-    if (d / "job.json").is_file() and status(d)["status"] in ("running", "done"):
+    if (d / "job.json").is_file() and status(d)["status"] in ("queued", "running", "done"):
         return jid
+    need = job_bytes(project, kind, params)
+    budget = memory_budget()
+    if need > budget:
+        raise CempackError(
+            f"this {kind} job needs about {need / 1e9:.2g} GB, more than the "
+            f"{budget / 1e9:.2g} GB the server may use; make it smaller"
+        )
     d.mkdir(parents=True, exist_ok=True)
     for name in ("state.json", "progress.json", "cancel"):
         (d / name).unlink(missing_ok=True)
-    from ...io import write_json
-
     job = {
         "id": jid,
         "kind": kind,
         "params": params,
         "project": str(project.root),
         "pid": None,
+        "bytes": need,
         "created": time.time(),
     }
     write_json(d / "job.json", job)
+    write_json(d / "state.json", {"status": "queued", "message": "queued"})
+    dispatch(project)
+    return jid
+
+
+def dispatch(project: Project) -> None:
+    """Start the queued jobs, oldest first, while the memory budget
+    (:func:`cempack.limits.memory_budget`) holds the running jobs' estimates and theirs and
+    fewer than :func:`max_running` run; the others say what they wait for. One server (or
+    page) at a time does this (a lock file in ``runs/``).
+    """
+    import fcntl
+
+    from ...io import write_json
+    from ...limits import memory_budget
+
+    runs = project.folder("runs")
+    with open(runs / ".queue.lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            states = [(d, status(d, queue=False)) for d in runs.iterdir() if _is_job(d)]
+            running = [s for _, s in states if s["status"] == "running"]
+            used = sum(float(s.get("bytes", 0.0)) for s in running)
+            budget = memory_budget()
+            waiting = sorted(
+                (s["created"], d, s)
+                for d, s in states
+                if s["status"] == "queued" and not (d / "cancel").exists()
+            )
+            for _, d, s in waiting:
+                need = float(s.get("bytes", 0.0))
+                if len(running) < max_running() and used + need <= budget:
+                    _launch(project, d)
+                    running.append(s)
+                    used += need
+                else:
+                    why = (
+                        f"queued: {used / 1e9:.2g} of {budget / 1e9:.2g} GB in use by "
+                        f"{len(running)} job(s), this one needs {need / 1e9:.2g} GB"
+                    )
+                    write_json(d / "state.json", {"status": "queued", "message": why})
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def _is_job(d: Path) -> bool:
+    return d.is_dir() and (d / "job.json").is_file()
+
+
+def _launch(project: Project, d: Path) -> None:
+    """Start the worker of the queued job in ``d``."""
+    from ...io import write_json
+
+    job = _read_json(d / "job.json") or {}
+    write_json(d / "state.json", {"status": "running", "message": "starting"})
     log = open(d / "worker.log", "wb")  # noqa: SIM115 - handed to the child
     try:
         proc = subprocess.Popen(
@@ -318,12 +434,11 @@ def start(project: Project, kind: str, params: dict[str, Any]) -> str:
     finally:
         log.close()
     write_json(d / "job.json", {**job, "pid": proc.pid, "pid_start": process_start(proc.pid)})
-    return jid
 
 
 def cancel(folder: str | Path) -> None:
     """Ask a running job to stop (SIGTERM to its process group), then kill it after
-    :data:`CANCEL_GRACE_S` if it has not.
+    :data:`CANCEL_GRACE_S` if it has not; a queued job is cancelled before it starts.
 
     Parameters
     ----------
@@ -335,6 +450,12 @@ def cancel(folder: str | Path) -> None:
     if job is None:
         raise CempackError(f"{d.name}: not a job folder")
     (d / "cancel").touch()
+    state = _read_json(d / "state.json") or {}
+    if state.get("status") == "queued":  # never started: nothing to signal
+        from ...io import write_json
+
+        write_json(d / "state.json", {"status": "cancelled", "message": "cancelled"})
+        return
     pid = job.get("pid")
     if not isinstance(pid, int) or pid <= 0 or not _alive(job):
         return  # no worker, or the pid now names another process: signal nothing

@@ -138,6 +138,7 @@ def run_sweep_job(folder: Path, project: Path, params: dict[str, Any]) -> dict[s
     """Seeds of the paper's pastes on a local Dask cluster (``cempack sweep``)."""
     from ...config import SweepSpec
     from ...io import write_text
+    from ...limits import available_cpus
     from ...workflows.paper import default_materials_dir, paper_mix, paper_pack_toml, paper_pastes
     from ...workflows.sweep import run_sweep
 
@@ -163,7 +164,8 @@ def run_sweep_job(folder: Path, project: Path, params: dict[str, Any]) -> dict[s
         spec,
         cfg,
         folder / "sweep",
-        n_workers=int(params.get("workers", 2)),
+        # at most one Dask worker per CPU this process may use, whatever the page asked
+        n_workers=min(int(params.get("workers", 2)), available_cpus()),
         progress=lambda done, total: cb.write(done, total, f"{done} of {total} packings"),
     )
     if res.interrupted:
