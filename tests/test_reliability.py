@@ -378,3 +378,23 @@ def test_the_app_runs_its_jobs_in_a_queue_under_one_memory_budget(tmp_path, monk
 
     with pytest.raises(CempackError, match="more than the"):
         jobs.start(p, "pack", {**params[0], "seed": 9})
+
+
+# ---------------------------------------------------------------------- item 13
+def test_a_sweep_or_a_verification_too_large_to_plan_is_refused(run_cli, tmp_path):
+    """A sweep of 500,000 tasks was planned at 2 ms each without a word; an optimiser's
+    verification took --seeds 1e8."""
+    from .conftest import EXAMPLES
+
+    cfg = next((EXAMPLES / "paper").glob("*.toml")).resolve()
+    f = tmp_path / "big.toml"
+    seeds = ", ".join(str(s) for s in range(1000))
+    f.write_text(
+        f'[sweep]\nconfigs = ["{cfg.as_posix()}"]\nseeds = [{seeds}]\n'
+        "packing_density = [0.6, 0.62, 0.64, 0.66, 0.68, 0.7, 0.72, 0.74, 0.76, 0.78, 0.8]\n"
+    )
+    msg = one_sentence(*run_cli("sweep", f, "--out", tmp_path / "o", "--scheduler", "serial")[::2])
+    assert "11,000 packings" in msg and "10,000" in msg
+    assert not (tmp_path / "o").exists()
+    code, _, err = run_cli("paper", "--out", tmp_path / "p", "--seeds", "100000000")
+    assert "--seeds 100000000" in one_sentence(code, err)

@@ -365,6 +365,10 @@ class SweepTask(Strict):
     seed: Annotated[int, Field(ge=0, lt=2**63)] = _d("seed of the packing", 0)
 
 
+#: Largest number of packings one sweep (or one least-PC verification) may plan.
+MAX_SWEEP_TASKS = 10_000
+
+
 class SweepSpec(Strict):
     """``[sweep]``: many packings, the cartesian product of configs and values."""
 
@@ -379,6 +383,23 @@ class SweepSpec(Strict):
     k: Annotated[int, Field(ge=1)] = _d("PC neighbours per PC particle", K_NEIGHBOURS)
     write_particles: bool = _d("keep each packing's particles.parquet", False)
     threads_per_task: Annotated[int, Field(ge=1)] = _d("numba threads of each task", 1)
+
+    @model_validator(mode="after")
+    def _bounded(self) -> SweepSpec:
+        n = self.n_tasks()
+        if n > MAX_SWEEP_TASKS:
+            raise ValueError(
+                f"the sweep makes {n:,} packings, more than the {MAX_SWEEP_TASKS:,} a sweep may "
+                "plan; split it into several sweeps"
+            )
+        return self
+
+    def n_tasks(self) -> int:
+        """The packings the sweep makes: the product of the lists, and those listed."""
+        n = len(self.configs) * len(self.seeds)
+        for values in (self.packing_density, self.d_min, self.box_edge):
+            n *= len(values) if values else 1
+        return n + len(self.tasks)
 
 
 class SweepFile(Strict):
@@ -403,9 +424,9 @@ class OptimizePCSpec(Strict):
     strength_intercept: float | None = _d("a strength relation's intercept (MPa)", None)
     strength_slope: float | None = _d("a strength relation's slope (MPa/um)", None)
     ratio_to_baseline: Positive = _d("simulated / Poisson spacing ratio of the screen", 1.0)
-    verify: Annotated[int, Field(ge=0)] = _d("best candidates verified by simulation", 2)
+    verify: Annotated[int, Field(ge=0, le=100)] = _d("best candidates verified by simulation", 2)
     verify_box_edge: Positive = _d("container of the verification packings (um)", 300.0)
-    verify_seeds: Annotated[int, Field(ge=1)] = _d("seeds per verified candidate", 2)
+    verify_seeds: Annotated[int, Field(ge=1, le=100)] = _d("seeds per verified candidate", 2)
     materials: list[OptimizeMaterialSpec] = _d("the materials of the blend", min_length=2)
 
     @model_validator(mode="after")

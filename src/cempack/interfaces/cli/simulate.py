@@ -21,6 +21,7 @@ from .common import (
     app,
     console,
     emit_json,
+    err_console,
     how_packed,
     print_estimate,
     progress_bar,
@@ -157,6 +158,8 @@ def sweep_cmd(
 
     old_term = signal.signal(signal.SIGTERM, stop)
     try:
+        if not json_:  # the planning loads every config: say what is coming
+            err_console.print(f"planning {spec.n_tasks():,} packing(s)", highlight=False)
         with progress_bar("tasks", not json_) as cb:
             res = run_sweep(spec, base, out, scheduler=scheduler, n_workers=workers, progress=cb)
     finally:

@@ -27,7 +27,9 @@ from .common import (
 def paper_cmd(
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/paper"),
     materials: Annotated[Path | None, typer.Option(help="Folder of material TOML files.")] = None,
-    seeds: Annotated[int, typer.Option(help="Seeds per paste (seed-to-seed spread).")] = 1,
+    seeds: Annotated[
+        int, typer.Option(min=1, max=100, help="Seeds per paste (seed-to-seed spread).")
+    ] = 1,
     box: Annotated[
         float | None,
         typer.Option(help="Container edge in um (default: the paper's 2 x d_max = 1000)."),
