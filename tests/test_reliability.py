@@ -398,3 +398,32 @@ def test_a_sweep_or_a_verification_too_large_to_plan_is_refused(run_cli, tmp_pat
     assert not (tmp_path / "o").exists()
     code, _, err = run_cli("paper", "--out", tmp_path / "p", "--seeds", "100000000")
     assert "--seeds 100000000" in one_sentence(code, err)
+
+
+# ---------------------------------------------------------------------- item 15
+def test_contacts_of_a_jammed_packing_are_counted_at_the_gap_its_shrink_left():
+    """Contacts were counted at a fixed gap of 1e-3 while the state returned had been shrunk
+    by 1.3-1.9e-3 from the jammed one: an isostatic packing was reported with z = 0 and 100 %
+    rattlers. The fraction returned and the jamming bracket are now told apart."""
+    import numpy as np
+
+    from cempack.simulation.packing import contact_network, pack_spheres
+    from cempack.simulation.packing.dense import CONTACT_GAP, contact_gap
+
+    r = np.full(300, 1.0)
+    L = (np.sum(4 / 3 * np.pi * r**3) / 0.70) ** (1 / 3)
+    p = pack_spheres(r, L, algorithm="dense", boundary="periodic", seed=2, on_jam="stop")
+    assert p.jammed and p.jam["converged"]
+    assert p.jam["contact_number"] > 5.0 and p.jam["rattler_fraction"] < 0.2
+    assert p.stats["contact_gap"] >= CONTACT_GAP
+    assert "jamming point" in p.jam["message"] and "state returned" in p.jam["message"]
+    lo, hi = p.jam["bracket"]
+    assert p.packing_fraction <= lo <= hi  # which number is which
+    # the failure itself: the same state shrunk by 2e-3 more has no contact at 1e-3, and
+    # all of them at the gap derived from that shrink
+    shrink = 1 / 1.002
+    small = p.radii * shrink
+    fixed = contact_network(p.positions, small, L, "periodic", gap=CONTACT_GAP)
+    derived = contact_network(p.positions, small, L, "periodic", gap=contact_gap(shrink))
+    assert fixed.contact_number < 1.0
+    assert derived.contact_number == pytest.approx(p.jam["contact_number"], rel=0.05)

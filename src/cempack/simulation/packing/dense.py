@@ -181,13 +181,41 @@ def _start_positions(rad, order, L, boundary, seed, threads, n_threads, start):
     return pos, s0, rsa_n
 
 
+def contact_gap(shrink: float) -> float:
+    """The relative gap counted as a contact in the state a jammed dense packing returns.
+
+    That state is the jammed one with every radius shrunk by ``shrink`` (< 1) until no
+    overlap is left, so its contacts stand up to ``1 / shrink - 1`` of the contact distance
+    apart: a fixed :data:`CONTACT_GAP` smaller than that counted an isostatic, force-balanced
+    packing as one without contacts. The gap is 1.5 times the shrink's, and at least
+    :data:`CONTACT_GAP`.
+
+    Parameters
+    ----------
+    shrink : float
+        The factor the radii were scaled by (0 < shrink <= 1).
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> contact_gap(1.0), round(contact_gap(1 / 1.002), 6)
+    (0.001, 0.003)
+    """
+    return max(CONTACT_GAP, 1.5 * (1.0 / shrink - 1.0))
+
+
 def _jam_record(p, out_r, L, boundary, stats, res, target, what):
     """The ``jam`` of a dense packing that stopped short of the target: why, the bracket
     of the jamming point, and the contact network of the state returned (contacts within
-    :data:`CONTACT_GAP` of the contact distance)."""
+    :func:`contact_gap` of the contact distance)."""
     n = out_r.size
-    net = contact_network(p, out_r, L, boundary, gap=CONTACT_GAP)
+    gap = contact_gap(res.get("best_shrink", 1.0))
+    net = contact_network(p, out_r, L, boundary, gap=gap)
     stats["contacts"] = net.to_dict()
+    stats["contact_gap"] = gap
     return {
         "criterion": "dense_jammed" if stats["converged"] else "dense_not_converged",
         "reason": res["criterion"],
@@ -201,8 +229,9 @@ def _jam_record(p, out_r, L, boundary, stats, res, target, what):
         "n_requested": n,
         "message": f"{what}; every radius scaled by {stats['scale_reached']:.6f} "
         f"(on_jam 'stop'); contact number {net.contact_number:.2f} over the non-rattlers, "
-        f"{100 * net.rattler_fraction:.1f} % rattlers (contacts within {CONTACT_GAP:g} of "
-        "the contact distance)",
+        f"{100 * net.rattler_fraction:.1f} % rattlers (contacts within {gap:.3g} of the "
+        "contact distance: the shrink that removed the state's overlaps, or at least "
+        f"{CONTACT_GAP:g})",
     }
 
 
@@ -254,8 +283,10 @@ def _final_state(fire, res, rad, target, fraction, max_steps, stats):
         )
         if converged:
             what = (
-                f"the spheres jam at solid fraction {reached:.4f} (bracket "
-                f"{bracket[0]:.4f}-{bracket[1]:.4f}), below the {target:.4f} requested"
+                f"the spheres jam between solid fractions {bracket[0]:.5f} and "
+                f"{bracket[1]:.5f} (the jamming point), below the {target:.4f} requested; the "
+                f"state returned, every radius scaled down until no overlap is left, has "
+                f"{reached:.5f}"
             )
         else:
             what = (

@@ -319,7 +319,7 @@ class _Fire:
         jammed (overlaps left but every force balanced to :data:`FORCE_TOL`, checked every
         :data:`CHECK_EVERY` steps) or the step budget is spent."""
         dt, alpha, n_pos = DT0, ALPHA0, 0
-        best_scale, best_pos = -1.0, None
+        best_scale, best_pos, best_shrink = -1.0, None, 1.0
         best_worst, since = math.inf, 0
         worst = math.inf
         saved_at = -SAVE_EVERY
@@ -335,6 +335,7 @@ class _Fire:
             better = free * self.scale > best_scale * (1 + 1e-4)
             if better and (self.steps >= saved_at + SAVE_EVERY or worst < tol):
                 best_scale, best_pos = free * self.scale, self.snapshot(best_pos)
+                best_shrink = free
                 saved_at = self.steps
             if worst < tol:
                 break
@@ -353,6 +354,7 @@ class _Fire:
             if criterion != "converged":
                 if better:
                     best_scale, best_pos = free * self.scale, self.snapshot(best_pos)
+                    best_shrink = free
                 break
             FK.in_motion(self.v, self.F, self.busy)
             rows = np.flatnonzero(self.busy)
@@ -397,6 +399,8 @@ class _Fire:
             "final_max_overlap": worst,
             "best_scale": best_scale,  # radii x this: overlap-free
             "best": best_pos,
+            # the radii of that state were shrunk by this to remove its overlaps
+            "best_shrink": best_shrink,
         }
 
     def densest(
@@ -461,6 +465,7 @@ class _Fire:
         res.update(
             best_scale=free * hi,
             best=state,
+            best_shrink=free,
             bracket=(lo, hi),
             converged=converged,
             bisections=n1 + n2,
