@@ -427,3 +427,23 @@ def test_contacts_of_a_jammed_packing_are_counted_at_the_gap_its_shrink_left():
     derived = contact_network(p.positions, small, L, "periodic", gap=contact_gap(shrink))
     assert fixed.contact_number < 1.0
     assert derived.contact_number == pytest.approx(p.jam["contact_number"], rel=0.05)
+
+
+# ---------------------------------------------------------------------- item 17
+def test_a_piped_study_says_what_it_is_doing_as_it_goes(tmp_path):
+    """'make run' printed nothing until the end when piped: on a non-terminal the study
+    writes a plain line as each paste starts."""
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "cempack", "paper", "--out", str(tmp_path / "p"), "--box", "150",
+         "--k", "10"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    first = proc.stderr.readline()
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    assert "the paper's study" in first
+    lines = (first + err).splitlines()
+    assert sum(ln.startswith("packing M_C") for ln in lines) == 7

@@ -132,11 +132,16 @@ def table(
     if not show:
         return
     t = Table(title=escape(title))
-    for c in columns:
-        just = (
-            "right" if c not in ("material", "mix", "quantity", "constituent", "role") else "left"
+    for i, c in enumerate(columns):
+        text = c in ("material", "mix", "quantity", "constituent", "role")
+        # names are never cut ("M_C..." in an 80-column terminal): the numbers give way
+        widest = max((len(str(r[i])) for r in rows if i < len(r)), default=0)
+        t.add_column(
+            escape(c),
+            justify="left" if text else "right",
+            min_width=widest if text else None,
+            overflow="fold",  # a number too wide for its column wraps, it is never cut
         )
-        t.add_column(escape(c), justify=just)
     for r in rows:
         t.add_row(*[escape(f"{v:.4g}" if isinstance(v, float) else str(v)) for v in r])
     console.print(t)
@@ -158,7 +163,7 @@ def save_plot(ax: Any, plot: Path) -> Path:
 
 
 @contextmanager
-def progress_bar(label: str, enabled: bool):
+def progress_bar(label: str, enabled: bool, unit: str = "particles"):
     """A rich progress bar with ETA; yields a callback(n_done, n_total) or None.
 
     The callback also has ``.dense(fraction, max_overlap)``, which the dense packing calls
@@ -166,6 +171,9 @@ def progress_bar(label: str, enabled: bool):
     """
     if not enabled:
         yield None
+        return
+    if not err_console.is_terminal:  # a log or a pipe (make run): a line now and then
+        yield _ProgressLines(label, unit)
         return
     from rich.progress import (
         BarColumn,
@@ -178,7 +186,7 @@ def progress_bar(label: str, enabled: bool):
     with Progress(
         TextColumn("[bold]{task.description}"),
         BarColumn(),
-        TextColumn("{task.completed}/{task.total} particles"),
+        TextColumn("{task.completed}/{task.total} " + unit),
         TimeElapsedColumn(),
         TimeRemainingColumn(),
         console=err_console,
@@ -198,6 +206,56 @@ def progress_bar(label: str, enabled: bool):
                 )
 
         yield _Callback()
+
+
+#: Seconds between two progress lines written to a log or a pipe.
+PROGRESS_LINE_S = 10.0
+
+
+class _ProgressLines:
+    """The progress callback of :func:`progress_bar` on a non-terminal: a plain line at most
+    every :data:`PROGRESS_LINE_S` seconds, with the share done, and one at the end."""
+
+    def __init__(self, label: str, unit: str) -> None:
+        import time
+
+        self.label, self.unit, self.clock = label, unit, time.monotonic
+        self.last = self.clock()  # the first line after PROGRESS_LINE_S, or at the end
+
+    def _line(self, text: str, force: bool = False) -> None:
+        now = self.clock()
+        if force or now - self.last >= PROGRESS_LINE_S:
+            self.last = now
+            err_console.print(f"{self.label}: {text}", highlight=False, soft_wrap=True)
+
+    def __call__(self, done: int, total: int) -> None:
+        share = 100.0 * done / total if total else 0.0
+        self._line(f"{done:,} of {total:,} {self.unit} ({share:.0f} %)", force=done >= total > 0)
+
+    def dense(self, fraction: float, max_overlap: float) -> None:
+        self._line(
+            f"dense packing: solid fraction {fraction:.4f}, largest overlap "
+            f"{max_overlap:.1e} of contact"
+        )
+
+
+def status_lines(text: str, enabled: bool):
+    """A spinner with a changing text on a terminal, plain lines in a log or a pipe; yields
+    ``note(text)`` (or a no-op when not ``enabled``)."""
+    from contextlib import contextmanager
+
+    @contextmanager
+    def ctx():
+        if not enabled:
+            yield lambda _text: None
+        elif err_console.is_terminal:
+            with err_console.status(text, spinner="dots") as st:
+                yield lambda t: st.update(t)
+        else:
+            err_console.print(text, highlight=False)
+            yield lambda t: err_console.print(t, highlight=False, soft_wrap=True)
+
+    return ctx()
 
 
 def warn(summary: dict) -> None:

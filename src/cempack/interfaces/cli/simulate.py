@@ -124,6 +124,11 @@ def spacing_cmd(
         emit_json(sp)
 
 
+#: From this many packings on, a sweep says how many it plans before planning them (about
+#: 2 ms each: a second or more).
+PLAN_NOTICE_TASKS = 500
+
+
 @app.command("sweep")
 def sweep_cmd(
     sweep_file: Annotated[Path, typer.Argument(help="Sweep TOML file.")],
@@ -158,9 +163,9 @@ def sweep_cmd(
 
     old_term = signal.signal(signal.SIGTERM, stop)
     try:
-        if not json_:  # the planning loads every config: say what is coming
-            err_console.print(f"planning {spec.n_tasks():,} packing(s)", highlight=False)
-        with progress_bar("tasks", not json_) as cb:
+        if not json_ and spec.n_tasks() >= PLAN_NOTICE_TASKS:  # planning loads every config
+            err_console.print(f"planning {spec.n_tasks():,} packings", highlight=False)
+        with progress_bar("sweep", not json_, unit="packings") as cb:
             res = run_sweep(spec, base, out, scheduler=scheduler, n_workers=workers, progress=cb)
     finally:
         signal.signal(signal.SIGTERM, old_term)

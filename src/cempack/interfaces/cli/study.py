@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from contextlib import nullcontext
 from pathlib import Path
 from typing import Annotated
 
@@ -18,6 +17,7 @@ from .common import (
     console,
     emit_json,
     err_console,
+    status_lines,
     table,
     use_agg,
 )
@@ -49,12 +49,10 @@ def paper_cmd(
         raise CempackError(f"--box must be a positive container edge in um, got {box:g}")
     check_output_dir(out)
     use_agg()
-    status = console.status("the paper's study", spinner="dots") if not json_ else nullcontext()
-    with status as st:
+    with status_lines("the paper's study", not json_) as say:
 
         def note(text: str) -> None:
-            if st is not None:
-                st.update(f"packing {text}")
+            say(f"packing {text}")
 
         r = run_study(
             out,
@@ -139,7 +137,7 @@ def optimize_pc_cmd(
     else:
         engine = None if scheduler == "local" else scheduler
         check_output_dir(out)
-        with console.status("verifying by simulation") if not json_ else nullcontext():
+        with status_lines("verifying by simulation", not json_):
             opt, history = optimize_pc_verified(spec, mats, files, out, engine)
     verification = opt.verification
     res = {**opt.to_dict(), "rounds": history}
