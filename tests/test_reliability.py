@@ -447,3 +447,43 @@ def test_a_piped_study_says_what_it_is_doing_as_it_goes(tmp_path):
     assert "the paper's study" in first
     lines = (first + err).splitlines()
     assert sum(ln.startswith("packing M_C") for ln in lines) == 7
+
+
+# ---------------------------------------------------------------------- item 11 (and 14)
+def _full_disk_at(path: Path) -> None:
+    """Make the next atomic write of ``path`` in this process fail as on a full disk: its
+    temporary name (cempack._files.atomic_path) is a link to /dev/full (ENOSPC)."""
+    from cempack._files import atomic_path
+
+    if not Path("/dev/full").exists():
+        pytest.skip("no /dev/full on this system")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_path(path).symlink_to("/dev/full")
+
+
+def test_a_job_that_cannot_be_written_is_one_sentence_and_leaves_nothing(tmp_path):
+    """On a full disk 'Run packing' did nothing visible (the traceback only in the server
+    log) and left an empty .job.json.PID.tmp.json."""
+    pytest.importorskip("nicegui")
+    from cempack.errors import CempackError
+    from cempack.interfaces.app import jobs
+    from cempack.interfaces.app.project import Project
+
+    p = Project(tmp_path / "project")
+    prm = {"workers": 1, "seeds": 1, "box_edge": 150.0, "pastes": ["M_C28_0.60"]}
+    folder = jobs.job_folder(p, jobs.job_id(p, "sweep", prm))
+    _full_disk_at(folder / "job.json")
+    with pytest.raises(CempackError, match="job.json could not be written"):
+        jobs.start(p, "sweep", prm)
+    assert [f.name for f in folder.iterdir()] == []  # no temporary file left
+
+
+def test_an_output_file_on_a_full_disk_is_named_and_leaves_no_temporary_file(tmp_path):
+    from cempack.errors import CempackError
+    from cempack.io import write_json
+
+    target = tmp_path / "out" / "x.json"
+    _full_disk_at(target)
+    with pytest.raises(CempackError, match="x.json could not be written"):
+        write_json(target, {"a": 1})
+    assert list(target.parent.iterdir()) == []

@@ -353,9 +353,12 @@ def start(project: Project, kind: str, params: dict[str, Any]) -> str:
             f"this {kind} job needs about {need / 1e9:.2g} GB, more than the "
             f"{budget / 1e9:.2g} GB the server may use; make it smaller"
         )
-    d.mkdir(parents=True, exist_ok=True)
-    for name in ("state.json", "progress.json", "cancel"):
-        (d / name).unlink(missing_ok=True)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        for name in ("state.json", "progress.json", "cancel"):
+            (d / name).unlink(missing_ok=True)
+    except OSError as exc:
+        raise CempackError(f"the project folder cannot be written: {exc.strerror}") from None
     job = {
         "id": jid,
         "kind": kind,
@@ -421,7 +424,10 @@ def _launch(project: Project, d: Path) -> None:
 
     job = _read_json(d / "job.json") or {}
     write_json(d / "state.json", {"status": "running", "message": "starting"})
-    log = open(d / "worker.log", "wb")  # noqa: SIM115 - handed to the child
+    try:
+        log = open(d / "worker.log", "wb")  # noqa: SIM115 - handed to the child
+    except OSError as exc:
+        raise CempackError(f"the project folder cannot be written: {exc.strerror}") from None
     try:
         proc = subprocess.Popen(
             [sys.executable, "-m", "cempack.interfaces.app.worker", str(d)],
