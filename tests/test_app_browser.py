@@ -228,7 +228,11 @@ def test_a_technologist_reaches_a_batch_sheet_and_a_packing(server, page, shots,
 
     lib = [load_material(f) for f in sorted((project / "materials").glob("*.toml"))]
     pc = next(i for i, m in enumerate(lib) if m.role == "cement")
-    grid = combination_grid(lib, 0.01, K, fixed={pc: 0.25})
+    # at the size classes of the saved mix, which the page searches with too (issue 25,
+    # item 16: the Blend and Batch pages gave different Phi at 7 and 10 classes per decade)
+    grid = combination_grid(
+        lib, 0.01, K, fixed={pc: 0.25}, classes_per_decade=mix.classes_per_decade
+    )
     best = {m.name: f for m, f in zip(lib, grid.fractions[0], strict=True) if f > 0}
     assert shares == pytest.approx(best)
     for name, f in best.items():

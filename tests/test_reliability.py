@@ -487,3 +487,39 @@ def test_an_output_file_on_a_full_disk_is_named_and_leaves_no_temporary_file(tmp
     with pytest.raises(CempackError, match="x.json could not be written"):
         write_json(target, {"a": 1})
     assert list(target.parent.iterdir()) == []
+
+
+# ---------------------------------------------------------------------- item 16 (part)
+def test_the_blend_page_and_the_batch_page_give_the_same_phi(tmp_path):
+    """The Blend page searched with 7 size classes per decade and saved mixes with 10, so the
+    Batch page gave another Phi for the same blend."""
+    pytest.importorskip("nicegui")
+    from nicegui import app
+
+    from cempack.interfaces.app.pages.blend import _blend_compute
+    from cempack.interfaces.app.project import Project
+    from cempack.io import load_mix, material_document
+    from cempack.psd.formats import read_instrument
+
+    p = Project(tmp_path / "project")
+    data = Path(__file__).parent / "data" / "instruments"
+    stems = []
+    for f, name, role in (
+        ("horiba_la960.txt", "CEM I", "cement"),
+        ("microtrac_s3500.csv", "LF", "limestone"),
+    ):
+        doc = material_document(
+            read_instrument(data / f), name=name, role=role, density=3.0, beta=0.6
+        )
+        stems.append(p.save_material(doc).stem)
+    app.state.cempack_project = p
+    try:
+        r = _blend_compute(stems, {s: (0.0, 1.0) for s in stems}, 0.3, 0.05, 9.0, None, None)
+    finally:
+        del app.state.cempack_project
+    grid = r["grid"]
+    path = p.save_mix(
+        "best", list(zip(stems, grid.fractions[0], strict=True)), K=9.0, classes_per_decade=10
+    )
+    mix, K = load_mix(path)
+    assert mix.packing_density(K) == pytest.approx(grid.phi[0], rel=1e-9)

@@ -16,6 +16,10 @@ from .widgets import (
     tid,
 )
 
+#: Size classes per decade of the CPM of the blends this page finds and of the mixes it
+#: saves (one value, so that the Blend and Batch pages agree on Phi).
+MIX_CLASSES_PER_DECADE = 10
+
 
 # ---------------------------------------------------------------------- blend
 def _blend_compute(
@@ -44,6 +48,9 @@ def _blend_compute(
         lower=[bounds[s][0] for s in stems],
         upper=[bounds[s][1] for s in stems],
         fixed=fixed,
+        # the size classes of the mix file it saves, so that the Batch page, which reads
+        # that file, gives the same Phi
+        classes_per_decade=MIX_CLASSES_PER_DECADE,
         target=target or None,
         q=q,
     )
@@ -270,7 +277,7 @@ def _blend_results(r: dict[str, Any], where: Any, K: float) -> None:
                         (name.value or "").strip(),
                         list(chosen[which.value].items()),
                         K=K,
-                        classes_per_decade=10,
+                        classes_per_decade=MIX_CLASSES_PER_DECADE,
                     )
                 except CempackError as exc:
                     error(str(exc), out)

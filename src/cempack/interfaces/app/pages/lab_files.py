@@ -176,7 +176,7 @@ def _upload_card(path: Path, where: Any) -> None:
                     with ui.column():
                         table(["", ""], _preview_rows(psd), "preview")
                         table(
-                            ["d10", "d50", "d90", "d_max"],
+                            [f"d10 [{UM}]", f"d50 [{UM}]", f"d90 [{UM}]", f"d_max [{UM}]"],
                             [[psd.d10, psd.d50, psd.d90, psd.d_max]],
                             "d50",
                         )
