@@ -523,3 +523,36 @@ def test_the_blend_page_and_the_batch_page_give_the_same_phi(tmp_path):
     )
     mix, K = load_mix(path)
     assert mix.packing_density(K) == pytest.approx(grid.phi[0], rel=1e-9)
+
+
+# ---------------------------------------------------------------------- item 14 (more)
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["psd", str(EXPORT), "--unit", "furlong"], "furlong"),
+        (["psd", str(EXPORT), "--size-unit", "inch"], "inch"),
+        (["psd", str(EXPORT), "--density", "inf"], "--density inf"),
+        (["serve", "--token", ""], "--token"),
+    ],
+)
+def test_values_that_were_accepted_are_refused_in_one_sentence(run_cli, args, needle):
+    """psd --unit furlong, --density inf and serve --token '' were accepted (the last
+    started a server that then refused every request)."""
+    assert needle in one_sentence(*run_cli(*args)[::2])
+
+
+def test_a_material_named_with_blanks_is_refused(run_cli, tmp_path, monkeypatch):
+    monkeypatch.setenv("CEMPACK_MATERIALS", str(tmp_path))
+    msg = one_sentence(*_new(run_cli, "   ", "inert")[::2])
+    assert "--name" in msg and "blank" in msg
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_sweep_whose_every_task_failed_does_not_exit_0(run_cli, tmp_path):
+    """A sweep whose config is not a TOML file exited 0 with every task failed."""
+    bad = tmp_path / "bad.toml"
+    bad.write_text("not toml")
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(f'[sweep]\nconfigs = ["{bad.as_posix()}"]\n')
+    code, _, err = run_cli("sweep", sweep, "--out", tmp_path / "o", "--scheduler", "serial")
+    assert code == 2 and "every task of the sweep failed" in err and "not valid TOML" in err

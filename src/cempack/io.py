@@ -195,6 +195,10 @@ def material_document(
     -------
     dict
     """
+    if not isinstance(name, str) or not name.strip():
+        raise CempackError(
+            f"the new material: field 'material.name' must not be blank, got {name!r}"
+        )
     from .config import MaterialFile, validate
 
     packing: dict[str, Any] = {}

@@ -259,6 +259,8 @@ def serve(
     proj = Project(project)
     if not (0 < int(port) < 65536):
         raise CempackError(f"--port must be 1..65535, got {port}")
+    if token is not None and not token.strip():
+        raise CempackError("--token must not be empty (leave it out on loopback)")
     if token is None and not is_loopback(host):
         token = secrets.token_urlsafe(18)
     # NiceGUI keeps its storage under the project, not in the current folder

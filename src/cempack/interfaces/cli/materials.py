@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import typer
 from rich.markup import escape
@@ -56,15 +56,19 @@ def psd_cmd(
             help="q3 density column (index or name), per log of size unless its header says per um."
         ),
     ] = None,
-    unit: Annotated[str, typer.Option(help="auto, percent or fraction.")] = "auto",
+    unit: Annotated[
+        Literal["auto", "percent", "fraction"], typer.Option(help="auto, percent or fraction.")
+    ] = "auto",
     share_bound: Annotated[
-        str, typer.Option(help="upper or lower class bound of a share row.")
+        Literal["upper", "lower"], typer.Option(help="upper or lower class bound of a share row.")
     ] = "upper",
     decimal: Annotated[str | None, typer.Option(help="Decimal mark: . or ,")] = None,
     delimiter: Annotated[str | None, typer.Option(help="Column separator (auto).")] = None,
-    size_unit: Annotated[str | None, typer.Option(help="um or mm.")] = None,
+    size_unit: Annotated[Literal["um", "mm"] | None, typer.Option(help="um or mm.")] = None,
     d_min: Annotated[float | None, typer.Option(help="Report truncation at d_min (um).")] = None,
-    density: Annotated[float | None, typer.Option(help="Density g/cm3 for cm2/g.")] = None,
+    density: Annotated[
+        float | None, typer.Option(min=0.1, max=25.0, help="Density g/cm3 for cm2/g.")
+    ] = None,
     plot: Annotated[Path | None, typer.Option(help="Write the grading curve to this PNG.")] = None,
     csv_: CsvOpt = None,
     json_: JsonOpt = False,

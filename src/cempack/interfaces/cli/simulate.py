@@ -5,12 +5,13 @@ from __future__ import annotations
 import signal
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.markup import escape
 
 from ..._defaults import K_NEIGHBOURS
+from ...errors import CempackError
 from ...limits import check_output_dir
 from .common import (
     CsvOpt,
@@ -189,6 +190,19 @@ def sweep_cmd(
             )
     if res.interrupted:
         sys.exit(130)
+    if res.n_failed and res.n_ok == 0 and res.n_skipped == 0:  # nothing came of it
+        raise CempackError(
+            f"every task of the sweep failed ({res.n_failed}); the first: {_first_error(res)}"
+        )
+
+
+def _first_error(res: Any) -> str:
+    """The error recorded for the first failed task of a sweep's results."""
+    import pyarrow.parquet as pq
+
+    rows = pq.read_table(res.results, columns=["task_id", "error"]).to_pylist()
+    errors = {r["task_id"]: r["error"] for r in rows}
+    return str(errors.get(res.failed[0], "unknown")) if res.failed else "unknown"
 
 
 @app.command("pack")
