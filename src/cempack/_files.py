@@ -183,3 +183,32 @@ def check_manifest(folder: str | Path) -> dict[str, str]:
                 f"{d}: {name} is not the file the manifest lists (changed after it was written)"
             )
     return files
+
+
+def file_stem(name: str) -> str:
+    """The file stem of a material or mix name: letters folded to ASCII, every run of other
+    characters one ``_``, lower case (``CEM II/A-LL 42.5 R`` -> ``cem_ii_a_ll_42_5_r``).
+
+    The same for the CLI and the app, and a fixed point (a stem is its own stem), so that a
+    file named from a name is found again from that name.
+
+    Parameters
+    ----------
+    name : str
+        A material or mix name.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> file_stem("CEM II/A-LL 42.5 R"), file_stem("No. 2 filler"), file_stem("  ")
+    ('cem_ii_a_ll_42_5_r', 'no_2_filler', 'unnamed')
+    """
+    import re
+    import unicodedata
+
+    folded = unicodedata.normalize("NFKD", str(name)).encode("ascii", "ignore").decode("ascii")
+    stem = re.sub(r"[^a-z0-9]+", "_", folded.lower()).strip("_")
+    return stem[:80].rstrip("_") or "unnamed"

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ._files import atomic_path
+from ._files import atomic_path, file_stem
 from .errors import CempackError, ConfigError
 from .limits import read_input_text
 from .mix.materials import Material, Mix
@@ -26,6 +26,7 @@ if TYPE_CHECKING:
     from .config import MaterialSpec, MixSpec, OptimizeSpec, PackFile, PackSpec, PSDSpec
 
 __all__ = [
+    "file_stem",
     "load_run_config",
     "write_toml",
     "atomic_path",
@@ -102,35 +103,6 @@ def material_from_spec(spec: MaterialSpec, base: Path) -> Material:
         note=spec.note,
         k_value=spec.k_value,
     )
-
-
-def file_stem(name: str) -> str:
-    """The file stem of a material or mix name: letters folded to ASCII, every run of other
-    characters one ``_``, lower case (``CEM II/A-LL 42.5 R`` -> ``cem_ii_a_ll_42_5_r``).
-
-    The same for the CLI and the app, and a fixed point (a stem is its own stem), so that a
-    file named from a name is found again from that name.
-
-    Parameters
-    ----------
-    name : str
-        A material or mix name.
-
-    Returns
-    -------
-    str
-
-    Examples
-    --------
-    >>> file_stem("CEM II/A-LL 42.5 R"), file_stem("No. 2 filler"), file_stem("  ")
-    ('cem_ii_a_ll_42_5_r', 'no_2_filler', 'unnamed')
-    """
-    import re
-    import unicodedata
-
-    folded = unicodedata.normalize("NFKD", str(name)).encode("ascii", "ignore").decode("ascii")
-    stem = re.sub(r"[^a-z0-9]+", "_", folded.lower()).strip("_")
-    return stem[:80].rstrip("_") or "unnamed"
 
 
 def user_materials_dir() -> Path:
