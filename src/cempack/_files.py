@@ -122,7 +122,6 @@ class OutputFolder:
 
     def commit(self) -> None:
         """Write the manifest and swap the staging folder in."""
-        import json
         import shutil
 
         files = sorted(
@@ -130,10 +129,8 @@ class OutputFolder:
             for p in self.staging.rglob("*")
             if p.is_file() and p.name != MANIFEST
         )
-        manifest = {"files": {f: file_sha256(self.staging / f) for f in files}}
-        tmp = atomic_path(self.staging / MANIFEST)
-        tmp.write_text(json.dumps(manifest, indent=1, sort_keys=True), encoding="utf-8")
-        os.replace(tmp, self.staging / MANIFEST)
+        digests = {f: file_sha256(self.staging / f) for f in files}
+        os.replace(manifest_draft(self.staging, digests), self.staging / MANIFEST)
         if not self.path.exists():
             os.rename(self.staging, self.path)
             return
@@ -144,6 +141,30 @@ class OutputFolder:
         os.rename(self.path, old)
         os.rename(self.staging, self.path)
         shutil.rmtree(old, ignore_errors=True)
+
+
+def manifest_draft(folder: Path, files: dict[str, str]) -> Path:
+    """The manifest of ``folder`` listing ``files`` (name -> SHA-256), written to its
+    temporary name (:func:`atomic_path`); the caller renames it into place when the files it
+    lists are.
+
+    Parameters
+    ----------
+    folder : Path
+        The output folder.
+    files : dict of str to str
+        Every file of the unit but the manifest, with its SHA-256.
+
+    Returns
+    -------
+    Path
+        The temporary file.
+    """
+    import json
+
+    tmp = atomic_path(Path(folder) / MANIFEST)
+    tmp.write_text(json.dumps({"files": files}, indent=1, sort_keys=True), encoding="utf-8")
+    return tmp
 
 
 def check_manifest(folder: str | Path) -> dict[str, str]:

@@ -335,22 +335,19 @@ def spacing_of_files(
 
 
 def _rewrite_summary(folder: Path, summary: dict[str, Any]) -> None:
-    """A new ``summary.json`` in a packing folder, its manifest entry updated with it: both
-    written to temporary names first, then renamed into place one after the other."""
+    """A new ``summary.json`` in a packing folder (one :func:`read_packing_folder` accepted,
+    so it has a manifest), its manifest entry updated with it: both written to temporary
+    names first, then renamed into place one after the other."""
     import json
 
-    from .._files import MANIFEST, atomic_path
+    from .._files import MANIFEST, atomic_path, manifest_draft
     from ..io import to_json
 
     tmp = atomic_path(folder / "summary.json")
     tmp.write_text(to_json(summary) + "\n", encoding="utf-8")
-    manifest = folder / MANIFEST
-    if not manifest.is_file():  # a folder of an older cempack: the summary alone
-        os.replace(tmp, folder / "summary.json")
-        return
-    m = json.loads(manifest.read_text(encoding="utf-8"))
-    m["files"]["summary.json"] = file_sha256(tmp)
-    tmp_m = atomic_path(manifest)
-    tmp_m.write_text(json.dumps(m, indent=1, sort_keys=True), encoding="utf-8")
+    # the list as read_packing_folder checked it (not hashed again)
+    listed = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))["files"]
+    files = {**listed, "summary.json": file_sha256(tmp)}
+    tmp_m = manifest_draft(folder, files)
     os.replace(tmp, folder / "summary.json")
-    os.replace(tmp_m, manifest)
+    os.replace(tmp_m, folder / MANIFEST)
