@@ -327,21 +327,8 @@ def test_the_app_runs_its_jobs_in_a_queue_under_one_memory_budget(tmp_path, monk
     import time
 
     from cempack.interfaces.app import jobs
-    from cempack.interfaces.app.project import Project
-    from cempack.io import material_document
-    from cempack.psd.formats import read_instrument
 
-    p = Project(tmp_path / "project")
-    data = Path(__file__).parent / "data" / "instruments"
-    stems = []
-    for f, name, role in (
-        ("horiba_la960.txt", "CEM I", "cement"),
-        ("microtrac_s3500.csv", "LF", "limestone"),
-    ):
-        doc = material_document(
-            read_instrument(data / f), name=name, role=role, density=3.0, beta=0.6
-        )
-        stems.append(p.save_material(doc).stem)
+    p, stems = _project_with_two_materials(tmp_path)
     p.save_mix("m", [(stems[0], 0.4), (stems[1], 0.6)], K=9.0, classes_per_decade=10)
     params = [
         {
@@ -450,6 +437,27 @@ def test_a_piped_study_says_what_it_is_doing_as_it_goes(tmp_path):
 
 
 # ---------------------------------------------------------------------- item 11 (and 14)
+def _project_with_two_materials(tmp_path: Path):
+    """A web-app project holding a cement and a limestone filler from instrument exports;
+    (project, their file stems)."""
+    from cempack.interfaces.app.project import Project
+    from cempack.io import material_document
+    from cempack.psd.formats import read_instrument
+
+    p = Project(tmp_path / "project")
+    data = Path(__file__).parent / "data" / "instruments"
+    stems = []
+    for f, name, role in (
+        ("horiba_la960.txt", "CEM I", "cement"),
+        ("microtrac_s3500.csv", "LF", "limestone"),
+    ):
+        doc = material_document(
+            read_instrument(data / f), name=name, role=role, density=3.0, beta=0.6
+        )
+        stems.append(p.save_material(doc).stem)
+    return p, stems
+
+
 def _full_disk_at(path: Path) -> None:
     """Make the next atomic write of ``path`` in this process fail as on a full disk: its
     temporary name (cempack._files.atomic_path) is a link to /dev/full (ENOSPC)."""
@@ -497,21 +505,9 @@ def test_the_blend_page_and_the_batch_page_give_the_same_phi(tmp_path):
     from nicegui import app
 
     from cempack.interfaces.app.pages.blend import _blend_compute
-    from cempack.interfaces.app.project import Project
-    from cempack.io import load_mix, material_document
-    from cempack.psd.formats import read_instrument
+    from cempack.io import load_mix
 
-    p = Project(tmp_path / "project")
-    data = Path(__file__).parent / "data" / "instruments"
-    stems = []
-    for f, name, role in (
-        ("horiba_la960.txt", "CEM I", "cement"),
-        ("microtrac_s3500.csv", "LF", "limestone"),
-    ):
-        doc = material_document(
-            read_instrument(data / f), name=name, role=role, density=3.0, beta=0.6
-        )
-        stems.append(p.save_material(doc).stem)
+    p, stems = _project_with_two_materials(tmp_path)
     app.state.cempack_project = p
     try:
         r = _blend_compute(stems, {s: (0.0, 1.0) for s in stems}, 0.3, 0.05, 9.0, None, None)
