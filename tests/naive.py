@@ -467,3 +467,39 @@ def naive_groups(rad, ratio, chunk):
         out.append((i, j))
         i = j
     return out
+
+
+def naive_window_cells(x, reach, cs, n, off, periodic):
+    """Literal twin of ``_locality.visit_window``'s cells: per axis every cell index k with
+    floor((x - reach) / cs) <= k <= floor((x + reach) / cs), taken modulo n in a periodic box
+    (all n once the span covers the box) and clipped to 0..n-1 with walls; the global number
+    off + (iz n + iy) n + ix of each combination, as a set."""
+    axes = []
+    for a in range(3):
+        lo = math.floor((x[a] - reach) / cs)
+        hi = math.floor((x[a] + reach) / cs)
+        if periodic:
+            ks = range(n) if hi - lo + 1 >= n else {k % n for k in range(lo, hi + 1)}
+        else:
+            ks = [k for k in range(lo, hi + 1) if 0 <= k < n]
+        axes.append(set(ks))
+    return {off + (iz * n + iy) * n + ix for ix in axes[0] for iy in axes[1] for iz in axes[2]}
+
+
+def naive_clearance(x, r_reach, r_floor, positions, radii, box_edge, periodic):
+    """Literal twin of ``_locality.clearance`` over every placed sphere: -inf if some sphere
+    has |x - x_j| < r_floor + r_j, else min (|x - x_j| - r_j) over the spheres with
+    |x - x_j| < r_reach + r_j (inf if none)."""
+    best = math.inf
+    for p, r in zip(positions, radii, strict=True):
+        d2 = 0.0
+        for c in range(3):
+            d = x[c] - p[c]
+            if periodic:
+                d -= box_edge * math.floor(d / box_edge + 0.5)
+            d2 += d * d
+        if d2 < (r_floor + r) ** 2:
+            return -math.inf
+        if d2 < (r_reach + r) ** 2:
+            best = min(best, math.sqrt(d2) - r)
+    return best

@@ -13,6 +13,7 @@ import cempack.simulation.packing.fire as D
 from cempack.errors import JammingError
 from cempack.simulation.packing import _fire_kernels as FK
 from cempack.simulation.packing import contact_network, pack_spheres, verify_packing
+from cempack.simulation.packing._locality import CellGrid, cell_sort
 from cempack.simulation.packing.fire import _search_grid
 from cempack.simulation.packing.relax import NEAR_CONTACT_GAP
 
@@ -40,7 +41,7 @@ def _random_spheres(seed, n=300, ratio=12.0):
 
 def _sorted(pos, rad, L):
     band_R, band_cs, band_n, band_off, n_cells = _search_grid(rad, L)
-    members, start, bnd = FK.cell_sort(pos, rad, band_R, band_cs, band_n, band_off, n_cells)
+    members, start, bnd = cell_sort(pos, rad, band_R, band_cs, band_n, band_off, n_cells)
     return members, start, bnd, (band_R, band_cs, band_n, band_off)
 
 
@@ -129,7 +130,7 @@ def test_verlet_list_is_the_brute_force_pair_list(seed, periodic):
     guess = rng.integers(0, 6, rad.size)
     plan = _random_plan(band_R.size, rng)  # which side searches must not change the list
     assert band_R.size >= 3
-    grid = FK.CellGrid(band_R, band_cs, band_n, band_off, start, members)
+    grid = CellGrid(band_R, band_cs, band_n, band_off, start, members)
     off, nbr, _ = FK.verlet_pairs(pos, rad, bnd, grid, plan, L, periodic, skin, guess, 3)
     got = set()
     for i in range(rad.size):
@@ -149,7 +150,7 @@ def test_forces_match_the_pairwise_twin(seed, periodic):
     members, start, bnd, (band_R, band_cs, band_n, band_off) = _sorted(pos, rad, L)
     p, r = pos, rad
     plan = _random_plan(band_R.size, np.random.default_rng(seed))
-    grid = FK.CellGrid(band_R, band_cs, band_n, band_off, start, members)
+    grid = CellGrid(band_R, band_cs, band_n, band_off, start, members)
     off, nbr, _ = FK.verlet_pairs(p, r, bnd, grid, plan, L, periodic, 0.2, np.full(r.size, 50), 2)
     F, rel, smin = np.zeros_like(p), np.zeros(r.size), np.zeros(r.size)
     none = (np.zeros(0, dtype=np.uint8), np.zeros(1, dtype=np.int64), nbr[:0])

@@ -272,7 +272,7 @@ def _imports(path: Path) -> set[str]:
 def test_the_interfaces_import_no_numba_kernel_module():
     kernels = {
         ".".join(p.relative_to(SRC.parent).with_suffix("").parts) for p in SRC.rglob("_*kernels.py")
-    } | {"cempack.simulation.packing._primitives"}
+    } | {"cempack.simulation.packing._primitives", "cempack.simulation.packing._locality"}
     assert len(kernels) >= 5
     offenders = {
         str(p.relative_to(ROOT)): sorted(_imports(p) & kernels)

@@ -152,7 +152,8 @@ def _listed_free_points(pos, rad, r_lo, L, h, periodic):
     """The placed spheres (pos, rad) registered as the placement does, and the lattice points
     free-region sampling lists for r_lo: (set of (i, j, k), codes listed, blocks, voxel
     size, depth)."""
-    from cempack.simulation.packing._primitives import Voxels, insert
+    from cempack.simulation.packing._locality import insert
+    from cempack.simulation.packing._primitives import Voxels
     from cempack.simulation.packing.core import linked_grid
     from cempack.simulation.packing.rsa import voxel_grid
 

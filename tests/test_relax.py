@@ -10,7 +10,7 @@ from scipy.spatial import cKDTree
 from cempack.errors import CempackError
 from cempack.simulation.packing import _relax_kernels as RK
 from cempack.simulation.packing import contact_network, pack_spheres, relax_sweeps, verify_packing
-from cempack.simulation.packing._primitives import insert
+from cempack.simulation.packing._locality import insert
 from cempack.simulation.packing.core import linked_grid, seed_state
 
 from .naive import naive_mc_moves

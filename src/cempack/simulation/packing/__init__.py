@@ -14,7 +14,7 @@ placement,
 
 Layout: :mod:`~cempack.simulation.packing.core` (the :class:`Packing` result, input checks, size
 bands, threads), one module per algorithm, their numba kernels in ``_rsa_kernels`` and
-``_fire_kernels`` on the shared primitives of ``_primitives``.
+``_fire_kernels`` on the neighbour grid of ``_locality`` and the primitives of ``_primitives``.
 """
 
 from . import auto, dense, rsa

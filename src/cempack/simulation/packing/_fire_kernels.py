@@ -23,18 +23,11 @@ them through an index (:func:`cell_sort`).
 
 from __future__ import annotations
 
-from collections import namedtuple
-
 import numba as nb
 import numpy as np
 
-from ._primitives import band_of, cell_range, clearance, counter_u01, delta, insert
-
-#: The size bands' cell grids of a Verlet-list build, spheres sorted by (band, cell)
-#: (:func:`cell_sort`): band radii ``band_R``, cell sizes ``band_cs``, cells per axis
-#: ``band_n``, offsets ``band_off``; the spheres of global cell c are
-#: ``members[start[c]:start[c + 1]]``.
-CellGrid = namedtuple("CellGrid", ["band_R", "band_cs", "band_n", "band_off", "start", "members"])
+from ._locality import CellGrid, cell_sort, clearance, delta, insert, visit_window
+from ._primitives import counter_u01
 
 
 @nb.njit(cache=True, parallel=True)
@@ -57,9 +50,9 @@ def best_of_candidates(key, rad, rest, q0, q1, n_cand, L, periodic):
 
 @nb.njit(cache=True, parallel=True)
 def _clearances(cand, q0, rest, pos, rad, L, periodic, grid, out):
-    """Clearance (:func:`cempack.simulation.packing._primitives.clearance`, reach r_i) of the
+    """Clearance (:func:`cempack.simulation.packing._locality.clearance`, reach r_i) of the
     candidates ``cand`` of spheres q0, q0 + 1, ... of ``rest`` from the spheres in the
-    :class:`~cempack.simulation.packing._primitives.LinkedGrid` ``grid``, in parallel."""
+    :class:`~cempack.simulation.packing._locality.LinkedGrid` ``grid``, in parallel."""
     n_cand = cand.shape[1]
     for t in nb.prange(cand.shape[0] * n_cand):
         q = t // n_cand
@@ -84,7 +77,7 @@ def insert_best_of(pos, rad, placed, rest, key, n_cand, L, periodic, grid, batch
     (Clearances as in the search: from the spheres within reach r_i, so a candidate farther
     than that from every sphere fits, and -inf for a candidate inside a sphere.)
 
-    ``grid``: an empty :class:`~cempack.simulation.packing._primitives.LinkedGrid` for the spheres.
+    ``grid``: an empty :class:`~cempack.simulation.packing._locality.LinkedGrid` for the spheres.
     """
     for j in placed:
         insert(j, pos, rad, grid)
@@ -120,40 +113,6 @@ def insert_best_of(pos, rad, placed, rest, key, n_cand, L, periodic, grid, batch
             pos[i, 2] = cand[q - q0, pick, 2]
         for q in range(q0, q1):
             insert(rest[q], pos, rad, grid)
-
-
-@nb.njit(cache=True)
-def cell_sort(pos, rad, band_R, band_cs, band_n, band_off, n_cells):
-    """The spheres by (size band, cell of the band's grid): a counting sort.
-
-    Returns ``members`` (the spheres of global cell c are ``members[start[c]:start[c + 1]]``,
-    in increasing order), ``start`` (``n_cells + 1`` entries) and the band of each sphere.
-    """
-    n = rad.size
-    key = np.empty(n, dtype=np.int64)
-    bnd = np.empty(n, dtype=np.int64)
-    start = np.zeros(n_cells + 1, dtype=np.int64)
-    for i in range(n):
-        b = band_of(rad[i], band_R)
-        cs = band_cs[b]
-        m = band_n[b]
-        ix = min(max(int(pos[i, 0] / cs), 0), m - 1)
-        iy = min(max(int(pos[i, 1] / cs), 0), m - 1)
-        iz = min(max(int(pos[i, 2] / cs), 0), m - 1)
-        key[i] = band_off[b] + (iz * m + iy) * m + ix
-        bnd[i] = b
-        start[key[i] + 1] += 1
-    for c in range(n_cells):
-        start[c + 1] += start[c]
-    members = np.empty(n, dtype=np.int64)
-    for i in range(n):  # start[c] runs up to the start of cell c + 1 ...
-        k = start[key[i]]
-        members[k] = i
-        start[key[i]] += 1
-    for c in range(n_cells, 0, -1):  # ... so shift it back by one cell
-        start[c] = start[c - 1]
-    start[0] = 0
-    return members, start, bnd
 
 
 @nb.njit(cache=True, inline="always")
@@ -200,40 +159,47 @@ def morton_order(pos, L):
 def _scan(i, pos, rad, bnd, grid, scans, L, periodic, skin, out, at, end):
     """Pairs (i, j) closer than r_i + r_j + skin, j in a band that i's band scans
     (``scans[b_i, b]``; within its own band, j > i). Writes the j into ``out[at:end]`` as
-    far as they fit; returns their number. Cells as :func:`cell_sort` gives them."""
-    band_R, band_cs, band_n, band_off, start, members = grid
+    far as they fit; returns their number. ``grid``: a :class:`CellGrid`."""
+    xi, ri, bi = (pos[i, 0], pos[i, 1], pos[i, 2]), rad[i], bnd[i]  # held, not re-read
+    ctx = (
+        i,
+        xi,
+        ri,
+        bi,
+        pos,
+        rad,
+        bnd,
+        grid.members,
+        grid.start,
+        (L, periodic, skin),
+        (out, at, end),
+    )
     c = 0
-    ri = rad[i]
-    bi = bnd[i]
-    for b in range(band_R.size):
-        if not scans[bi, b]:
-            continue
-        reach = ri + band_R[b] + skin
-        cs = band_cs[b]
-        nn = band_n[b]
-        off = band_off[b]
-        x0, x1, wx = cell_range(pos[i, 0], reach, cs, nn, periodic)
-        y0, y1, wy = cell_range(pos[i, 1], reach, cs, nn, periodic)
-        z0, z1, wz = cell_range(pos[i, 2], reach, cs, nn, periodic)
-        for cz in range(z0, z1 + 1):
-            iz = cz % nn if wz else cz
-            for cy in range(y0, y1 + 1):
-                iy = cy % nn if wy else cy
-                row = off + (iz * nn + iy) * nn
-                for cx in range(x0, x1 + 1):
-                    ix = cx % nn if wx else cx
-                    for p in range(start[row + ix], start[row + ix + 1]):
-                        j = members[p]
-                        if j > i or bnd[j] != bi:
-                            dx = delta(pos[i, 0], pos[j, 0], L, periodic)
-                            dy = delta(pos[i, 1], pos[j, 1], L, periodic)
-                            dz = delta(pos[i, 2], pos[j, 2], L, periodic)
-                            lim = ri + rad[j] + skin
-                            if dx * dx + dy * dy + dz * dz < lim * lim:
-                                if at + c < end:
-                                    out[at + c] = j
-                                c += 1
+    for b in range(grid.band_R.size):
+        if scans[bi, b]:
+            reach = ri + grid.band_R[b] + skin
+            c, _ = visit_window(grid, b, xi[0], xi[1], xi[2], reach, periodic, _scan_cell, ctx, c)
     return c
+
+
+@nb.njit(cache=True, inline="always")
+def _scan_cell(cell, ctx, c):
+    """Visitor of :func:`_scan`: the partners of sphere i in one cell."""
+    i, xi, ri, bi, pos, rad, bnd, members, start, box, dest = ctx
+    L, periodic, skin = box
+    out, at, end = dest
+    for p in range(start[cell], start[cell + 1]):
+        j = members[p]
+        if j > i or bnd[j] != bi:
+            dx = delta(xi[0], pos[j, 0], L, periodic)
+            dy = delta(xi[1], pos[j, 1], L, periodic)
+            dz = delta(xi[2], pos[j, 2], L, periodic)
+            lim = ri + rad[j] + skin
+            if dx * dx + dy * dy + dz * dz < lim * lim:
+                if at + c < end:
+                    out[at + c] = j
+                c += 1
+    return c, False
 
 
 @nb.njit(cache=True, parallel=True)
@@ -429,61 +395,48 @@ def _scan_new(i, spheres, redone, new, R, grid, box, dest):
     those updated since (``R``, ``redone[j] = 1``) from a grid of their own
     (:func:`_grid_of`), the ones updated now (``new[j] = 1``) only for j > i. Writes into
     ``out[at:end]`` as far as they fit; returns their number."""
+    ref = spheres[0]
+    ri = spheres[1][i] + spheres[2][i]
+    rgrid, r_reach = R
+    c = 0
+    ctx = (i, ri, grid, False, spheres, redone, new, box, dest)
+    for b in range(grid.band_R.size):
+        reach = ri + grid.band_R[b]  # band_R[b] bounds r_j + s_j of the band's spheres
+        c, _ = visit_window(
+            grid, b, ref[i, 0], ref[i, 1], ref[i, 2], reach, box[1], _new_cell, ctx, c
+        )
+    ctx = (i, ri, rgrid, True, spheres, redone, new, box, dest)
+    reach = ri + r_reach
+    c, _ = visit_window(rgrid, 0, ref[i, 0], ref[i, 1], ref[i, 2], reach, box[1], _new_cell, ctx, c)
+    return c
+
+
+@nb.njit(cache=True, inline="always")
+def _new_cell(cell, ctx, c):
+    """Visitor of :func:`_scan_new`: the partners of sphere i in one cell, of the last full
+    build's grid (spheres not updated since) or of the updated ones' own grid (``updated``)."""
+    i, ri, grid, updated, spheres, redone, new, box, dest = ctx
     ref, rad, s = spheres
     L, periodic = box
     out, at, end = dest
-    band_R, band_cs, band_n, band_off, start, members = grid
-    c = 0
-    ri = rad[i] + s[i]
-    for b in range(band_R.size):
-        reach = ri + band_R[b]  # band_R[b] bounds r_j + s_j of the band's spheres
-        cs = band_cs[b]
-        nn = band_n[b]
-        x0, x1, wx = cell_range(ref[i, 0], reach, cs, nn, periodic)
-        y0, y1, wy = cell_range(ref[i, 1], reach, cs, nn, periodic)
-        z0, z1, wz = cell_range(ref[i, 2], reach, cs, nn, periodic)
-        for cz in range(z0, z1 + 1):
-            iz = cz % nn if wz else cz
-            for cy in range(y0, y1 + 1):
-                iy = cy % nn if wy else cy
-                row = band_off[b] + (iz * nn + iy) * nn
-                for cx in range(x0, x1 + 1):
-                    ix = cx % nn if wx else cx
-                    for p in range(start[row + ix], start[row + ix + 1]):
-                        j = members[p]
-                        if redone[j] == 0:
-                            c += _listed(i, j, ri, ref, rad, s, L, periodic, out, at + c, end)
-    Rs, r_start, r_cs, r_n, r_reach = R
-    x0, x1, wx = cell_range(ref[i, 0], ri + r_reach, r_cs, r_n, periodic)
-    y0, y1, wy = cell_range(ref[i, 1], ri + r_reach, r_cs, r_n, periodic)
-    z0, z1, wz = cell_range(ref[i, 2], ri + r_reach, r_cs, r_n, periodic)
-    for cz in range(z0, z1 + 1):
-        iz = cz % r_n if wz else cz
-        for cy in range(y0, y1 + 1):
-            iy = cy % r_n if wy else cy
-            row = (iz * r_n + iy) * r_n
-            for cx in range(x0, x1 + 1):
-                ix = cx % r_n if wx else cx
-                for p in range(r_start[row + ix], r_start[row + ix + 1]):
-                    j = Rs[p]
-                    if j != i and (new[j] == 0 or j > i):
-                        c += _listed(i, j, ri, ref, rad, s, L, periodic, out, at + c, end)
-    return c
+    for p in range(grid.start[cell], grid.start[cell + 1]):
+        j = grid.members[p]
+        if (j != i and (new[j] == 0 or j > i)) if updated else redone[j] == 0:
+            c += _listed(i, j, ri, ref, rad, s, L, periodic, out, at + c, end)
+    return c, False
 
 
 @nb.njit(cache=True)
 def _grid_of(R, ref, rad, s, L):
-    """A uniform cell grid of the spheres R by reference position, cells no smaller than the
-    largest r_j + s_j among them (one band of :func:`cell_sort`): (R in cell order, cell
-    starts, cell size, cells per axis, largest r_j + s_j)."""
+    """A :class:`CellGrid` of one band holding the spheres R by reference position, cells no
+    smaller than the largest r_j + s_j among them: (grid, largest r_j + s_j)."""
     reach = 0.0
     for j in R:
         reach = max(reach, rad[j] + s[j])
     m = max(1, min(64, int(L / max(reach, 1e-300))))
-    cs = L / m
-    band = (np.full(1, reach), np.full(1, cs), np.full(1, m), np.zeros(1, dtype=np.int64))
+    band = (np.full(1, reach), np.full(1, L / m), np.full(1, m), np.zeros(1, dtype=np.int64))
     perm, start, _ = cell_sort(ref[R], np.full(R.size, reach), *band, m**3)
-    return R[perm], start, cs, m, reach
+    return CellGrid(band[0], band[1], band[2], band[3], start, R[perm]), reach
 
 
 @nb.njit(cache=True, inline="always")
@@ -499,19 +452,28 @@ def _listed(i, j, ri, ref, rad, s, L, periodic, out, at, end):
     return 0
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def new_pairs(moved_now, R, ref, rad, s, redone, new, grid, L, periodic):
     """Partial update of a Verlet list: the pairs (a, b) of the spheres ``moved_now`` that
     moved past their skin (they have a new reference position and skin) with every other
     sphere, each pair once (:func:`_scan_new`). The pairs of two other spheres stay valid:
     those of the last full build, and those found at earlier partial updates. ``grid``:
-    (band_R, band_cs, band_n, band_off, start, members) of the last full build."""
+    the :class:`CellGrid` of the last full build; ``R``: the spheres updated since."""
+    rgrid, r_reach = _grid_of(R, ref, rad, s, L)
+    return _new_pairs(moved_now, rgrid, r_reach, ref, rad, s, redone, new, grid, L, periodic)
+
+
+@nb.njit(cache=True, parallel=True)
+def _new_pairs(moved_now, rgrid, r_reach, ref, rad, s, redone, new, grid, L, periodic):
+    """:func:`new_pairs` once the updated spheres have a grid, ``rgrid`` (the bundles are
+    put together inside the parallel loops: numba's parallel loops take no nested tuple
+    from outside)."""
     m = moved_now.size
     box = (L, periodic)
     cnt = np.zeros(m, dtype=np.int64)
     none = np.empty(0, dtype=np.int32)
-    R = _grid_of(R, ref, rad, s, L)
     for q in nb.prange(m):
+        R = (rgrid, r_reach)
         cnt[q] = _scan_new(moved_now[q], (ref, rad, s), redone, new, R, grid, box, (none, 0, 0))
     at = np.zeros(m + 1, dtype=np.int64)
     for q in range(m):
@@ -519,6 +481,7 @@ def new_pairs(moved_now, R, ref, rad, s, redone, new, grid, L, periodic):
     b = np.empty(at[m], dtype=np.int32)
     a = np.empty(at[m], dtype=np.int32)
     for q in nb.prange(m):
+        R = (rgrid, r_reach)
         _scan_new(moved_now[q], (ref, rad, s), redone, new, R, grid, box, (b, at[q], at[q + 1]))
         a[at[q] : at[q + 1]] = moved_now[q]
     return a, b

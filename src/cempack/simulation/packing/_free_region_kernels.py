@@ -9,12 +9,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ._primitives import (
-    cell_range,
-    delta,
-    gather,
-    sorted_cells,
-)
+from ._locality import delta, gather, sorted_cells, visit_window
 from ._voxel_kernels import _pack, _unpack, list_blocks
 
 
@@ -249,15 +244,15 @@ def leaf_has_room(o, size, r_lo, buf, pos, rad, grid, L, periodic):
 
 
 @nb.njit(error_model="numpy", cache=True)
-def block_free_mask(jx0, jy0, jz0, mb, hl, r_lo, cells, grid, L, periodic, scratch):
+def block_free_mask(jx0, jy0, jz0, mb, hl, r_lo, cells, L, periodic, scratch):
     """The lattice points of a block a sphere of radius ``r_lo`` may be centred on, exactly.
 
     The block holds ``mb**3 <= 64`` lattice points ``(jx0 + a, jy0 + b, jz0 + c) * hl`` for
     ``a, b, c < mb``. Bit ``a + mb (b + mb c)`` of the returned mask is set iff that point is
     an allowed centre (``r_lo <= x <= L - r_lo`` on every axis with walls, ``x < L``
     periodic) and clears every placed sphere: ``|x - x_j|^2 >= (r_lo + r_j)^2`` with the same
-    arithmetic as the overlap test (:func:`clearance`). ``cells = (start, xyzr)``: the placed
-    spheres in cell order (:func:`sorted_cells` of ``grid``); ``scratch``: a (3, mb) array.
+    arithmetic as the overlap test (:func:`clearance`). ``cells = (grid, xyzr)``: the placed
+    spheres in the sorted layout (:func:`sorted_cells`); ``scratch``: a (3, mb) array.
     """
     mask = np.uint64(0)
     one = np.uint64(1)
@@ -275,54 +270,56 @@ def block_free_mask(jx0, jy0, jz0, mb, hl, r_lo, cells, grid, L, periodic, scrat
                     mask |= one << np.uint64(a + mb * (b + mb * c))
     if mask == 0:
         return mask
-    start, xyzr = cells
+    grid, xyzr = cells
+    half = 0.5 * (mb - 1) * hl
+    cx, cy, cz = jx0 * hl + half, jy0 * hl + half, jz0 * hl + half
+    ctx = (jx0, jy0, jz0, mb, hl, r_lo, grid.start, xyzr, L, periodic, scratch)
+    for b in range(grid.band_R.size):
+        reach = r_lo + half + grid.band_R[b]
+        mask, stop = visit_window(grid, b, cx, cy, cz, reach, periodic, _block_cell, ctx, mask)
+        if stop:
+            break
+    return mask
+
+
+@nb.njit(error_model="numpy", cache=True, inline="always")
+def _block_cell(cell, ctx, mask):
+    """Visitor of :func:`block_free_mask`: clear the bits of the lattice points the spheres
+    of one cell cover; stop when none is left."""
+    jx0, jy0, jz0, mb, hl, r_lo, start, xyzr, L, periodic, scratch = ctx
+    one = np.uint64(1)
     half = 0.5 * (mb - 1) * hl
     cx, cy, cz = jx0 * hl + half, jy0 * hl + half, jz0 * hl + half
     d2x, d2y, d2z = scratch[0], scratch[1], scratch[2]
-    for b_ in range(grid.band_R.size):
-        reach = r_lo + half + grid.band_R[b_]
-        cs = grid.band_cs[b_]
-        n = grid.band_n[b_]
-        off = grid.band_off[b_]
-        x0, x1, wx = cell_range(cx, reach, cs, n, periodic)
-        y0, y1, wy = cell_range(cy, reach, cs, n, periodic)
-        z0, z1, wz = cell_range(cz, reach, cs, n, periodic)
-        for kz in range(z0, z1 + 1):
-            iz = kz % n if wz else kz
-            for ky in range(y0, y1 + 1):
-                iy = ky % n if wy else ky
-                for kx in range(x0, x1 + 1):
-                    ix = kx % n if wx else kx
-                    cell = off + (iz * n + iy) * n + ix
-                    for q in range(start[cell], start[cell + 1]):
-                        px, py, pz = xyzr[q, 0], xyzr[q, 1], xyzr[q, 2]
-                        s = r_lo + xyzr[q, 3]
-                        s2 = s * s
-                        # does the ball reach the block (with a margin of one spacing)?
-                        ex = max(abs(delta(cx, px, L, periodic)) - half - hl, 0.0)
-                        ey = max(abs(delta(cy, py, L, periodic)) - half - hl, 0.0)
-                        ez = max(abs(delta(cz, pz, L, periodic)) - half - hl, 0.0)
-                        if ex * ex + ey * ey + ez * ez >= s2:
-                            continue
-                        for a in range(mb):
-                            dx = delta((jx0 + a) * hl, px, L, periodic)
-                            dy = delta((jy0 + a) * hl, py, L, periodic)
-                            dz = delta((jz0 + a) * hl, pz, L, periodic)
-                            d2x[a], d2y[a], d2z[a] = dx * dx, dy * dy, dz * dz
-                        for c in range(mb):
-                            if d2z[c] >= s2:
-                                continue
-                            for b in range(mb):
-                                dyz = d2y[b] + d2z[c]
-                                if dyz >= s2:
-                                    continue
-                                for a in range(mb):
-                                    # the sum in the order clearance() takes it
-                                    if (d2x[a] + d2y[b]) + d2z[c] < s2:
-                                        mask &= ~(one << np.uint64(a + mb * (b + mb * c)))
-                        if mask == 0:
-                            return mask
-    return mask
+    for q in range(start[cell], start[cell + 1]):
+        px, py, pz = xyzr[q, 0], xyzr[q, 1], xyzr[q, 2]
+        s = r_lo + xyzr[q, 3]
+        s2 = s * s
+        # does the ball reach the block (with a margin of one spacing)?
+        ex = max(abs(delta(cx, px, L, periodic)) - half - hl, 0.0)
+        ey = max(abs(delta(cy, py, L, periodic)) - half - hl, 0.0)
+        ez = max(abs(delta(cz, pz, L, periodic)) - half - hl, 0.0)
+        if ex * ex + ey * ey + ez * ez >= s2:
+            continue
+        for a in range(mb):
+            dx = delta((jx0 + a) * hl, px, L, periodic)
+            dy = delta((jy0 + a) * hl, py, L, periodic)
+            dz = delta((jz0 + a) * hl, pz, L, periodic)
+            d2x[a], d2y[a], d2z[a] = dx * dx, dy * dy, dz * dz
+        for c in range(mb):
+            if d2z[c] >= s2:
+                continue
+            for b in range(mb):
+                dyz = d2y[b] + d2z[c]
+                if dyz >= s2:
+                    continue
+                for a in range(mb):
+                    # the sum in the order clearance() takes it
+                    if (d2x[a] + d2y[b]) + d2z[c] < s2:
+                        mask &= ~(one << np.uint64(a + mb * (b + mb * c)))
+        if mask == 0:
+            return mask, True
+    return mask, False
 
 
 #: Blocks whose free lattice points :func:`_block_masks` finds per parallel chunk.
@@ -330,16 +327,17 @@ MASK_CHUNK = 256
 
 
 @nb.njit(error_model="numpy", cache=True, parallel=True)
-def _block_masks(blocks, n, mb, hl, r_lo, cells, grid, L, periodic, out):
+def _block_masks(blocks, n, mb, hl, r_lo, grid, xyzr, L, periodic, out):
     """:func:`block_free_mask` of the blocks ``blocks[:n]`` (codes of their indices, the
     first lattice point of each at ``mb`` times that) into ``out``, in parallel (read-only
     on the placed spheres)."""
     for q in nb.prange((n + MASK_CHUNK - 1) // MASK_CHUNK):
         scratch = np.empty((3, mb))
+        cells = (grid, xyzr)
         for b in range(q * MASK_CHUNK, min(n, (q + 1) * MASK_CHUNK)):
             jx, jy, jz = _unpack(blocks[b])
             out[b] = block_free_mask(
-                jx * mb, jy * mb, jz * mb, mb, hl, r_lo, cells, grid, L, periodic, scratch
+                jx * mb, jy * mb, jz * mb, mb, hl, r_lo, cells, L, periodic, scratch
             )
 
 
@@ -356,7 +354,8 @@ def list_free_points(vox_t, nv, depth, ext0, r_lo, pos, rad, grid, L, periodic, 
     mb = 1 << (depth - lm)  # lattice points per axis of a block
     blocks, n = list_blocks(vox_t, nv, hl * (1 << depth), ext0, r_lo, L, periodic, 1 << lm)
     masks = np.empty(n, dtype=np.uint64)
-    _block_masks(blocks, n, mb, hl, r_lo, sorted_cells(grid, pos, rad), grid, L, periodic, masks)
+    cgrid, xyzr = sorted_cells(grid, pos, rad)
+    _block_masks(blocks, n, mb, hl, r_lo, cgrid, xyzr, L, periodic, masks)
     total = 0
     for b in range(n):
         m = masks[b]

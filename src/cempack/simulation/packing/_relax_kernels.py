@@ -1,7 +1,7 @@
 """Compiled kernel of the hard-sphere Monte Carlo relaxation (numba).
 
 No materials, no files: spheres, a box and the size-band grid of the spheres
-(:class:`cempack.simulation.packing._primitives.LinkedGrid`), from which a sphere is taken out
+(:class:`cempack.simulation.packing._locality.LinkedGrid`), from which a sphere is taken out
 while its move is tested and put back where it ends up. The specification is in
 :mod:`cempack.simulation.packing.relax` and docs/dense.md ("Relaxation").
 """
@@ -11,7 +11,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ._primitives import insert, overlaps, rand01, randint, take_out
+from ._locality import insert, overlaps, take_out
+from ._primitives import rand01, randint
 
 
 @nb.njit(cache=True)

@@ -1,8 +1,9 @@
 """Compiled kernels of the paper's placement, random sequential addition largest first (numba).
 
 No materials, no files: spheres, a box and the bundles of
-:mod:`cempack.simulation.packing._primitives`
-(the size-band grid of placed spheres :class:`LinkedGrid`, the exclusion :class:`Voxels`).
+:mod:`cempack.simulation.packing._locality` (the size-band grid of placed spheres
+:class:`LinkedGrid`) and :mod:`cempack.simulation.packing._primitives` (the exclusion
+:class:`Voxels`, random numbers).
 The specification they implement, and why they give the paper's distribution of packings, is
 docs/placement.md.
 
@@ -41,16 +42,8 @@ from ._free_region_kernels import (
     leaf_has_room,
     list_free_points,
 )
-from ._primitives import (
-    clearance,
-    counter_u01,
-    delta,
-    gather,
-    insert,
-    overlaps,
-    rand01,
-    randint,
-)
+from ._locality import clearance, delta, gather, insert, overlaps
+from ._primitives import counter_u01, rand01, randint
 from ._voxel_kernels import (
     _batch_voxels,
     _inside_allowed,
@@ -149,6 +142,21 @@ def _clear_of_batch(x, y, z, r, acc_idx, n_acc, pos, rad, L, periodic):
         s = r + rad[j]
         if dx * dx + dy * dy + dz * dz < s * s:
             return False
+    return True
+
+
+@nb.njit(error_model="numpy", cache=True, inline="always")
+def _take(i, x, y, z, acc_idx, n_acc, pos, rad, grid, L, periodic):
+    """Place sphere i at (x, y, z) if it overlaps none of the ``n_acc`` spheres accepted
+    earlier in the batch (the frozen packing was tested already): set its position, put it in
+    the grid and append it to ``acc_idx``. Returns whether it was placed."""
+    if not _clear_of_batch(x, y, z, rad[i], acc_idx, n_acc, pos, rad, L, periodic):
+        return False
+    pos[i, 0] = x
+    pos[i, 1] = y
+    pos[i, 2] = z
+    insert(i, pos, rad, grid)
+    acc_idx[n_acc] = i
     return True
 
 
@@ -254,16 +262,9 @@ def place_group_blind(pos, rad, start, stop, r_lo, box, grid, vox, key, counter,
             fits = clear[b] >= r
             if fits and not periodic:
                 fits = x >= r and y >= r and z >= r and x <= L - r and y <= L - r and z <= L - r
-            if fits:
-                fits = _clear_of_batch(x, y, z, r, acc_idx, n_acc, pos, rad, L, periodic)
-            if fits:
-                pos[i, 0] = x
-                pos[i, 1] = y
-                pos[i, 2] = z
-                insert(i, pos, rad, grid)
+            if fits and _take(i, x, y, z, acc_idx, n_acc, pos, rad, grid, L, periodic):
                 acc_xyzr[n_acc, 0], acc_xyzr[n_acc, 1], acc_xyzr[n_acc, 2] = x, y, z
                 acc_xyzr[n_acc, 3] = r
-                acc_idx[n_acc] = i
                 n_acc += 1
                 placed += 1
                 i += 1
@@ -442,15 +443,8 @@ def place_group_tracked(pos, rad, group, box, grid, vox, depth, state, limits, s
             else:
                 inside = x >= r and y >= r and z >= r and x <= L - r and y <= L - r and z <= L - r
             fits = inside and clear[b] >= r
-            if fits:
-                fits = _clear_of_batch(x, y, z, r, acc_idx, n_acc, pos, rad, L, periodic)
-            if fits:
-                pos[i, 0] = x
-                pos[i, 1] = y
-                pos[i, 2] = z
-                insert(i, pos, rad, grid)
+            if fits and _take(i, x, y, z, acc_idx, n_acc, pos, rad, grid, L, periodic):
                 update_voxels(x, y, z, r, r_lo, vox, L, periodic)
-                acc_idx[n_acc] = i
                 n_acc += 1
                 placed += 1
                 i += 1

@@ -9,9 +9,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ._primitives import (
-    delta,
-)
+from ._locality import delta
 
 #: Relative margin added to an exclusion bound before it is stored as float32 (2**-22: two
 #: float32 ulps), so that rounding never makes it smaller than the true bound.

@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ...errors import CempackError
-from ._primitives import LinkedGrid
+from ._locality import LinkedGrid
 
 __all__ = [
     "Packing",
@@ -208,7 +208,7 @@ def band_table(r_max: float, r_min: float, L: float) -> tuple[NDArray, NDArray, 
 
 
 def linked_grid(r_max: float, r_min: float, L: float, n: int) -> LinkedGrid:
-    """An empty :class:`~cempack.simulation.packing._primitives.LinkedGrid` for ``n`` spheres with
+    """An empty :class:`~cempack.simulation.packing._locality.LinkedGrid` for ``n`` spheres with
     radii in ``[r_min, r_max]`` (um) in a box of edge ``L`` (um), bands as :func:`band_table`.
 
     Parameters

@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _fire_kernels as FK
+from ._locality import CellGrid, cell_sort
 from .core import (
     ThreadGovernor,
     band_table,
@@ -82,7 +83,7 @@ SAVE_EVERY = 10
 
 
 def _band_counts(rad: NDArray, band_R: NDArray) -> NDArray:
-    """Spheres per size band (as :func:`cempack.simulation.packing._primitives.band_of` assigns
+    """Spheres per size band (as :func:`cempack.simulation.packing._locality.band_of` assigns
     them, up to rounding at the band edges, which only affects the work estimates)."""
     b = np.floor(np.log2(band_R[0] / rad)).astype(np.int64).clip(0, band_R.size - 1)
     return np.bincount(b, minlength=band_R.size)
@@ -183,10 +184,8 @@ class _Fire:
         reach = self.rad + self.s
         band_R, band_cs, band_n, band_off, n_cells = _search_grid(reach, self.L)
         plan = _scan_plan(_band_counts(reach, band_R), (band_R, band_cs, band_n), 0.0)
-        members, start, bnd = FK.cell_sort(
-            self.pos, reach, band_R, band_cs, band_n, band_off, n_cells
-        )
-        self.grid = FK.CellGrid(band_R, band_cs, band_n, band_off, start, members)
+        members, start, bnd = cell_sort(self.pos, reach, band_R, band_cs, band_n, band_off, n_cells)
+        self.grid = CellGrid(band_R, band_cs, band_n, band_off, start, members)
         self.off, self.nbr, self.guess = FK.verlet_pairs(
             self.pos,
             reach,

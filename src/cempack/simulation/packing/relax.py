@@ -21,7 +21,7 @@ import numpy as np
 
 from ...errors import CempackError
 from . import _relax_kernels as RK
-from ._primitives import insert
+from ._locality import insert
 from .core import Packing, linked_grid, seed_state
 from .verify import contact_network, verify_packing
 
