@@ -9,26 +9,8 @@
 Definitions: docs/spacing.md.
 """
 
+from . import statistics
 from .neighbours import NeighbourQuery
-from .statistics import (
-    K_NEIGHBOURS,
-    STATISTICS,
-    Neighbourhoods,
-    SpacingResult,
-    Statistic,
-    knn_cross_spacing,
-    knn_spacing,
-    poisson_mean_knn_distance,
-)
+from .statistics import *  # noqa: F403 - its __all__ is the one list of its public names
 
-__all__ = [
-    "NeighbourQuery",
-    "SpacingResult",
-    "Neighbourhoods",
-    "Statistic",
-    "STATISTICS",
-    "knn_spacing",
-    "knn_cross_spacing",
-    "poisson_mean_knn_distance",
-    "K_NEIGHBOURS",
-]
+__all__ = ["NeighbourQuery", *statistics.__all__]
