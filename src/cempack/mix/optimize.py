@@ -503,15 +503,12 @@ def blend_search(
     step: float = 0.02,
     K: float = DEFAULT_K,
     *,
-    lower: ArrayLike | None = None,
-    upper: ArrayLike | None = None,
-    fixed: dict[int, float] | None = None,
-    classes_per_decade: int = CLASSES_PER_DECADE,
     refine: bool = False,
     target: str | None = None,
     q: float | None = None,
     target_d_min: float | None = None,
     target_d_max: float | None = None,
+    **space: Any,
 ) -> BlendSearch:
     """The blend search of ``cempack optimize`` and the app's Blend page: the CPM grid
     (:func:`combination_grid`), optionally refined (:func:`maximize_packing`), and optionally
@@ -526,12 +523,6 @@ def blend_search(
         Grid step of the volume fractions.
     K : float
         Compaction index of the CPM.
-    lower, upper : array_like, optional
-        Bounds of each fraction.
-    fixed : dict, optional
-        Fractions held fixed (material index -> fraction).
-    classes_per_decade : int
-        Size classes per decade of the CPM, for the grid and the target blend alike.
     refine : bool
         Also the SLSQP optimum.
     target : str, optional
@@ -540,6 +531,10 @@ def blend_search(
         Distribution modulus of ``aa`` and ``modified-aa``.
     target_d_min, target_d_max : float, optional
         The target's size range (um; default: the materials').
+    **space
+        The search space, passed to :func:`combination_grid` and :func:`maximize_packing`
+        alike: ``lower``, ``upper``, ``fixed`` and ``classes_per_decade`` (which the target
+        blend's packing density uses too).
 
     Returns
     -------
@@ -555,31 +550,15 @@ def blend_search(
     """
     from .grading import closest_blend
 
-    grid = combination_grid(
-        materials,
-        step,
-        K,
-        lower=lower,
-        upper=upper,
-        fixed=fixed,
-        classes_per_decade=classes_per_decade,
-    )
+    grid = combination_grid(materials, step, K, **space)
     if grid.phi.size == 0:
         raise CempackError("no blend on the grid meets the bounds")
-    refined = None
-    if refine:
-        refined = maximize_packing(
-            materials,
-            K,
-            lower=lower,
-            upper=upper,
-            fixed=fixed,
-            classes_per_decade=classes_per_decade,
-        )
+    refined = maximize_packing(materials, K, **space) if refine else None
     if target is None:
         return BlendSearch(grid, refined)
     rng = {"q": q, "d_min": target_d_min, "d_max": target_d_max}
     fit = closest_blend(materials, grid.fractions, target, **rng)
     densest = closest_blend(materials, grid.fractions[:1], target, **rng)
-    mix = Mix(materials, list(fit.fractions), classes_per_decade=classes_per_decade)
+    cpd = space.get("classes_per_decade", CLASSES_PER_DECADE)
+    mix = Mix(materials, list(fit.fractions), classes_per_decade=cpd)
     return BlendSearch(grid, refined, fit, mix.packing_density(K), densest.deviation)
