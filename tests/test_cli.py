@@ -160,6 +160,11 @@ def test_paper_study_writes_report(run_cli, tmp_path):
     assert "simulated_nn_um" in saved["regressions"]
     report = (tmp_path / "report.md").read_text()
     assert "Packing simulation" in report and "Discussion" in report
+    # the solid fraction below the PD is explained by the d_min cut (issue 25, item 17)
+    first = saved["pastes"][0]
+    pd, want = first["paper"]["pd_exp"], first["simulation"]["runs"][0]["requested_solid_fraction"]
+    assert pd == 0.737  # paper Table 4
+    assert f"M_C28_0.60: PD 0.737, {want:.3f} requested ({1 - want / pd:.0%} left out)" in report
     t = saved["timings_s"]  # per stage; the stages add up to no more than the total
     assert t["placement"] > 0 and t["spacing"] > 0 and "Where the time went" in report
     assert sum(v for k, v in t.items() if k != "total") <= t["total"] * 1.001

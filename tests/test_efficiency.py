@@ -107,3 +107,29 @@ def test_strength_predictions_state_their_calibration_and_flag_extrapolation(pap
     other = Material("CEM II/A-LL", pc.density, "cement", pc.psd, beta=0.6)
     assert any("another cement" in r for r in extrapolation(cal, inside, other))
     assert "not known" in extrapolation({"data": "given"}, inside, pc)[0]
+
+
+def test_a_failed_verification_says_why(run_cli, tmp_path):
+    """optimize-pc said "simulation failed" without the reason (issue 25, item 14)."""
+    cfg = tmp_path / "opt.toml"
+    text = (EXAMPLES / "optimize_pc" / "least_pc_60mpa.toml").read_text()
+    text = text.replace('"../materials/', f'"{EXAMPLES / "materials"}/')
+    # a box too small for 100 PC neighbours: every verification fails, for a reason
+    text = text.replace("verify_box_edge = 300.0", "verify_box_edge = 50.0")
+    text = text.replace("verify_seeds = 2", "verify_seeds = 1").replace("verify = 2", "verify = 1")
+    cfg.write_text(text)
+    code, out, err = run_cli("optimize-pc", cfg, "--out", tmp_path / "o")
+    line = next(ln for ln in out.splitlines() if "simulation failed" in ln)
+    assert "PC particles" in line and "k = 100" in line, out
+
+
+def test_the_calibration_range_says_what_its_spacings_are(paper_materials):
+    """One run printed "spacing 37.6-41.2 um", another "39.0-42.7 um", both called "the
+    paper's seven pastes" (issue 25, item 17): the spacings are this run's predictions."""
+    from cempack.strength.efficiency import calibration_range
+
+    a = calibration_range(paper_materials[0])
+    b = calibration_range(paper_materials[0], ratio=1.04)
+    assert b["spacing_um"][0] == pytest.approx(1.04 * a["spacing_um"][0])  # linear in ratio
+    assert "ratio 1.0000" in a["data"] and "ratio 1.0400" in b["data"]
+    assert "as this run predicts them" in a["data"] and "d_min 6 um, k = 100" in a["data"]

@@ -3,3 +3,5 @@ that `cempack --help` starts without numpy, scipy or numba)."""
 
 #: PC neighbours per PC particle of the spacing statistics (the paper's 100).
 K_NEIGHBOURS = 100
+#: The most neighbours a spacing statistic takes (a config, an option or a call alike).
+K_MAX = 10_000

@@ -30,7 +30,7 @@ from pydantic import (
     model_validator,
 )
 
-from ._defaults import K_NEIGHBOURS
+from ._defaults import K_MAX, K_NEIGHBOURS
 from .errors import CempackError, ConfigError
 from .mix.cpm import DEFAULT_K
 from .mix.materials import CLASSES_PER_DECADE as CPM_CLASSES_PER_DECADE
@@ -335,7 +335,7 @@ class PackSpec(Strict):
 class SpacingSpec(Strict):
     """``[spacing]``: the k-NN PC spacing of a run."""
 
-    k: Annotated[int, Field(ge=1, le=10_000)] = _d("PC neighbours per PC particle", K_NEIGHBOURS)
+    k: Annotated[int, Field(ge=1, le=K_MAX)] = _d("PC neighbours per PC particle", K_NEIGHBOURS)
     surface: bool = _d("surface gaps d - r_i - r_j instead of centre distances", False)
     cross: bool = _d("also the PC-to-filler distances", False)
 
@@ -380,7 +380,7 @@ class SweepSpec(Strict):
         "seeds of each packing", default_factory=lambda: [0]
     )
     tasks: list[SweepTask] = _d("packings listed one by one", default_factory=list)
-    k: Annotated[int, Field(ge=1)] = _d("PC neighbours per PC particle", K_NEIGHBOURS)
+    k: Annotated[int, Field(ge=1, le=K_MAX)] = _d("PC neighbours per PC particle", K_NEIGHBOURS)
     write_particles: bool = _d("keep each packing's particles.parquet", False)
     threads_per_task: Annotated[int, Field(ge=1)] = _d("numba threads of each task", 1)
 
@@ -418,7 +418,7 @@ class OptimizePCSpec(Strict):
         "'cpm' (each blend's CPM packing density) or a fixed paste packing density", "cpm"
     )
     d_min: Positive = _d("PSDs cut below this size (um)", D_MIN)
-    k: Annotated[int, Field(ge=1)] = _d("PC neighbours per PC particle", K_NEIGHBOURS)
+    k: Annotated[int, Field(ge=1, le=K_MAX)] = _d("PC neighbours per PC particle", K_NEIGHBOURS)
     target_strength_mpa: Positive | None = _d("compressive strength to reach (MPa)", None)
     max_spacing_um: Positive | None = _d("largest mean k-NN PC spacing allowed (um)", None)
     strength_intercept: float | None = _d("a strength relation's intercept (MPa)", None)

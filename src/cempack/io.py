@@ -236,18 +236,34 @@ def resolve_material_path(ref: str, base: Path, field: str) -> Path:
 
 
 def load_mix(path: str | Path) -> tuple[Mix, float]:
-    """Load a mix TOML file; returns the :class:`Mix` and its compaction index K.
+    """Load a mix TOML file, or the mix of a run config; returns the :class:`Mix` and its
+    compaction index K.
 
     Parameters
     ----------
     path : str or Path
-        Mix TOML file (docs/configuration.md).
+        Mix TOML file, or a run config (``[pack]`` with a ``[mix]`` table or ``pack.mix``
+        naming a mix file) (docs/configuration.md).
     """
-    from .config import MixFile, load_toml, validate
+    from .config import MixFile, PackFile, load_toml, validate
 
     p = Path(path)
-    spec = validate(MixFile, load_toml(p), str(p)).mix
+    raw = load_toml(p)
+    if isinstance(raw, dict) and "pack" in raw:  # a run config: its mix
+        run = validate(PackFile, raw, str(p))
+        if run.mix is None:
+            return _load_mix_file(p.parent / run.pack.mix)
+        return mix_from_spec(run.mix, p.parent, str(p)), run.mix.K
+    spec = validate(MixFile, raw, str(p)).mix
     return mix_from_spec(spec, p.parent, str(p)), spec.K
+
+
+def _load_mix_file(path: Path) -> tuple[Mix, float]:
+    """A plain mix file (what ``pack.mix`` names; not another run config)."""
+    from .config import MixFile, load_toml, validate
+
+    spec = validate(MixFile, load_toml(path), str(path)).mix
+    return mix_from_spec(spec, path.parent, str(path)), spec.K
 
 
 def load_optimize(path: str | Path) -> tuple[OptimizeSpec, list[Material]]:
@@ -316,7 +332,7 @@ def load_run_config(path: str | Path) -> tuple[PackFile, Mix, dict[str, Any]]:
     if spec.mix is not None:
         mix = mix_from_spec(spec.mix, p.parent, str(p))
     else:
-        mix, _ = load_mix(p.parent / spec.pack.mix)
+        mix, _ = _load_mix_file(p.parent / spec.pack.mix)
     return spec, mix, raw
 
 

@@ -25,6 +25,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import PSDError
 
+#: Sizes a curve may hold (um): from 1 pm (smaller than any atom, room for the lower tail of
+#: a model curve) to 1 m (far above the largest aggregate sieve); no particle lies outside,
+#: so a size there is a unit or a typing error.
+SIZE_RANGE_UM = (1e-6, 1e6)
+
 #: Largest deviation of a cumulative curve's end (or of a sum of class shares) from 100 % that
 #: is accepted as rounding in an instrument export; the curve is then rescaled and a warning is
 #: issued. Anything further off is an error.
@@ -87,6 +92,13 @@ class PSD:
         if np.any(sizes <= 0):
             i = int(np.flatnonzero(sizes <= 0)[0])
             raise PSDError(f"{label}: size at index {i} is {sizes[i]:g} um, sizes must be > 0")
+        odd = (sizes < SIZE_RANGE_UM[0]) | (sizes > SIZE_RANGE_UM[1])
+        if np.any(odd):
+            i = int(np.flatnonzero(odd)[0])
+            raise PSDError(
+                f"{label}: size at index {i} is {sizes[i]:g} um, outside "
+                f"{SIZE_RANGE_UM[0]:g}-{SIZE_RANGE_UM[1]:g} um (1 pm to 1 m); is the unit right?"
+            )
         if np.any(np.diff(sizes) <= 0):
             i = int(np.flatnonzero(np.diff(sizes) <= 0)[0]) + 1
             raise PSDError(

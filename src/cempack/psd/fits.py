@@ -7,6 +7,7 @@ log-normal: :math:`Q_3(d) = \Phi(\ln(d / d_{50}) / \sigma)`.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -144,7 +145,7 @@ class PSDFit:
 
 
 def _fit(psd: PSD, cdf, p0, names, model) -> PSDFit:
-    from scipy.optimize import curve_fit
+    from scipy.optimize import OptimizeWarning, curve_fit
 
     x, y = psd.sizes, psd.passing
 
@@ -152,7 +153,9 @@ def _fit(psd: PSD, cdf, p0, names, model) -> PSDFit:
         return cdf(d, np.exp(a), np.exp(b))
 
     try:
-        popt, _ = curve_fit(f, x, y, p0=np.log(p0), maxfev=20000)
+        with warnings.catch_warnings():  # a covariance it cannot estimate is not our output
+            warnings.simplefilter("ignore", OptimizeWarning)
+            popt, _ = curve_fit(f, x, y, p0=np.log(p0), maxfev=20000)
     except RuntimeError as exc:
         raise PSDError(f"{model} fit to PSD {psd.name!r} did not converge: {exc}") from None
     resid = y - f(x, *popt)
@@ -197,7 +200,8 @@ def characterise(
 ) -> dict[str, Any]:
     """What ``cempack psd`` reports of a curve: d10/d50/d90, its range, the specific surface
     of spheres (per cm3, and per g with a ``density``), the RRSB and log-normal fits, and the
-    volume share below ``d_min``.
+    volume share below ``d_min``. A fit that does not converge (a curve of three points, an
+    odd shape) does not hide the rest: its entry under ``fits`` is ``{"failed": reason}``.
 
     Parameters
     ----------
@@ -212,7 +216,14 @@ def characterise(
     -------
     dict
     """
-    fits = {f.model: f for f in (fit_rrsb(psd), fit_lognormal(psd))}
+    fits: dict[str, Any] = {}
+    for model, fit in (("rrsb", fit_rrsb), ("lognormal", fit_lognormal)):
+        try:
+            f = fit(psd)
+        except PSDError as exc:
+            fits[model] = {"failed": str(exc)}
+        else:
+            fits[model] = {"params": f.params, "rmse": f.rmse, "r2": f.r2}
     res: dict[str, Any] = {
         "d10_um": psd.d10,
         "d50_um": psd.d50,
@@ -220,7 +231,7 @@ def characterise(
         "d_lo_um": psd.d_min,
         "d_hi_um": psd.d_max,
         "specific_surface_cm2_cm3": psd.specific_surface(),
-        "fits": {k: {"params": f.params, "rmse": f.rmse, "r2": f.r2} for k, f in fits.items()},
+        "fits": fits,
         "meta": psd.meta,
     }
     if density is not None:

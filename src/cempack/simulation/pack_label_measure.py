@@ -30,7 +30,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from .._defaults import K_NEIGHBOURS
+from .._defaults import K_MAX, K_NEIGHBOURS
 from .._version import __version__
 from ..errors import CempackError, JammingError
 from ..limits import check_memory
@@ -220,8 +220,8 @@ class MeasureOptions:
 
     def __post_init__(self) -> None:
         k = self.k
-        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
-            raise CempackError(f"k must be a whole number of at least 1, got {k!r}")
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 1 <= k <= K_MAX:
+            raise CempackError(f"k must be a whole number from 1 to {K_MAX:,}, got {k!r}")
         if self.jammed not in ("skip", "raise", "measure"):
             raise CempackError(f"jammed must be 'skip', 'raise' or 'measure', got {self.jammed!r}")
 
@@ -533,7 +533,14 @@ def simulate(
     >>> sim.packing.n == sim.population.n, sim.spacing.k
     (True, 10)
     """
-    estimate(mix, options, max_memory_gb)
+    est = estimate(mix, options, max_memory_gb)
+    if measure is not None:  # a k the packing cannot serve is refused before it is made
+        n_pc = sum(c for m, c in zip(mix.materials, est["counts"], strict=True) if m.is_cement)
+        if n_pc < measure.k + 1:
+            raise CempackError(
+                f"k = {measure.k} neighbours need at least {measure.k + 1} PC particles; this "
+                f"packing will hold about {n_pc:,.0f}: lower k or enlarge the box"
+            )
     seeds = np.random.SeedSequence(options.seed).spawn(3)
     t0 = time.perf_counter()
     pop = build_population(

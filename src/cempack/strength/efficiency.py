@@ -171,7 +171,12 @@ def calibration_range(
     pc: Material, d_min: float = D_MIN, k: int = K_NEIGHBOURS, ratio: float = 1.0
 ) -> dict[str, Any]:
     """What the strength relation of :func:`strength_relation` was calibrated on: the
-    paper's seven pastes, their cement, PC fractions, strengths and (predicted) spacings.
+    paper's seven pastes, their cement, PC fractions, strengths and spacings.
+
+    The spacings are those this run predicts for the seven pastes (at its ``d_min``, ``k``
+    and simulated/baseline ``ratio``), not numbers of the paper: a run that recalibrates
+    the ratio from its simulations, or uses another cut, states another range for the same
+    seven pastes. ``data`` says so in words.
 
     Parameters
     ----------
@@ -190,7 +195,11 @@ def calibration_range(
     c = pc_number_per_volume(pc, d_min)
     xs = [float(predicted_spacing(p.pd_exp * p.pc_fraction, c, k, ratio)) for p in pastes]
     return {
-        "data": "the paper's seven pastes (Table 4 strengths at 28 days)",
+        "data": (
+            "the paper's seven pastes (Table 4 strengths at 28 days; their spacings as this "
+            f"run predicts them: d_min {d_min:g} um, k = {k}, ratio {ratio:.4f} to the "
+            "Poisson baseline)"
+        ),
         "cement": PAPER_CEMENT,
         "pc_fraction": [min(p.pc_fraction for p in pastes), max(p.pc_fraction for p in pastes)],
         "strength_mpa": [min(p.cs_mpa for p in pastes), max(p.cs_mpa for p in pastes)],
@@ -423,6 +432,9 @@ def verify_candidates(
         # the guarded (bulk) mean compares with the prediction, which has no walls
         means = np.array([r["spacing_guarded_mean_um"] for r in mine])
         entry = {"candidate": j, "seeds_ok": len(mine), "box_edge_um": spec.verify_box_edge}
+        failed = [r for r in rows if r["config"].endswith(name) and r["status"] != "ok"]
+        if failed:  # why, in the words of the sweep's task (one line per distinct reason)
+            entry["errors"] = sorted({str(r.get("error") or r["status"]) for r in failed})
         if mine:
             entry["simulated_spacing_um"] = float(means.mean())
             entry["simulated_plain_mean_um"] = float(np.mean([r["spacing_mean_um"] for r in mine]))

@@ -122,6 +122,7 @@ def _simulation_section(r: dict) -> list[str]:
             f"| {row['paper']['nn100_um']:.2f} | {row['paper']['cs_mpa']:.2f} |"
         )
     lines.append("")
+    lines += _solid_fraction_note(r)
     sparse = [
         (row["mix"], row["simulation"]["runs"][0].get("finite_size"))
         for row in r["pastes"]
@@ -143,6 +144,27 @@ def _simulation_section(r: dict) -> list[str]:
             "",
         ]
     return lines
+
+
+def _solid_fraction_note(r: dict) -> list[str]:
+    """Why the solid fraction in the packing is below the paste's PD: the volume of each PSD
+    below d_min (and above d_max) is left out, not packed at a lower density."""
+    parts = []
+    for row in r["pastes"]:
+        run0, pd = row["simulation"]["runs"][0], row["paper"]["pd_exp"]
+        want = run0["requested_solid_fraction"]
+        parts.append(
+            f"{row['mix']}: PD {pd:.3f}, {want:.3f} requested ({1 - want / pd:.0%} left out)"
+        )
+    return [
+        "**Solid fraction against PD.** The packing is asked for PD x the share of the "
+        f"solids within the cuts, because each PSD's volume below d_min = {r['d_min_um']:g} um "
+        "is left out, not shrunk into the coarser classes (docs/placement.md, truncation "
+        f"'drop'): {'; '.join(parts)}. A solid fraction below the PD therefore says how much "
+        "of the paste the simulation leaves out; it is not a failure to pack, and the PC "
+        "spacing is that of the particles above d_min only.",
+        "",
+    ]
 
 
 def write_paper_report(r: dict, figs: dict) -> str:

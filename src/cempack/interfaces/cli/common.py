@@ -14,6 +14,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from ..._defaults import K_MAX
 from ...errors import CempackError
 from ...limits import check_output_dir
 
@@ -51,6 +52,10 @@ ThreadsOpt = Annotated[
         ),
     ),
 ]
+
+
+#: PC neighbours per PC particle, bounded as a config's ``[spacing] k`` is.
+KOpt = Annotated[int, typer.Option(min=1, max=K_MAX, help="PC neighbours per PC particle.")]
 
 
 SeedOpt = Annotated[

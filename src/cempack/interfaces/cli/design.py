@@ -25,7 +25,12 @@ from .common import (
 
 @app.command("batch")
 def batch_cmd(
-    mix_file: Annotated[Path, typer.Argument(help="Mix TOML file (or a run config with [mix]).")],
+    mix_file: Annotated[
+        Path,
+        typer.Argument(
+            help="Mix TOML file, or a run config ([pack] with a [mix] table or pack.mix)."
+        ),
+    ],
     wc: Annotated[
         float | None, typer.Option("--wc", help="Water/cement ratio by mass (all water).")
     ] = None,
@@ -106,7 +111,12 @@ def batch_cmd(
 
 @app.command("cpm")
 def cpm_cmd(
-    mix_file: Annotated[Path, typer.Argument(help="Mix TOML file.")],
+    mix_file: Annotated[
+        Path,
+        typer.Argument(
+            help="Mix TOML file, or a run config ([pack] with a [mix] table or pack.mix)."
+        ),
+    ],
     k: Annotated[
         str | None,
         typer.Option(

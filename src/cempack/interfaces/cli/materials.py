@@ -115,20 +115,15 @@ def psd_cmd(
     ]
     if density is not None:
         rows.append(["specific surface, spheres [cm2/g]", res["specific_surface_cm2_g"]])
-    rows.append(
-        [
-            "RRSB x' [\u00b5m], n (R2)",
-            f"{fits['rrsb']['params']['x_prime']:.3g}, {fits['rrsb']['params']['n']:.3g} "
-            f"({fits['rrsb']['r2']:.4f})",
-        ]
-    )
-    rows.append(
-        [
-            "log-normal d50 [\u00b5m], sigma (R2)",
-            f"{fits['lognormal']['params']['d50']:.3g}, "
-            f"{fits['lognormal']['params']['sigma']:.3g} ({fits['lognormal']['r2']:.4f})",
-        ]
-    )
+    for model, label, (a, b) in (
+        ("rrsb", "RRSB x' [\u00b5m], n (R2)", ("x_prime", "n")),
+        ("lognormal", "log-normal d50 [\u00b5m], sigma (R2)", ("d50", "sigma")),
+    ):
+        f = fits[model]
+        if "failed" in f:
+            rows.append([label, f"fit failed ({psd.sizes.size} points): did not converge"])
+        else:
+            rows.append([label, f"{f['params'][a]:.3g}, {f['params'][b]:.3g} ({f['r2']:.4f})"])
     if d_min is not None:
         rows.append([f"volume below d_min = {d_min:g} \u00b5m", res["truncation"]["removed_below"]])
     table(f"PSD {file.name}", ["quantity", "value"], rows, csv=csv_, show=not json_)

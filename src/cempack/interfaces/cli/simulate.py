@@ -10,12 +10,13 @@ from typing import Annotated, Any
 import typer
 from rich.markup import escape
 
-from ..._defaults import K_NEIGHBOURS
+from ..._defaults import K_MAX, K_NEIGHBOURS
 from ...errors import CempackError
 from ...limits import check_output_dir
 from .common import (
     CsvOpt,
     JsonOpt,
+    KOpt,
     MemoryOpt,
     SeedOpt,
     ThreadsOpt,
@@ -38,7 +39,7 @@ def run_cmd(
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/run"),
     seed: SeedOpt = None,
     k: Annotated[
-        int | None, typer.Option(min=1, help="PC neighbours (overrides the file's).")
+        int | None, typer.Option(min=1, max=K_MAX, help="PC neighbours (overrides the file's).")
     ] = None,
     vtu: Annotated[bool, typer.Option("--vtu", help="Also write particles.vtu.")] = False,
     threads: ThreadsOpt = None,
@@ -91,7 +92,7 @@ def run_cmd(
 @app.command("spacing")
 def spacing_cmd(
     folder: Annotated[Path, typer.Argument(help="Folder written by cempack pack.")],
-    k: Annotated[int, typer.Option(min=1, help="PC neighbours per PC particle.")] = K_NEIGHBOURS,
+    k: KOpt = K_NEIGHBOURS,
     surface: Annotated[bool, typer.Option("--surface", help="Surface gaps d - r_i - r_j.")] = False,
     allow_jammed: Annotated[
         bool,

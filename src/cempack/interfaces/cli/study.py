@@ -13,6 +13,7 @@ from ...errors import CempackError
 from ...limits import check_output_dir
 from .common import (
     JsonOpt,
+    KOpt,
     app,
     console,
     emit_json,
@@ -37,7 +38,7 @@ def paper_cmd(
     no_simulation: Annotated[
         bool, typer.Option("--no-simulation", help="Only the analytic part.")
     ] = False,
-    k: Annotated[int, typer.Option(min=1, help="PC neighbours per PC particle.")] = K_NEIGHBOURS,
+    k: KOpt = K_NEIGHBOURS,
     json_: JsonOpt = False,
 ) -> None:
     """Reproduce the paper's study: mix design, CPM, packings, PC spacing, regressions."""
@@ -160,7 +161,7 @@ def optimize_pc_cmd(
         cal = rel["calibration"]
         where = (
             f"cement {cal['cement']}, PC fraction {cal['pc_fraction'][0]:.2f}-"
-            f"{cal['pc_fraction'][1]:.2f}, spacing {cal['spacing_um'][0]:.1f}-"
+            f"{cal['pc_fraction'][1]:.2f}, predicted spacing {cal['spacing_um'][0]:.1f}-"
             f"{cal['spacing_um'][1]:.1f} \u00b5m, strength {cal['strength_mpa'][0]:.1f}-"
             f"{cal['strength_mpa'][1]:.1f} MPa"
             if "cement" in cal
@@ -176,7 +177,8 @@ def optimize_pc_cmd(
     for v in verification:
         c = opt.candidates[v["candidate"]]
         if "simulated_spacing_um" not in v:
-            console.print(f"candidate {v['candidate']}: simulation failed")
+            why = "; ".join(v.get("errors", [])) or "no seed gave a result"
+            console.print(f"candidate {v['candidate']}: simulation failed: {escape(why)}")
             continue
         txt = (
             f"candidate {v['candidate']} (PC {c['pc_fraction']:.2f}): simulated spacing "
