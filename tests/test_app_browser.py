@@ -193,12 +193,20 @@ def test_a_technologist_reaches_a_batch_sheet_and_a_packing(server, page, shots,
         card.wait_for()
         assert "layout detected" in card.get_by_test_id("preview").inner_text()
         card.get_by_test_id("mat-name").fill(name)
+        if role == "cement":  # no role is taken for granted (a cement saved as a filler)
+            card.get_by_test_id("mat-save").click()
+            card.get_by_test_id("error").filter(has_text="choose the role").wait_for()
         _choose(page, card, "mat-role", role)
         card.get_by_test_id("mat-density").fill(str(density))
         card.get_by_test_id("mat-beta").fill("0.6")
         card.get_by_test_id("mat-save").click()
         card.get_by_test_id("saved").wait_for()
     _shot(page, shots, "import")
+    # the plots carry their axis titles (issue 25, item 16: plotly.js 3+ drops a title given
+    # as a bare string, so every plot was drawn without them)
+    page.locator("text.xtitle").first.wait_for()
+    assert any("size [" in t for t in page.locator("text.xtitle").all_text_contents())
+    assert any("passing [%]" in t for t in page.locator("text.ytitle").all_text_contents())
     from cempack.io import load_material, load_mix
 
     mats = sorted(load_material(f).name for f in (project / "materials").glob("*.toml"))
@@ -215,6 +223,9 @@ def test_a_technologist_reaches_a_batch_sheet_and_a_packing(server, page, shots,
     page.get_by_test_id("blend-find").click()
     densest = page.get_by_test_id("densest")
     densest.wait_for(timeout=60_000)
+    page.locator("text.atitle").first.wait_for()
+    corners = {page.locator(f"text.{a}title").first.text_content() for a in "abc"}
+    assert corners == {v[0] for v in EXPORTS.values()}  # material names, not "Component A"
     page.get_by_test_id("mix-name").fill("PC25 densest")
     page.get_by_test_id("mix-save").click()
     page.get_by_test_id("mix-saved").wait_for()
@@ -287,6 +298,11 @@ def test_a_technologist_reaches_a_batch_sheet_and_a_packing(server, page, shots,
 
     # --- a small packing, its PC spacing against cempack spacing on the same files
     page.goto(f"{url}/packing")
+    # the solid fraction defaults to the mix's last batch sheet (by water, just above)
+    shown_pd = float(page.get_by_test_id("pack-pd").input_value())
+    assert shown_pd == pytest.approx(ref["solid_fraction"], abs=1e-4)
+    assert "batch sheet" in page.get_by_test_id("pack-pd-source").inner_text()
+    page.get_by_test_id("pack-pd").fill("0.6")
     page.get_by_test_id("pack-box").fill("200")
     page.get_by_test_id("pack-dmin").fill("6")
     est = page.get_by_test_id("pack-estimate")
@@ -299,6 +315,9 @@ def test_a_technologist_reaches_a_batch_sheet_and_a_packing(server, page, shots,
     shown = float(page.get_by_test_id("spacing-mean").inner_text())
     _shot(page, shots, "packing")
     jid = page.url.split("job=")[1]
+    # the form keeps the run's values instead of falling back to its defaults
+    assert float(page.get_by_test_id("pack-box").input_value()) == 200.0
+    assert float(page.get_by_test_id("pack-pd").input_value()) == 0.6
     ref = _cli_json("spacing", str(project / "runs" / jid / "packing"), "--k", "100")
     assert shown == pytest.approx(ref["mean_um"], rel=1e-5)
     assert np.isfinite(ref["poisson_baseline_um"])
@@ -501,6 +520,13 @@ def test_materials_are_edited_and_deleted_on_the_page(server, page):
     page.get_by_test_id("delete-yes").click()
     page.get_by_test_id(f"material-{spare}").wait_for(state="detached")
     assert not p.material_path(spare).exists()
+    # a mix is deleted on the same page (issue 25, item 14: mixes could not be deleted)
+    spare_mix = p.save_mix("Spare mix", [(used, 1.0)], K=9.0, classes_per_decade=10).stem
+    page.goto(f"{url}/materials")
+    page.get_by_test_id(f"mix-{spare_mix}").get_by_test_id("delete").click()
+    page.get_by_test_id("delete-yes").click()
+    page.get_by_test_id(f"mix-{spare_mix}").wait_for(state="detached")
+    assert not p.mix_path(spare_mix).exists() and p.mixes()
 
 
 def test_a_restarted_server_loses_nothing(server, page):

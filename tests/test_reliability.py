@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from cempack.io import file_stem, load_material
 
-from .test_hostile import one_sentence
+from .test_hostile import one_sentence, small_config
 
 EXPORT = Path(__file__).parent / "data" / "instruments" / "horiba_la960.txt"
 
@@ -156,8 +156,6 @@ def test_the_content_hash_covers_the_material_column(run_cli, tmp_path, damage):
     in the hash."""
     import pyarrow as pa
     import pyarrow.parquet as pq
-
-    from .test_hostile import small_config
 
     out = tmp_path / "o"
     assert run_cli("pack", small_config(tmp_path), "--out", out)[0] == 0
@@ -552,3 +550,149 @@ def test_a_sweep_whose_every_task_failed_does_not_exit_0(run_cli, tmp_path):
     sweep.write_text(f'[sweep]\nconfigs = ["{bad.as_posix()}"]\n')
     code, _, err = run_cli("sweep", sweep, "--out", tmp_path / "o", "--scheduler", "serial")
     assert code == 2 and "every task of the sweep failed" in err and "not valid TOML" in err
+
+
+def test_a_curve_whose_fits_fail_still_reports_its_d_values(run_cli, tmp_path):
+    """psd on a valid 3-point curve failed as a whole because the RRSB fit did not converge."""
+    f = tmp_path / "three.csv"
+    f.write_text("size_um,passing_pct\n1,0\n10,40\n100,100\n")
+    code, out, err = run_cli("psd", f, "--json")
+    assert code == 0, err
+    import json
+
+    res = json.loads(out[out.index("{") :])
+    assert res["d50_um"] == pytest.approx(14.68, rel=1e-3)  # log-linear between 10 and 100 um
+    assert "did not converge" in res["fits"]["rrsb"]["failed"]
+    code, out, err = run_cli("psd", f)
+    assert code == 0 and "fit failed (3 points)" in out and "Warning" not in err
+
+
+@pytest.mark.parametrize(("size", "word"), [("1e300", "1e+300"), ("1e-9", "1e-09")])
+def test_sizes_no_instrument_measures_are_refused(run_cli, tmp_path, size, word):
+    """Sizes of 1e300 um were accepted (and then failed deep in a fit)."""
+    f = tmp_path / "odd.csv"
+    rows = (
+        ["0.5,0", "10,40", f"{size},100"] if float(size) > 1 else [f"{size},0", "10,40", "100,100"]
+    )
+    f.write_text("size_um,passing_pct\n" + "\n".join(rows) + "\n")
+    msg = one_sentence(*run_cli("psd", f)[::2])
+    assert word in msg and "um" in msg
+
+
+def test_the_app_refuses_a_packing_job_with_k_0_before_queueing_it(tmp_path):
+    """The app started a job with k 0 and let it fail after the packing."""
+    pytest.importorskip("nicegui")
+    from cempack.errors import CempackError
+    from cempack.interfaces.app import jobs
+
+    p, stems = _project_with_two_materials(tmp_path)
+    p.save_mix("m", [(stems[0], 0.4), (stems[1], 0.6)], K=9.0, classes_per_decade=10)
+    prm = {"mix": "mixes/m.toml", "packing_density": 0.5, "box_edge": 250.0, "d_min": 15.0}
+    for bad, needle in (({"k": 0}, "k must be"), ({"seed": -1}, "seed must be")):
+        with pytest.raises(CempackError, match=needle):
+            jobs.start(p, "pack", {**prm, **bad})
+    assert jobs.list_jobs(p, "pack") == []
+
+
+def test_the_same_upload_twice_is_kept_once(tmp_path):
+    """Uploading the same file again made copies named -2, -3."""
+    pytest.importorskip("nicegui")
+    from cempack.interfaces.app.project import Project
+
+    p = Project(tmp_path / "project")
+    a = p.save_upload("la960.txt", b"size,passing\n1,0\n10,100\n")
+    assert p.save_upload("la960.txt", b"size,passing\n1,0\n10,100\n") == a
+    other = p.save_upload("la960.txt", b"size,passing\n1,0\n20,100\n")
+    assert other != a and other.name == "la960-2.txt"
+    assert p.save_upload("la960.txt", b"size,passing\n1,0\n20,100\n") == other
+    assert sorted(f.name for f in p.folder("uploads").iterdir()) == ["la960-2.txt", "la960.txt"]
+
+
+def test_a_mix_is_deleted_and_then_its_material_may_go(tmp_path):
+    """The app refused to delete a material used by a mix but could not delete mixes."""
+    pytest.importorskip("nicegui")
+    from cempack.errors import CempackError
+
+    p, stems = _project_with_two_materials(tmp_path)
+    mix = p.save_mix("m", [(stems[0], 0.4), (stems[1], 0.6)], K=9.0, classes_per_decade=10)
+    with pytest.raises(CempackError, match="used by the mix"):
+        p.delete_material(stems[0])
+    p.delete_mix(mix.stem)
+    assert not mix.exists() and p.mixes() == []
+    p.delete_material(stems[0])
+    with pytest.raises(CempackError, match="no mix"):
+        p.delete_mix(mix.stem)
+
+
+def test_the_job_line_never_shows_an_empty_note_or_drops_the_bar():
+    """The packing's progress bar stayed empty and the line read "running -": a job that
+    had not written its progress yet showed an empty note, and a last word without a count
+    ("writing the packing") set the bar back to 0."""
+    pytest.importorskip("nicegui")
+    from cempack.interfaces.app.pages.widgets import job_line
+
+    assert job_line("pack-1", {"status": "running"}) == ("pack-1: running - starting", None)
+    line, frac = job_line(
+        "pack-1",
+        {"status": "running", "progress": {"done": 250, "total": 1000, "text": "placing"}},
+    )
+    assert frac == 0.25 and line == "pack-1: running - placing (25 %)"
+    line, frac = job_line(
+        "pack-1",
+        {"status": "running", "progress": {"done": 0, "total": 0, "text": "writing the packing"}},
+    )
+    assert frac is None and line == "pack-1: running - writing the packing"
+    line, _ = job_line("pack-1", {"status": "done", "message": "done"})
+    assert line == "pack-1: done"
+
+
+def test_batch_takes_the_run_config_its_help_promises(run_cli):
+    """batch --help promised "a run config with [mix]" and then refused one ("unknown field
+    'pack'")."""
+    import json
+
+    from .conftest import EXAMPLES
+
+    code, out, err = run_cli(
+        "batch", EXAMPLES / "paper" / "M_C28_0.60.toml", "--wc", "0.45", "--json"
+    )
+    assert code == 0, err
+    assert json.loads(out[out.index("{") :])["mix"] == "M_C28_0.60"
+    code, out, _ = run_cli("batch", "--help")
+    assert "run config ([pack] with a" in out and "[mix] table or pack.mix" in out
+
+
+def test_serve_on_a_port_in_use_says_so_instead_of_printing_the_other_servers_address(
+    run_cli, tmp_path
+):
+    """serve on a port in use printed the URL of the other server, then exited 3."""
+    pytest.importorskip("nicegui")
+    import socket
+
+    with socket.socket() as other:
+        other.bind(("127.0.0.1", 0))
+        other.listen()
+        port = other.getsockname()[1]
+        code, out, err = run_cli("serve", "--port", port, "--project", tmp_path / "p")
+    msg = one_sentence(code, err)
+    assert f"--port {port}" in msg and "in use" in msg
+    assert "open http" not in out
+
+
+def test_run_refuses_a_k_it_cannot_serve_before_packing(run_cli, tmp_path, monkeypatch):
+    """run --k 1e9 was checked only after the packing."""
+    from cempack.simulation import pack_label_measure
+
+    cfg = small_config(tmp_path)
+    msg = one_sentence(*run_cli("run", cfg, "--k", "1000000000", "--out", tmp_path / "o")[::2])
+    assert "1000000000" in msg and "10000" in msg
+
+    def no_packing(*a, **k):
+        raise AssertionError("packed before refusing k")
+
+    monkeypatch.setattr(pack_label_measure, "pack_spheres", no_packing)
+    code, _, err = run_cli("run", cfg, "--k", "9000", "--out", tmp_path / "o")
+    last = err.strip().splitlines()[-1]  # after the estimate line
+    assert code == 2 and last.startswith("error:") and "Traceback" not in err
+    assert "k = 9000" in last and "PC particles" in last
+    assert not (tmp_path / "o").exists()

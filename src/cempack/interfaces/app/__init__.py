@@ -236,6 +236,27 @@ class Guard:
         await send({"type": "http.response.body", "body": text.encode()})
 
 
+def _check_port_free(host: str, port: int) -> None:
+    """Refuse a port another server listens on before printing an address that would be
+    that server's (binding as the web server does, with SO_REUSEADDR)."""
+    import socket
+
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except socket.gaierror as exc:
+        raise CempackError(f"--host {host}: cannot be resolved ({exc.strerror})") from None
+    family, _, _, _, addr = infos[0]
+    with socket.socket(family, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind(addr)
+        except OSError as exc:
+            raise CempackError(
+                f"--port {port}: {host}:{port} is in use ({exc.strerror}), perhaps by another "
+                "cempack serve; give another --port"
+            ) from None
+
+
 def serve(
     host: str = "127.0.0.1",
     port: int = 8000,
@@ -275,6 +296,7 @@ def serve(
 
     pages.mount(proj)
     app.add_middleware(Guard, token=token, hosts=allowed_hosts(host), port=int(port))
+    _check_port_free(host, int(port))
     url = f"http://{'[' + host + ']' if ':' in host else host}:{port}/"
     print(f"cempack serve: project {proj.root}", flush=True)
     print(f"open {url}" + (f"?token={token}" if token else ""), flush=True)

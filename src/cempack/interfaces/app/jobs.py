@@ -84,6 +84,26 @@ def pack_options(params: dict[str, Any]) -> Any:
     )
 
 
+def measure_options(params: dict[str, Any]) -> Any:
+    """The :class:`~cempack.simulation.MeasureOptions` of a packing job's parameters (``k``
+    neighbours), for its check before it is queued and for its worker: a jammed packing is
+    measured too.
+
+    Parameters
+    ----------
+    params : dict
+        Optionally ``k``.
+
+    Returns
+    -------
+    MeasureOptions
+    """
+    from ...simulation import MeasureOptions
+    from ...simulation.spacing import K_NEIGHBOURS
+
+    return MeasureOptions(k=params.get("k", K_NEIGHBOURS), jammed="measure")
+
+
 def job_folder(project: Project, jid: str) -> Path:
     """The run folder of job ``jid``: ``runs/ID`` of the project, and nothing else. An ID
     that is not one :func:`job_id` makes (``pack-`` and 16 hex digits, ...) is refused, so a
@@ -304,6 +324,7 @@ def job_bytes(project: Project, kind: str, params: dict[str, Any]) -> float:
         from ...simulation import estimate
 
         mix, _ = load_mix(project.inside(project.root / params["mix"]))
+        measure_options(params)  # a bad k is refused here, not by the worker after packing
         need = estimate(mix, pack_options(params), max_memory_gb=1e9)["bytes"]
     elif kind == "study":
         need = STUDY_BYTES

@@ -162,11 +162,28 @@ class Project:
             raise CempackError(f"{safe_name(name)}: the file is empty")
         from ..._files import atomic_path
 
-        path = self._free("uploads", safe_name(name, default="export.csv"))
+        name = safe_name(name, default="export.csv")
+        same = self._same_upload(name, data)
+        if same is not None:  # the same file again: no name-2, name-3 copies
+            return same
+        path = self._free("uploads", name)
         tmp = atomic_path(path)
         tmp.write_bytes(data)
         os.replace(tmp, path)
         return path
+
+    def _same_upload(self, name: str, data: bytes) -> Path | None:
+        """An upload already kept under ``name`` (or its ``-2``, ``-3`` ... names) holding
+        exactly ``data``, if there is one."""
+        stem, dot, suffix = name.rpartition(".")
+        if not dot:
+            stem, suffix = name, ""
+        folder = self.folder("uploads")
+        pattern = f"{stem}*.{suffix}" if suffix else f"{stem}*"
+        for f in sorted(folder.glob(pattern)):
+            if f.is_file() and f.stat().st_size == len(data) and f.read_bytes() == data:
+                return self.inside(f)
+        return None
 
     def read_upload(self, path: str | Path, fmt: str | None = None) -> Any:
         """The PSD of an uploaded export (:func:`cempack.psd.formats.read_instrument`).
@@ -321,6 +338,55 @@ class Project:
             The file name without ``.toml``.
         """
         return self._toml("mixes", stem)
+
+    def save_sheet_record(self, stem: str, record: dict[str, Any]) -> Path:
+        """Keep what the Batch page last computed for a mix (``batches/STEM.sheet.json``):
+        its solid fraction is the Packing page's default for that mix.
+
+        Parameters
+        ----------
+        stem : str
+            The mix's file name without ``.toml``.
+        record : dict
+            ``solid_fraction``, ``wc``, ``air`` and ``sp_percent`` of the sheet.
+        """
+        from ...io import write_json
+
+        path = self.inside(self.folder("batches") / f"{safe_name(stem)}.sheet.json")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return write_json(path, record)
+
+    def sheet_record(self, stem: str) -> dict[str, Any] | None:
+        """What :meth:`save_sheet_record` kept for a mix, or None (none, or unreadable).
+
+        Parameters
+        ----------
+        stem : str
+            The mix's file name without ``.toml``.
+        """
+        import json
+
+        path = self.inside(self.folder("batches") / f"{safe_name(stem)}.sheet.json")
+        try:
+            rec = json.loads(path.read_text(encoding="utf-8"))
+            sf = float(rec["solid_fraction"])
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
+        return rec if 0.0 < sf < 1.0 else None
+
+    def delete_mix(self, stem: str) -> None:
+        """Remove a mix file. No other file of the project reads it: a run's packing keeps the
+        mix it was made with (materials and fractions) in its own ``summary.json``.
+
+        Parameters
+        ----------
+        stem : str
+            The file name without ``.toml``.
+        """
+        path = self.mix_path(stem)
+        if not path.is_file():
+            raise CempackError(f"no mix {stem!r}")
+        path.unlink()
 
     def save_mix(
         self,

@@ -84,14 +84,13 @@ def run_pack_job(folder: Path, project: Path, params: dict[str, Any]) -> dict[st
     :func:`cempack.simulation.simulate`, as ``cempack pack`` then ``cempack spacing``
     compute); the packing folder goes to ``folder/packing``."""
     from ...io import load_mix
-    from ...simulation import MeasureOptions, simulate, write_packing_folder
-    from .jobs import pack_options
+    from ...simulation import simulate, write_packing_folder
+    from .jobs import measure_options, pack_options
 
     mix_file = (project / params["mix"]).resolve()
     mix, _K = load_mix(mix_file)
     cb = _Progress(folder, "placing")
-    measure = MeasureOptions(k=int(params.get("k", K_NEIGHBOURS)), jammed="measure")
-    run = simulate(mix, pack_options(params), measure, progress=cb)
+    run = simulate(mix, pack_options(params), measure_options(params), progress=cb)
     cb.text("writing the packing")
     config = {"pack": {**run.options, "mix": str(mix_file)}}
     summary = run.summary(config)

@@ -65,6 +65,16 @@ def batch_page() -> None:
         except (CempackError, TypeError) as exc:
             error(str(exc) if isinstance(exc, CempackError) else "fill in every field", out)
             return
+        record = {
+            "solid_fraction": sheet.solid_fraction,
+            "wc": sheet.wc,
+            "air": air.value,
+            "sp_percent": sp.value,
+        }
+        try:  # the Packing page's default solid fraction for this mix
+            project().save_sheet_record(mix.value, record)
+        except (CempackError, OSError):
+            pass  # the sheet is shown all the same; the default stays 0.60
         with out:
             cols, rows = sheet.table()
             table(cols, rows, "batch-table", digits=5)

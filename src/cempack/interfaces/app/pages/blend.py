@@ -172,39 +172,39 @@ def _map_figure(grid: Any, nm: list[str]) -> None:
                             "color": grid.phi.tolist(),
                             "colorscale": "Viridis",
                             "size": 6,
-                            "colorbar": {"title": "Phi"},
+                            "colorbar": {"title": {"text": "Phi"}},
                         },
                         "text": [f"Phi {p:.4f}" for p in grid.phi],
                     }
                 ],
                 "layout": {
                     "ternary": {
-                        "aaxis": {"title": nm[0]},
-                        "baxis": {"title": nm[1]},
-                        "caxis": {"title": nm[2]},
+                        "aaxis": {"title": {"text": nm[0]}},
+                        "baxis": {"title": {"text": nm[1]}},
+                        "caxis": {"title": {"text": nm[2]}},
                     },
-                    "title": {"text": "CPM packing density", "font": {"size": 13}},
-                    "height": 360,
-                    "margin": {"l": 40, "r": 40, "t": 50, "b": 30},
+                    # left, clear of the first material's name at the top corner
+                    "title": {"text": "CPM packing density", "font": {"size": 13}, "x": 0.02},
+                    "height": 380,
+                    "margin": {"l": 40, "r": 40, "t": 70, "b": 30},
                 },
             }
         ).classes("w-1/2")
     elif len(nm) == 2:
-        ui.plotly(
-            curve_figure(
-                [
-                    {
-                        "x": grid.fractions[:, 1].tolist(),
-                        "y": grid.phi.tolist(),
-                        "mode": "markers",
-                        "name": "Phi",
-                    }
-                ],
-                "CPM packing density",
-                "Phi",
-            )
-            | {"layout": {"xaxis": {"title": f"share of {nm[1]}"}, "height": 330}}
-        ).classes("w-1/2")
+        fig = curve_figure(
+            [
+                {
+                    "x": grid.fractions[:, 1].tolist(),
+                    "y": grid.phi.tolist(),
+                    "mode": "markers",
+                    "name": "Phi",
+                }
+            ],
+            "CPM packing density",
+            "Phi",
+        )
+        fig["layout"]["xaxis"] = {"title": {"text": f"share of {nm[1]} (volume)"}}
+        ui.plotly(fig).classes("w-1/2")
 
 
 def _blend_results(r: dict[str, Any], where: Any, K: float) -> None:

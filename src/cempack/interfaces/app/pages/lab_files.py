@@ -41,54 +41,47 @@ def _preview_rows(psd: Any) -> list[list[Any]]:
 
 
 def _psd_figures(psd: Any) -> tuple[dict, dict, Any]:
-    """Cumulative curve with its RRSB fit, and q3 per decade."""
+    """Cumulative curve with its RRSB fit, and q3 per decade (the measured curve alone, and
+    the fit None, where the fit does not converge)."""
+    from ....errors import PSDError
     from ....psd import fit_rrsb
 
-    fit = fit_rrsb(psd)
-    model = fit.psd(float(psd.sizes[0]), float(psd.sizes[-1]), 80)
-    cum = curve_figure(
-        [
-            {
-                "x": psd.sizes.tolist(),
-                "y": (100 * psd.passing).tolist(),
-                "name": "measured",
-                "mode": "lines+markers",
-                "marker": {"size": 4},
-            },
-            {
-                "x": model.sizes.tolist(),
-                "y": (100 * model.passing).tolist(),
-                "name": f"RRSB x' {fit.params['x_prime']:.3g} {UM}, n {fit.params['n']:.3g} "
-                f"(R2 {fit.r2:.4f})",
-                "mode": "lines",
-                "line": {"dash": "dash"},
-            },
-        ],
-        "cumulative passing Q3",
-        "passing [%]",
-    )
+    try:
+        fit = fit_rrsb(psd)
+    except PSDError:
+        fit = None
     c, q = psd.density_log()
-    cm, qm = model.density_log()
-    dens = curve_figure(
-        [
-            {
-                "x": c.tolist(),
-                "y": q.tolist(),
-                "name": "measured",
-                "mode": "lines",
-                "line": {"shape": "hvh"},
-            },
-            {
-                "x": cm.tolist(),
-                "y": qm.tolist(),
-                "name": "RRSB",
-                "mode": "lines",
-                "line": {"dash": "dash"},
-            },
-        ],
-        "density q3 per decade",
-        "q3lg [1/decade]",
-    )
+    cum_traces = [
+        {
+            "x": psd.sizes.tolist(),
+            "y": (100 * psd.passing).tolist(),
+            "name": "measured",
+            "mode": "lines+markers",
+            "marker": {"size": 4},
+        }
+    ]
+    dens_traces = [
+        {
+            "x": c.tolist(),
+            "y": q.tolist(),
+            "name": "measured",
+            "mode": "lines",
+            "line": {"shape": "hvh"},
+        }
+    ]
+    if fit is not None:
+        model = fit.psd(float(psd.sizes[0]), float(psd.sizes[-1]), 80)
+        cm, qm = model.density_log()
+        name = (
+            f"RRSB x' {fit.params['x_prime']:.3g} {UM}, n {fit.params['n']:.3g} (R2 {fit.r2:.4f})"
+        )
+        dashed = {"mode": "lines", "line": {"dash": "dash"}}
+        cum_traces.append(
+            {"x": model.sizes.tolist(), "y": (100 * model.passing).tolist(), "name": name, **dashed}
+        )
+        dens_traces.append({"x": cm.tolist(), "y": qm.tolist(), "name": "RRSB", **dashed})
+    cum = curve_figure(cum_traces, "cumulative passing Q3", "passing [%]")
+    dens = curve_figure(dens_traces, "density q3 per decade", "q3lg [1/decade]")
     return cum, dens, fit
 
 
@@ -102,8 +95,9 @@ def _material_form(psd: Any, source: str, where: Any) -> None:
     guess = next((str(v) for k, v in head.items() if "name" in str(k).lower()), "")
     with ui.row().classes("items-end"):
         name = tid(ui.input("material name", value=guess or Path(source).stem), "mat-name")
-        role = tid(ui.select(list(ROLES), value="inert", label="role"), "mat-role")
-        density = tid(ui.number("density [g/cm3]", value=DENSITY_BY_ROLE["inert"]), "mat-density")
+        # no role until one is chosen: a default made cements easy to save as fillers
+        role = tid(ui.select(list(ROLES), value=None, label="role (choose)"), "mat-role")
+        density = tid(ui.number("density [g/cm3]", value=None), "mat-density")
         role.on_value_change(lambda e: density.set_value(DENSITY_BY_ROLE.get(e.value, 2.65)))
     with ui.row().classes("items-end"):
         how = tid(
@@ -121,6 +115,9 @@ def _material_form(psd: Any, source: str, where: Any) -> None:
 
     def save() -> None:
         msg.clear()
+        if role.value is None:
+            error(f"choose the role of the material (one of {', '.join(ROLES)})", msg)
+            return
         try:
             given = how.value == "beta"
             doc = material_document(

@@ -1,4 +1,5 @@
-"""The Materials page: the project's material library, edited and deleted."""
+"""The Materials page: the project's material library, edited and deleted, and its mixes
+(deleted)."""
 
 from __future__ import annotations
 
@@ -48,6 +49,26 @@ def materials_page() -> None:
                         ),
                         "delete",
                     )
+        mixes = project().mixes()
+        if mixes:
+            ui.label("Mixes").classes("text-h6 q-mt-md")
+        for r in mixes:
+            with (
+                tid(ui.card().classes("w-full"), f"mix-{r['stem']}"),
+                ui.row().classes("items-center w-full"),
+            ):
+                if "error" in r:
+                    ui.label(f"{r['file']}: unreadable: {r['error']}").classes("text-negative")
+                else:
+                    ui.label(r["name"]).classes("text-bold w-48")
+                    ui.label(", ".join(f"{n} {f:.3f}" for n, f in r["components"].items()))
+                ui.space()
+                tid(
+                    ui.button("Delete", on_click=lambda r=r: delete({**r, "kind": "mix"})).props(
+                        "flat color=negative"
+                    ),
+                    "delete",
+                )
 
     def _apply(change: Any, msg: Any, dlg: Any) -> None:
         """Make a change to the library; its error on the dialog, else close and re-list."""
@@ -97,11 +118,13 @@ def materials_page() -> None:
 
     def delete(r: dict) -> None:
         with ui.dialog() as dlg, ui.card():
-            ui.label(f"Delete {r['name']} ({r['file']})?")
+            ui.label(f"Delete {r.get('name', r['file'])} ({r['file']})?")
             msg = ui.column()
+            p = project()
+            drop = p.delete_mix if r.get("kind") == "mix" else p.delete_material
 
             def yes() -> None:
-                _apply(lambda: project().delete_material(r["stem"]), msg, dlg)
+                _apply(lambda: drop(r["stem"]), msg, dlg)
 
             with ui.row():
                 tid(ui.button("Delete", on_click=yes).props("color=negative"), "delete-yes")

@@ -62,8 +62,8 @@ def _pack_result(s: dict[str, Any], folder: Path) -> None:
                 ],
                 "layout": {
                     "title": {"text": f"{sp['k']}-NN PC distances", "font": {"size": 13}},
-                    "xaxis": {"title": f"distance [{UM}]"},
-                    "yaxis": {"title": "count"},
+                    "xaxis": {"title": {"text": f"distance [{UM}]"}},
+                    "yaxis": {"title": {"text": "count"}},
                     "shapes": [
                         {
                             "type": "line",
@@ -150,14 +150,39 @@ def packing_page(job: str | None = None) -> None:
     if not mixes:
         ui.label("No mixes yet: make one on the Blend page.")
         return
+    last = _form_of_job(p, job, mixes)
     with ui.row().classes("items-end"):
-        mix = mix_select(mixes, "pack-mix")
+        mix = mix_select(mixes, "pack-mix", last.get("mix"))
         pd = tid(ui.number("solid fraction of the paste", value=0.60), "pack-pd")
-        box = tid(ui.number(f"box edge [{UM}]", value=200.0), "pack-box")
-        dmin = tid(ui.number(f"d_min [{UM}]", value=6.0), "pack-dmin")
-        alg = tid(ui.select(_algorithm_names(), value="auto", label="placement"), "pack-alg")
-        seed = tid(ui.number("seed", value=0, format="%d"), "pack-seed")
-        k = tid(ui.number("PC neighbours k", value=100, format="%d"), "pack-k")
+        box = tid(ui.number(f"box edge [{UM}]", value=last.get("box_edge", 200.0)), "pack-box")
+        dmin = tid(ui.number(f"d_min [{UM}]", value=last.get("d_min", 6.0)), "pack-dmin")
+        alg = tid(
+            ui.select(_algorithm_names(), value=last.get("algorithm", "auto"), label="placement"),
+            "pack-alg",
+        )
+        seed = tid(ui.number("seed", value=last.get("seed", 0), format="%d"), "pack-seed")
+        k = tid(ui.number("PC neighbours k", value=last.get("k", 100), format="%d"), "pack-k")
+    pd_note = tid(ui.label(""), "pack-pd-source")
+
+    def default_pd() -> None:
+        """The solid fraction of the mix's last batch sheet, else 0.60."""
+        rec = p.sheet_record(mix.value)
+        if rec is None:
+            pd.set_value(0.60)
+            pd_note.set_text("solid fraction: 0.60 (no batch sheet of this mix yet)")
+        else:
+            pd.set_value(round(float(rec["solid_fraction"]), 4))
+            pd_note.set_text(
+                f"solid fraction from this mix's batch sheet (w/c {rec.get('wc', 0):.3f}, "
+                f"air {rec.get('air', 0):g})"
+            )
+
+    if "packing_density" in last:  # the run shown above: its own values
+        pd.set_value(last["packing_density"])
+        pd_note.set_text("the values of the run shown above")
+    else:
+        default_pd()
+    mix.on_value_change(lambda _: default_pd())
     est = tid(ui.label(""), "pack-estimate")
     msg = ui.column()
 
@@ -231,6 +256,21 @@ def packing_page(job: str | None = None) -> None:
 
     runs()
     ui.timer(2.0, runs.refresh)
+
+
+def _form_of_job(p: Any, job: str | None, mixes: list[dict]) -> dict[str, Any]:
+    """The form values of the run a page shows (so that the form does not fall back to its
+    defaults after a run): its parameters, the mix as a stem of the list; {} without one."""
+    if not job:
+        return {}
+    try:
+        prm = dict(jobs.status(jobs.job_folder(p, job)).get("params", {}))
+    except CempackError:
+        return {}
+    stem = Path(str(prm.pop("mix", ""))).stem
+    if stem in {r["stem"] for r in mixes}:
+        prm["mix"] = stem
+    return prm
 
 
 def _algorithm_names() -> list[str]:

@@ -63,11 +63,13 @@ def frame(title: str) -> None:
 
 
 def error(message: str, where: Any = None) -> None:
-    """A message on the page (red) and a notification."""
-    ui.notify(message, type="negative", multi_line=True, timeout=8000)
-    if where is not None:
-        with where:
-            tid(ui.label(message).classes("text-negative"), "error")
+    """A message in red where it belongs (``where``), or else a notification: not both, so
+    that notifications do not stack over the page's first card."""
+    if where is None:
+        ui.notify(message, type="negative", multi_line=True, timeout=8000, position="bottom")
+        return
+    with where:
+        tid(ui.label(message).classes("text-negative"), "error")
 
 
 def num(value: Any, digits: int = 4) -> str:
@@ -94,8 +96,8 @@ def curve_figure(traces: list[dict], title: str, ytitle: str, log_y: bool = Fals
         "data": traces,
         "layout": {
             "title": {"text": title, "font": {"size": 13}},
-            "xaxis": {"type": "log", "title": f"size [{UM}]"},
-            "yaxis": {"title": ytitle, **({"type": "log"} if log_y else {})},
+            "xaxis": {"type": "log", "title": {"text": f"size [{UM}]"}},
+            "yaxis": {"title": {"text": ytitle}, **({"type": "log"} if log_y else {})},
             "margin": {"l": 55, "r": 10, "t": 35, "b": 45},
             "legend": {"orientation": "h", "y": -0.3},
             "height": 330,
@@ -103,13 +105,33 @@ def curve_figure(traces: list[dict], title: str, ytitle: str, log_y: bool = Fals
     }
 
 
-def mix_select(mixes: list[dict], testid: str) -> Any:
-    """A choice of the project's mixes, the newest file name last and chosen."""
-    sel = ui.select({r["stem"]: r["name"] for r in mixes}, value=mixes[-1]["stem"], label="mix")
+def mix_select(mixes: list[dict], testid: str, value: str | None = None) -> Any:
+    """A choice of the project's mixes: ``value`` chosen, else the last file name."""
+    value = value if value in {r["stem"] for r in mixes} else mixes[-1]["stem"]
+    sel = ui.select({r["stem"]: r["name"] for r in mixes}, value=value, label="mix")
     return tid(sel.classes("w-72"), testid)
 
 
 # ---------------------------------------------------------------------- packing
+def job_line(jid: str, status: dict[str, Any]) -> tuple[str, float | None]:
+    """The line a job panel shows for a job's status, and the fraction done for its bar
+    (None where the job's last word carries no count, e.g. "writing the packing": the bar
+    then stays where it was instead of falling back to empty)."""
+    prog = status.get("progress", {})
+    total = prog.get("total") or 0
+    frac = min(1.0, prog.get("done", 0) / total) if total else None
+    running = status["status"] == "running"
+    note = prog.get("text", "") if running else status.get("message", "")
+    if running and not note:
+        note = "starting"
+    line = f"{jid}: {status['status']}" + (
+        f" - {note}" if note and note != status["status"] else ""
+    )
+    if running and frac is not None:
+        line += f" ({100 * frac:.0f} %)"
+    return line, frac
+
+
 def job_panel(jid: str, where: Any, render_result: Any) -> None:
     """Progress of a job, polled from its files; cancel; its result once done."""
     try:
@@ -125,7 +147,7 @@ def job_panel(jid: str, where: Any, render_result: Any) -> None:
             "job-cancel",
         )
         body = ui.column().classes("w-full")
-    shown = {"done": False}
+    shown = {"done": False, "frac": 0.0}
 
     def poll() -> None:
         try:
@@ -134,12 +156,11 @@ def job_panel(jid: str, where: Any, render_result: Any) -> None:
             head.set_text(str(exc))
             timer.deactivate()
             return
-        prog = s.get("progress", {})
-        total = prog.get("total") or 0
-        frac = (prog.get("done", 0) / total) if total else 0.0
-        note = prog.get("text", "") if s["status"] == "running" else s.get("message", "")
-        head.set_text(f"{jid}: {s['status']}" + (f" - {note}" if note != s["status"] else ""))
-        bar.set_value(frac if s["status"] == "running" else 1.0)
+        text, frac = job_line(jid, s)
+        head.set_text(text)
+        if frac is not None:
+            shown["frac"] = frac
+        bar.set_value(shown["frac"] if s["status"] == "running" else 1.0)
         cancel_btn.set_visibility(s["status"] == "running")
         if s["status"] != "running":
             timer.deactivate()
