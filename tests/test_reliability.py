@@ -495,6 +495,19 @@ def test_an_output_file_on_a_full_disk_is_named_and_leaves_no_temporary_file(tmp
     assert list(target.parent.iterdir()) == []
 
 
+def test_batch_xlsx_on_a_full_disk_is_one_sentence(run_cli, tmp_path):
+    """batch --xlsx on a full disk printed "Exception ignored ... OSError" (item 8)."""
+    from .conftest import EXAMPLES
+
+    target = tmp_path / "out" / "sheet.xlsx"
+    _full_disk_at(target)
+    mix = EXAMPLES / "mixes" / "pc20_quartz.toml"
+    code, _, err = run_cli("batch", mix, "--wc", "0.45", "--xlsx", target)
+    msg = one_sentence(code, err)
+    assert "sheet.xlsx could not be written" in msg and "Exception ignored" not in err
+    assert list(target.parent.iterdir()) == []
+
+
 # ---------------------------------------------------------------------- item 16 (part)
 def test_the_blend_page_and_the_batch_page_give_the_same_phi(tmp_path):
     """The Blend page searched with 7 size classes per decade and saved mixes with 10, so the

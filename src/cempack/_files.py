@@ -28,6 +28,34 @@ def atomic_path(path: str | Path) -> Path:
     return p.with_name(f".{p.name}.{os.getpid()}.tmp{p.suffix}")
 
 
+def write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically (a temporary file, then a rename); its folder is
+    created. On a full disk (any OSError) the temporary file is removed and the error names
+    the file, in one sentence.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    data : bytes
+        The content.
+
+    Returns
+    -------
+    Path
+    """
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = atomic_path(p)
+    try:
+        tmp.write_bytes(data)
+        os.replace(tmp, p)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise CempackError(f"{p} could not be written: {exc.strerror or exc}") from None
+    return p
+
+
 #: The file of an output folder that lists every other file with its SHA-256, written last.
 MANIFEST = "manifest.json"
 

@@ -408,16 +408,9 @@ def write_text(path: str | Path, text: str) -> Path:
     -------
     Path
     """
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = atomic_path(p)
-    try:
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, p)
-    except OSError as exc:  # a full disk: no temporary file is left, and the file is named
-        tmp.unlink(missing_ok=True)
-        raise CempackError(f"{p} could not be written: {exc.strerror or exc}") from None
-    return p
+    from ._files import write_bytes
+
+    return write_bytes(path, text.encode("utf-8"))
 
 
 def write_json(path: str | Path, data: Any) -> Path:

@@ -31,12 +31,11 @@ from __future__ import annotations
 import csv
 import io
 import math
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .._files import atomic_path
+from .._files import write_bytes
 from ..errors import CempackError
 from .cpm import DEFAULT_K
 from .materials import Mix
@@ -155,12 +154,9 @@ class BatchSheet:
             ws.append(["warning", w])
         for col, width in zip("ABCDE", (28, 12, 12, 12, 16), strict=True):
             ws.column_dimensions[col].width = width
-        p = Path(path)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        tmp = atomic_path(p)
-        wb.save(tmp)
-        os.replace(tmp, p)
-        return p
+        buf = io.BytesIO()  # whole in memory first: a full disk then fails in one place
+        wb.save(buf)
+        return write_bytes(path, buf.getvalue())
 
     def _ratios(self) -> list[tuple[str, Any]]:
         return [
