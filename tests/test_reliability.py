@@ -709,3 +709,30 @@ def test_run_refuses_a_k_it_cannot_serve_before_packing(run_cli, tmp_path, monke
     assert code == 2 and last.startswith("error:") and "Traceback" not in err
     assert "k = 9000" in last and "PC particles" in last
     assert not (tmp_path / "o").exists()
+
+
+def test_page_messages_show_neither_server_paths_nor_command_line_flags(tmp_path):
+    """Page messages showed absolute server paths and recommended CLI flags the page does
+    not have (item 14)."""
+    pytest.importorskip("nicegui")
+    from cempack.errors import CempackError
+    from cempack.interfaces.app.pages.widgets import page_message
+    from cempack.mix.batch import batch_sheet
+
+    p, stems = _project_with_two_materials(tmp_path)
+    mix = p.save_mix("m", [(stems[0], 0.4), (stems[1], 0.6)], K=9.0, classes_per_decade=10)
+    from cempack.io import load_mix
+
+    m, _ = load_mix(mix)
+    with pytest.raises(CempackError) as exc:  # a library message with a flag in it
+        batch_sheet(m, 0.45, 0.7)
+    assert "(--air)" in str(exc.value)
+    assert page_message(str(exc.value), p.root) == "air must be at least 0 and at most 0.5, got 0.7"
+    broken = p.root / "mixes" / "broken.toml"
+    broken.write_text("[mix]\nname = 1\n")
+    with pytest.raises(CempackError) as exc:
+        load_mix(broken)
+    assert str(p.root) in str(exc.value)  # the library names the file in full ...
+    shown = page_message(str(exc.value), p.root)
+    assert str(p.root) not in shown and "mixes/broken.toml" in shown  # ... the page relative
+    assert "the command-line option --size-col of cempack" == page_message("--size-col")

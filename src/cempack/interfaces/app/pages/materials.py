@@ -12,6 +12,7 @@ from .widgets import (
     UM,
     error,
     frame,
+    page_message,
     project,
     tid,
 )
@@ -34,7 +35,9 @@ def materials_page() -> None:
         for r in rows:
             with tid(ui.card().classes("w-full"), f"material-{r['stem']}"):
                 if "error" in r:
-                    ui.label(f"{r['file']}: unreadable: {r['error']}").classes("text-negative")
+                    ui.label(
+                        f"{r['file']}: unreadable: {page_message(r['error'], project().root)}"
+                    ).classes("text-negative")
                     continue
                 with ui.row().classes("items-center w-full"):
                     ui.label(r["name"]).classes("text-bold w-48")
@@ -58,7 +61,9 @@ def materials_page() -> None:
                 ui.row().classes("items-center w-full"),
             ):
                 if "error" in r:
-                    ui.label(f"{r['file']}: unreadable: {r['error']}").classes("text-negative")
+                    ui.label(
+                        f"{r['file']}: unreadable: {page_message(r['error'], project().root)}"
+                    ).classes("text-negative")
                 else:
                     ui.label(r["name"]).classes("text-bold w-48")
                     ui.label(", ".join(f"{n} {f:.3f}" for n, f in r["components"].items()))

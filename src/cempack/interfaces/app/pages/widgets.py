@@ -4,6 +4,9 @@ error messages, the mix selector and the panel that follows a job."""
 from __future__ import annotations
 
 import math
+import os
+import re
+from pathlib import Path
 from typing import Any
 
 from nicegui import app, ui
@@ -62,9 +65,46 @@ def frame(title: str) -> None:
     ui.label(title).classes("text-h5 q-mt-sm")
 
 
+#: What the library's messages call an option of the command line, in the words of the
+#: pages (their fields). A flag not listed is named as cempack's own option.
+PAGE_WORDS = {
+    "--wc": "w/c",
+    "--water": "water",
+    "--air": "air",
+    "--sp": "superplasticiser",
+    "--sp-solids": "superplasticiser solids",
+    "--sp-density": "superplasticiser density",
+    "--volume": "batch volume",
+    "--max-memory": "the server's memory budget",
+    "--format": "the layout menu",
+    "--density": "density",
+    "--target": "target curve",
+    "--q": "q",
+}
+
+
+def page_message(message: str, root: Path | None = None) -> str:
+    """A library message as a page shows it: paths inside the project relative to it (the
+    server's folders are not the reader's business), "(--flag)" asides dropped and other
+    command-line flags named as the page's fields (:data:`PAGE_WORDS`) or, where the page has
+    no such field, as an option of ``cempack`` on the command line."""
+    if root is not None:
+        message = message.replace(f"{root}{os.sep}", "").replace(str(root), "the project folder")
+    message = re.sub(r" \(--[a-z][a-z-]*\)", "", message)
+
+    def word(m: re.Match) -> str:
+        flag = m.group(0)
+        return PAGE_WORDS.get(flag, f"the command-line option {flag} of cempack")
+
+    return re.sub(r"--[a-z][a-z-]*", word, message)
+
+
 def error(message: str, where: Any = None) -> None:
     """A message in red where it belongs (``where``), or else a notification: not both, so
-    that notifications do not stack over the page's first card."""
+    that notifications do not stack over the page's first card. The message is put in the
+    page's words (:func:`page_message`)."""
+    proj = getattr(app.state, "cempack_project", None)
+    message = page_message(message, proj.root if proj is not None else None)
     if where is None:
         ui.notify(message, type="negative", multi_line=True, timeout=8000, position="bottom")
         return
@@ -113,7 +153,9 @@ def mix_select(mixes: list[dict], testid: str, value: str | None = None) -> Any:
 
 
 # ---------------------------------------------------------------------- packing
-def job_line(jid: str, status: dict[str, Any]) -> tuple[str, float | None]:
+def job_line(
+    jid: str, status: dict[str, Any], root: Path | None = None
+) -> tuple[str, float | None]:
     """The line a job panel shows for a job's status, and the fraction done for its bar
     (None where the job's last word carries no count, e.g. "writing the packing": the bar
     then stays where it was instead of falling back to empty)."""
@@ -121,7 +163,7 @@ def job_line(jid: str, status: dict[str, Any]) -> tuple[str, float | None]:
     total = prog.get("total") or 0
     frac = min(1.0, prog.get("done", 0) / total) if total else None
     running = status["status"] == "running"
-    note = prog.get("text", "") if running else status.get("message", "")
+    note = prog.get("text", "") if running else page_message(status.get("message", ""), root)
     if running and not note:
         note = "starting"
     line = f"{jid}: {status['status']}" + (
@@ -156,7 +198,7 @@ def job_panel(jid: str, where: Any, render_result: Any) -> None:
             head.set_text(str(exc))
             timer.deactivate()
             return
-        text, frac = job_line(jid, s)
+        text, frac = job_line(jid, s, project().root)
         head.set_text(text)
         if frac is not None:
             shown["frac"] = frac
