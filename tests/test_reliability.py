@@ -736,3 +736,15 @@ def test_page_messages_show_neither_server_paths_nor_command_line_flags(tmp_path
     shown = page_message(str(exc.value), p.root)
     assert str(p.root) not in shown and "mixes/broken.toml" in shown  # ... the page relative
     assert "the command-line option --size-col of cempack" == page_message("--size-col")
+
+
+def test_a_psd_file_no_instrument_writes_is_refused_at_once(run_cli, tmp_path):
+    """A 60 MB PSD file took 51 s before its error (item 14): refused by its size."""
+    from cempack.limits import MAX_PSD_BYTES
+
+    f = tmp_path / "huge.csv"
+    with f.open("w") as fh:
+        fh.write("size_um,passing_pct\n")
+        fh.truncate(MAX_PSD_BYTES + 1)  # sparse: no time spent writing it
+    msg = one_sentence(*run_cli("psd", f)[::2])
+    assert "larger than any PSD file" in msg and f"{MAX_PSD_BYTES // 2**20} MiB" in msg

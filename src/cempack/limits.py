@@ -39,12 +39,19 @@ __all__ = [
 
 #: Largest input file read (bytes): configs, PSD exports and tables are kilobytes.
 MAX_INPUT_BYTES = 64 * 2**20
+#: Largest PSD file or instrument export read (bytes; the web app's uploads alike): an export
+#: of a few hundred channels is a few kB, a long sieve record some tens of kB, so 10 MiB
+#: (some 500,000 rows) is none of these, and it is refused at once instead of parsed for a
+#: minute.
+MAX_PSD_BYTES = 10 * 2**20
 #: Share of the available memory a computation may plan to use by default.
 MEMORY_SHARE = 0.8
 
 
-def read_input_bytes(path: str | Path, what: str = "input file") -> bytes:
-    """The bytes of a regular input file of at most :data:`MAX_INPUT_BYTES`.
+def read_input_bytes(
+    path: str | Path, what: str = "input file", limit: int = MAX_INPUT_BYTES
+) -> bytes:
+    """The bytes of a regular input file of at most ``limit`` bytes.
 
     Parameters
     ----------
@@ -52,6 +59,8 @@ def read_input_bytes(path: str | Path, what: str = "input file") -> bytes:
         The file.
     what : str
         What the file is, for the error message.
+    limit : int
+        The most bytes it may have (default :data:`MAX_INPUT_BYTES`).
 
     Returns
     -------
@@ -68,18 +77,18 @@ def read_input_bytes(path: str | Path, what: str = "input file") -> bytes:
 
     if not stat.S_ISREG(st.st_mode):
         raise CempackError(f"{str(p)!r} is not a regular file (a {what} is expected)")
-    if st.st_size > MAX_INPUT_BYTES:
+    if st.st_size > limit:
         raise CempackError(
             f"{str(p)!r} is {st.st_size / 2**20:.0f} MiB, larger than any {what} "
-            f"({MAX_INPUT_BYTES // 2**20} MiB at most)"
+            f"({limit // 2**20} MiB at most)"
         )
     try:
         with p.open("rb") as fh:
-            data = fh.read(MAX_INPUT_BYTES + 1)
+            data = fh.read(limit + 1)
     except OSError as exc:
         raise CempackError(f"cannot read {str(p)!r}: {exc.strerror}") from None
-    if len(data) > MAX_INPUT_BYTES:
-        raise CempackError(f"{str(p)!r} grew beyond {MAX_INPUT_BYTES // 2**20} MiB while read")
+    if len(data) > limit:
+        raise CempackError(f"{str(p)!r} grew beyond {limit // 2**20} MiB while read")
     return data
 
 

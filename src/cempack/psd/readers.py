@@ -340,11 +340,11 @@ def read_export_text(path: str | Path) -> tuple[str, str]:
     PSDError
         Not a regular file, too large, or not text (NUL bytes).
     """
-    from ..limits import read_input_bytes
+    from ..limits import MAX_PSD_BYTES, read_input_bytes
 
     p = Path(path)
     try:
-        data = read_input_bytes(p, "PSD file")
+        data = read_input_bytes(p, "PSD file", MAX_PSD_BYTES)
     except CempackError as exc:
         raise PSDError(str(exc)) from None
     try:

@@ -25,11 +25,13 @@ from typing import Any
 
 from ...errors import CempackError
 from ...io import file_stem
+from ...limits import MAX_PSD_BYTES
 
 __all__ = ["MAX_UPLOAD_BYTES", "FOLDERS", "Project", "safe_name"]
 
-#: Largest instrument export accepted (bytes): exports are kilobytes, 10 MiB is generous.
-MAX_UPLOAD_BYTES = 10 * 2**20
+#: Largest instrument export accepted (bytes): the limit of every PSD file
+#: (:data:`cempack.limits.MAX_PSD_BYTES`).
+MAX_UPLOAD_BYTES = MAX_PSD_BYTES
 #: The project's sub-folders.
 FOLDERS = ("uploads", "materials", "mixes", "batches", "runs")
 _UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
