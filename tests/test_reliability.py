@@ -748,3 +748,47 @@ def test_a_psd_file_no_instrument_writes_is_refused_at_once(run_cli, tmp_path):
         fh.truncate(MAX_PSD_BYTES + 1)  # sparse: no time spent writing it
     msg = one_sentence(*run_cli("psd", f)[::2])
     assert "larger than any PSD file" in msg and f"{MAX_PSD_BYTES // 2**20} MiB" in msg
+
+
+def test_plots_and_output_folders_on_a_full_disk_are_named_and_leave_nothing(
+    run_cli, tmp_path, monkeypatch
+):
+    """On a full disk --plot left a '.x.png.PID.tmp.png' (fit --plot an empty x.png, written
+    in place), and pack said "Error writing bytes to file" naming no file (item 14)."""
+    import errno
+
+    from .conftest import EXAMPLES
+
+    target = tmp_path / "plots" / "fit.png"
+    _full_disk_at(target)
+    msg = one_sentence(
+        *run_cli(
+            "fit", EXAMPLES / "paper" / "pastes.csv", "--x", "nn100_um", "--y", "cs_mpa",
+            "--plot", target,
+        )[::2]
+    )  # fmt: skip
+    assert "fit.png could not be written" in msg
+    assert list(target.parent.iterdir()) == []
+
+    from cempack.simulation import folder
+
+    def full(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(folder, "write_particles", full)
+    out = tmp_path / "pk"
+    code, _, err = run_cli("pack", small_config(tmp_path), "--out", out)
+    last = err.strip().splitlines()[-1]  # after the estimate and progress lines
+    assert code == 2 and "Traceback" not in err
+    assert last == f"error: {out} could not be written: No space left on device"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plots", "small.toml"]
+
+
+def test_spacing_on_a_full_disk_keeps_the_old_summary(run_cli, tmp_path):
+    out = tmp_path / "pk"
+    assert run_cli("pack", small_config(tmp_path), "--out", out)[0] == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    _full_disk_at(out / "summary.json")
+    msg = one_sentence(*run_cli("spacing", out, "--k", "5")[::2])
+    assert "summary.json could not be written" in msg
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before

@@ -143,10 +143,20 @@ class OutputFolder:
     def __exit__(self, kind, value, tb) -> None:  # noqa: ANN001 - the context protocol
         import shutil
 
+        if kind is None:
+            try:
+                self.commit()
+            except OSError as exc:
+                kind, value = type(exc), exc
         if kind is not None:
             shutil.rmtree(self.staging, ignore_errors=True)
-            return
-        self.commit()
+            if issubclass(kind, OSError):  # a full disk: the folder named, in one sentence
+                why = getattr(value, "strerror", None) or str(value)
+                raise CempackError(f"{self.path} could not be written: {why}") from None
+            if issubclass(kind, CempackError) and str(self.staging) in str(value):
+                # a file of the unit named where it was to be, not in the staging folder
+                msg = str(value).replace(str(self.staging), str(self.path))
+                raise CempackError(msg) from None
 
     def commit(self) -> None:
         """Write the manifest and swap the staging folder in."""

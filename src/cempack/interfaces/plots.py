@@ -464,8 +464,9 @@ def plot_grid(grid: Any, ax: Any = None, free: Sequence[int] | None = None) -> A
 
 
 def save_figure(ax: Any, path: str | Path, dpi: int = 120) -> Path:
-    """Save the figure of ``ax`` to ``path`` (written to a temporary name, then renamed into
-    place) and close it.
+    """Save the figure of ``ax`` to ``path`` (rendered in memory, written to a temporary name,
+    then renamed into place; on a full disk no temporary file is left and the file is named)
+    and close it.
 
     Parameters
     ----------
@@ -480,16 +481,17 @@ def save_figure(ax: Any, path: str | Path, dpi: int = 120) -> Path:
     -------
     Path
     """
+    import io
+
     import matplotlib.pyplot as plt
 
-    from .._files import atomic_path
+    from .._files import atomic_path, write_bytes
 
     fig = getattr(ax, "figure", ax)
     p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = atomic_path(p)
+    atomic_path(p)  # refuses a folder
     fig.tight_layout()
-    fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
+    buf = io.BytesIO()  # rendered in memory: a full disk then fails in one place, named
+    fig.savefig(buf, dpi=dpi, bbox_inches="tight", format=p.suffix[1:] or None)
     plt.close(fig)
-    tmp.replace(p)
-    return p
+    return write_bytes(p, buf.getvalue())

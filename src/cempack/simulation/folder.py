@@ -344,10 +344,18 @@ def _rewrite_summary(folder: Path, summary: dict[str, Any]) -> None:
     from ..io import to_json
 
     tmp = atomic_path(folder / "summary.json")
-    tmp.write_text(to_json(summary) + "\n", encoding="utf-8")
-    # the list as read_packing_folder checked it (not hashed again)
-    listed = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))["files"]
-    files = {**listed, "summary.json": file_sha256(tmp)}
-    tmp_m = manifest_draft(folder, files)
+    tmp_m = atomic_path(folder / MANIFEST)
+    try:
+        tmp.write_text(to_json(summary) + "\n", encoding="utf-8")
+        # the list as read_packing_folder checked it (not hashed again)
+        listed = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))["files"]
+        files = {**listed, "summary.json": file_sha256(tmp)}
+        manifest_draft(folder, files)
+    except OSError as exc:  # a full disk: the old summary and manifest stay, nothing is left
+        tmp.unlink(missing_ok=True)
+        tmp_m.unlink(missing_ok=True)
+        raise CempackError(
+            f"{folder / 'summary.json'} could not be written: {exc.strerror or exc}"
+        ) from None
     os.replace(tmp, folder / "summary.json")
     os.replace(tmp_m, folder / MANIFEST)

@@ -351,7 +351,7 @@ def pd_exp_cmd(
     if plot is not None:
         use_agg()
         ax = fit.plot()
-        ax.figure.savefig(plot, dpi=120, bbox_inches="tight")
+        save_plot(ax, plot)
     if json_:
         emit_json(res)
         return
@@ -385,7 +385,7 @@ def fit_cmd(
     if plot is not None:
         use_agg()
         ax = fit.plot(xs, ys)
-        ax.figure.savefig(plot, dpi=120, bbox_inches="tight")
+        save_plot(ax, plot)
     if json_:
         emit_json(fit.to_dict())
         return
