@@ -242,6 +242,7 @@ def test_the_top_level_holds_the_stages_and_a_few_shared_modules():
         "__main__",
         "_compat",
         "_defaults",
+        "_docs",
         "_files",
         "_lazy",
         "_version",
@@ -439,3 +440,31 @@ def test_the_web_app_is_one_module_per_page():
     for path, _title, _what in PAGES:
         owners = [m for m, t in texts.items() if f'@ui.page("{path}")' in t]
         assert len(owners) == 1, (path, owners)
+
+
+def test_a_shared_parameter_fills_its_docstrings_as_numpydoc_reads_them():
+    """cempack._docs writes a parameter shared by several functions once; the filled-in
+    docstrings must read as if written out (names, types, descriptions, indentation)."""
+    from numpydoc.docscrape import NumpyDocString
+
+    from cempack._docs import PARAMETERS, shared
+    from cempack.mix.cpm import cpm, packing_density
+
+    for fn in (cpm, packing_density):
+        doc = NumpyDocString(fn.__doc__)
+        got = {p.name: (p.type, " ".join(p.desc)) for p in doc["Parameters"]}
+        assert got["beta"] == ("array_like", "Residual packing densities of the classes (0..1).")
+        assert got["K"] == ("float", "Compaction index (docs/cpm.md; 9 in the paper).")
+        assert "%(" not in fn.__doc__
+
+    def f(x):
+        """Doc.
+
+        Parameters
+        ----------
+        %(no_such_entry)s
+        """
+
+    with pytest.raises(KeyError, match="no_such_entry"):
+        shared(f)
+    assert all(not v.startswith(" ") for v in PARAMETERS.values())

@@ -31,6 +31,7 @@ from pydantic import (
 )
 
 from ._defaults import K_MAX, K_NEIGHBOURS
+from ._docs import shared
 from .errors import CempackError, ConfigError
 from .mix.cpm import DEFAULT_K
 from .mix.materials import CLASSES_PER_DECADE as CPM_CLASSES_PER_DECADE
@@ -521,13 +522,13 @@ def format_validation_error(
     return f"{source}: field {loc!r}{what}: {msg}{shown}"
 
 
+@shared
 def load_toml(path: str | Path) -> dict[str, Any]:
     """Read a TOML file; errors name the file (and the line for syntax errors).
 
     Parameters
     ----------
-    path : str or Path
-        The file.
+    %(file)s
 
     Returns
     -------

@@ -21,6 +21,7 @@ import os
 import time
 from pathlib import Path
 
+from ._docs import shared
 from ._files import atomic_path
 from .errors import CempackError
 
@@ -48,6 +49,7 @@ MAX_PSD_BYTES = 10 * 2**20
 MEMORY_SHARE = 0.8
 
 
+@shared
 def read_input_bytes(
     path: str | Path, what: str = "input file", limit: int = MAX_INPUT_BYTES
 ) -> bytes:
@@ -55,10 +57,7 @@ def read_input_bytes(
 
     Parameters
     ----------
-    path : str or Path
-        The file.
-    what : str
-        What the file is, for the error message.
+    %(input_file)s
     limit : int
         The most bytes it may have (default :data:`MAX_INPUT_BYTES`).
 
@@ -92,15 +91,13 @@ def read_input_bytes(
     return data
 
 
+@shared
 def read_input_text(path: str | Path, what: str = "input file", encoding: str = "utf-8-sig") -> str:
     """The text of a regular input file (:func:`read_input_bytes`), decoded strictly.
 
     Parameters
     ----------
-    path : str or Path
-        The file.
-    what : str
-        What the file is, for the error message.
+    %(input_file)s
     encoding : str
         Its encoding (default UTF-8, with or without a byte-order mark).
 

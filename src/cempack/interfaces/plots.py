@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._docs import shared
 from ..errors import CempackError
 
 __all__ = [
@@ -179,6 +180,7 @@ def plot_mean_std(
     return ax
 
 
+@shared
 def plot_cross_section(
     positions: ArrayLike,
     radii: ArrayLike,
@@ -192,10 +194,7 @@ def plot_cross_section(
 
     Parameters
     ----------
-    positions : array_like (N, 3)
-        Centres (um).
-    radii : array_like (N,)
-        Radii (um).
+    %(positions_radii)s
     material : array_like (N,)
         Material index of each particle.
     box_edge : float
@@ -291,6 +290,7 @@ def plot_grading(
     return ax
 
 
+@shared
 def plot_fit(fit: Any, x: ArrayLike, y: ArrayLike, ax: Any = None, labels: Any = None) -> Any:
     """Scatter of the data with a :class:`cempack.strength.LinearFit`'s line and R2.
 
@@ -298,12 +298,7 @@ def plot_fit(fit: Any, x: ArrayLike, y: ArrayLike, ax: Any = None, labels: Any =
     ----------
     fit : LinearFit
         The fit.
-    x, y : array_like
-        The data.
-    ax : matplotlib Axes, optional
-        Where to draw; a new figure if None.
-    labels : sequence of str, optional
-        A label per point.
+    %(fit_data)s
 
     Returns
     -------
@@ -382,6 +377,7 @@ def plot_target(fit: Any, ax: Any = None) -> Any:
     return ax
 
 
+@shared
 def plot_grid(grid: Any, ax: Any = None, free: Sequence[int] | None = None) -> Any:
     """CPM packing density over a combination grid (:class:`cempack.mix.optimize.CombinationGrid`):
     a line for one free material, a ternary map for three (the others fixed).
@@ -390,10 +386,7 @@ def plot_grid(grid: Any, ax: Any = None, free: Sequence[int] | None = None) -> A
     ----------
     grid : CombinationGrid
         The evaluated grid.
-    ax : matplotlib Axes, optional
-        Where to draw; a new figure if None.
-    free : sequence of int, optional
-        The materials that vary (default: those whose fraction varies on the grid).
+    %(grid_free)s
 
     Returns
     -------

@@ -42,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._docs import shared
 from ..errors import CempackError
 from ._cpm_kernels import batch_packing_density, solve_phi
 
@@ -244,6 +245,7 @@ def virtual_packing_density(d: ArrayLike, y: ArrayLike, beta: ArrayLike) -> floa
     return float(g[y > 0].min())
 
 
+@shared
 def packing_density(d: ArrayLike, y: ArrayLike, beta: ArrayLike, K: float = DEFAULT_K) -> float:
     """Actual packing density :math:`\\Phi` of the CPM for compaction index ``K``.
 
@@ -253,14 +255,8 @@ def packing_density(d: ArrayLike, y: ArrayLike, beta: ArrayLike, K: float = DEFA
 
     Parameters
     ----------
-    d : array_like
-        Class diameters (um).
-    y : array_like
-        Solid volume fractions of the classes (sum 1).
-    beta : array_like
-        Residual packing densities of the classes (0..1).
-    K : float
-        Compaction index (docs/cpm.md; 9 in the paper).
+    %(cpm_classes)s
+    %(cpm_K)s
 
     Examples
     --------
@@ -336,6 +332,7 @@ class CPMResult:
         }
 
 
+@shared
 def cpm(d: ArrayLike, y: ArrayLike, beta: ArrayLike, K: float = DEFAULT_K) -> CPMResult:
     """Virtual packing densities per class, dominant class and actual packing density.
 
@@ -343,14 +340,8 @@ def cpm(d: ArrayLike, y: ArrayLike, beta: ArrayLike, K: float = DEFAULT_K) -> CP
 
     Parameters
     ----------
-    d : array_like
-        Class diameters (um).
-    y : array_like
-        Solid volume fractions of the classes (sum 1).
-    beta : array_like
-        Residual packing densities of the classes (0..1).
-    K : float
-        Compaction index (docs/cpm.md; 9 in the paper).
+    %(cpm_classes)s
+    %(cpm_K)s
     """
     d, y, beta = _validate(d, y, beta)
     K = _validate_K(K)

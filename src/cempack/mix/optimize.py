@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._docs import shared
 from ..errors import CempackError
 from .cpm import DEFAULT_K
 from .materials import CLASSES_PER_DECADE, Material, Mix
@@ -185,16 +186,14 @@ class GridResult:
             rows.append(row)
         return rows
 
+    @shared
     def plot(self, ax: Any = None, free: Sequence[int] | None = None) -> Any:
         """Packing density over the grid: a line for one free material, a ternary map for
         three (:func:`cempack.interfaces.plots.plot_grid`).
 
         Parameters
         ----------
-        ax : matplotlib Axes, optional
-            Where to draw; a new figure if None.
-        free : sequence of int, optional
-            The materials that vary (default: those whose fraction varies on the grid).
+        %(grid_free)s
 
         Returns
         -------

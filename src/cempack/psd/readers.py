@@ -14,6 +14,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from .._docs import shared
 from ..errors import CempackError, PSDError
 from .curve import PSD, ROUNDING_TOLERANCE
 
@@ -320,6 +321,7 @@ def read_psd(path: str | Path, **options: Any) -> PSD:
     return parse_psd_table(text, source=str(p), **options)
 
 
+@shared
 def read_export_text(path: str | Path) -> tuple[str, str]:
     """The text of a PSD file or instrument export and its encoding: a regular file of
     bounded size (:func:`cempack.limits.read_input_bytes`), UTF-8 with or without a BOM, else
@@ -327,8 +329,7 @@ def read_export_text(path: str | Path) -> tuple[str, str]:
 
     Parameters
     ----------
-    path : str or Path
-        The file.
+    %(file)s
 
     Returns
     -------

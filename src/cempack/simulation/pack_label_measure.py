@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._defaults import K_MAX, K_NEIGHBOURS
+from .._docs import shared
 from .._version import __version__
 from ..errors import CempackError, JammingError
 from ..limits import check_memory
@@ -367,6 +368,7 @@ class Simulation:
         return out
 
 
+@shared
 def estimate(mix: Mix, options: PackOptions, max_memory_gb: float | None = None) -> dict[str, Any]:
     """What a packing will take, before it runs: particles per material, memory and a rough
     time from the algorithm's registered cost; refused
@@ -374,12 +376,8 @@ def estimate(mix: Mix, options: PackOptions, max_memory_gb: float | None = None)
 
     Parameters
     ----------
-    mix : Mix
-        The dry blend.
-    options : PackOptions
-        The packing.
-    max_memory_gb : float, optional
-        Memory budget (:func:`cempack.limits.memory_budget`).
+    %(mix_options)s
+    %(max_memory_gb)s
 
     Returns
     -------
@@ -491,6 +489,7 @@ def _measure(sim: Simulation, m: MeasureOptions) -> tuple[SpacingResult | None, 
     return sp, cross
 
 
+@shared
 def simulate(
     mix: Mix,
     options: PackOptions,
@@ -504,10 +503,7 @@ def simulate(
 
     Parameters
     ----------
-    mix : Mix
-        The dry blend.
-    options : PackOptions
-        The packing.
+    %(mix_options)s
     measure : MeasureOptions, optional
         What to measure; None: nothing (``cempack pack``).
     progress : callable, optional

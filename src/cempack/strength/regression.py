@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._docs import shared
 from ..errors import CempackError
 
 __all__ = ["LinearFit", "linear_fit"]
@@ -63,18 +64,14 @@ class LinearFit:
         """JSON-friendly dict."""
         return asdict(self)
 
+    @shared
     def plot(self, x: ArrayLike, y: ArrayLike, ax: Any = None, labels: Any = None) -> Any:
         """Scatter of the data with the fitted line and R2
         (:func:`cempack.interfaces.plots.plot_fit`).
 
         Parameters
         ----------
-        x, y : array_like
-            The data the fit was made on.
-        ax : matplotlib Axes, optional
-            Where to draw; a new figure if None.
-        labels : sequence of str, optional
-            A label per point.
+        %(fit_data)s
 
         Returns
         -------

@@ -23,6 +23,7 @@ import unicodedata
 from pathlib import Path
 from typing import Any
 
+from ..._docs import shared
 from ...errors import CempackError
 from ...io import file_stem
 from ...limits import MAX_PSD_BYTES
@@ -205,13 +206,13 @@ class Project:
         return read_instrument(p, None if fmt in (None, "", "auto") else fmt)
 
     # ------------------------------------------------------------------ materials
+    @shared
     def material_path(self, stem: str) -> Path:
         """The material file of a stem (``materials/STEM.toml``).
 
         Parameters
         ----------
-        stem : str
-            The file name without ``.toml``.
+        %(stem)s
         """
         return self._toml("materials", stem)
 
@@ -243,13 +244,13 @@ class Project:
         load_material(path)
         return path
 
+    @shared
     def material_doc(self, stem: str) -> dict[str, Any]:
         """The document of a material file (as written).
 
         Parameters
         ----------
-        stem : str
-            The file name without ``.toml``.
+        %(stem)s
         """
         path = self.material_path(stem)
         if not path.is_file():
@@ -312,13 +313,13 @@ class Project:
                     break
         return users
 
+    @shared
     def delete_material(self, stem: str) -> None:
         """Remove a material file; refused while a mix uses it (the mix would break).
 
         Parameters
         ----------
-        stem : str
-            The file name without ``.toml``.
+        %(stem)s
         """
         path = self.material_path(stem)
         if not path.is_file():
@@ -331,13 +332,13 @@ class Project:
         path.unlink()
 
     # ------------------------------------------------------------------ mixes
+    @shared
     def mix_path(self, stem: str) -> Path:
         """The mix file of a stem (``mixes/STEM.toml``).
 
         Parameters
         ----------
-        stem : str
-            The file name without ``.toml``.
+        %(stem)s
         """
         return self._toml("mixes", stem)
 
@@ -376,14 +377,14 @@ class Project:
             return None
         return rec if 0.0 < sf < 1.0 else None
 
+    @shared
     def delete_mix(self, stem: str) -> None:
         """Remove a mix file. No other file of the project reads it: a run's packing keeps the
         mix it was made with (materials and fractions) in its own ``summary.json``.
 
         Parameters
         ----------
-        stem : str
-            The file name without ``.toml``.
+        %(stem)s
         """
         path = self.mix_path(stem)
         if not path.is_file():

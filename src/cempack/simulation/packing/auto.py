@@ -18,6 +18,7 @@ from typing import Literal
 
 from numpy.typing import ArrayLike
 
+from ..._docs import shared
 from .core import Boundary, Packing, check_choice
 from .dense import COST, MAX_STEPS, pack_dense
 from .dense import OPTIONS as DENSE_OPTIONS
@@ -42,6 +43,7 @@ OPTIONS = (
 AUTO_MAX_ATTEMPTS = SWITCH_FAILS
 
 
+@shared
 def pack_auto(
     radii: ArrayLike,
     box_edge: float,
@@ -60,10 +62,8 @@ def pack_auto(
 
     Parameters
     ----------
-    radii : array_like
-        Sphere radii (um).
-    box_edge : float
-        Edge of the cube (um).
+    %(radii)s
+    %(box_edge)s
     boundary : {'walls', 'periodic'}
         Hard walls or a periodic box.
     seed : int

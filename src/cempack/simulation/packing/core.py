@@ -20,6 +20,7 @@ import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..._docs import shared
 from ...errors import CempackError
 from ._locality import LinkedGrid
 
@@ -180,6 +181,7 @@ def check_spheres(
     return r, L, periodic
 
 
+@shared
 def band_table(r_max: float, r_min: float, L: float) -> tuple[NDArray, NDArray, NDArray, NDArray]:
     """Size bands (radii within a factor 2) and their uniform grids in a box of edge L.
 
@@ -189,10 +191,7 @@ def band_table(r_max: float, r_min: float, L: float) -> tuple[NDArray, NDArray, 
 
     Parameters
     ----------
-    r_max, r_min : float
-        Largest and smallest radius (um).
-    L : float
-        Box edge (um).
+    %(band_range)s
 
     Returns
     -------
@@ -207,16 +206,14 @@ def band_table(r_max: float, r_min: float, L: float) -> tuple[NDArray, NDArray, 
     return band_R, band_cs, band_n, band_off
 
 
+@shared
 def linked_grid(r_max: float, r_min: float, L: float, n: int) -> LinkedGrid:
     """An empty :class:`~cempack.simulation.packing._locality.LinkedGrid` for ``n`` spheres with
     radii in ``[r_min, r_max]`` (um) in a box of edge ``L`` (um), bands as :func:`band_table`.
 
     Parameters
     ----------
-    r_max, r_min : float
-        Largest and smallest radius (um).
-    L : float
-        Box edge (um).
+    %(band_range)s
     n : int
         Number of spheres.
     """

@@ -54,6 +54,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..._docs import shared
 from ...errors import CempackError, JammingError
 from . import _fire_kernels as FK
 from .core import (
@@ -304,6 +305,7 @@ def _final_state(fire, res, rad, target, fraction, max_steps, stats):
     return p, out_r, what
 
 
+@shared
 def pack_dense(
     radii: ArrayLike,
     box_edge: float,
@@ -320,10 +322,8 @@ def pack_dense(
 
     Parameters
     ----------
-    radii : array_like
-        Sphere radii (um).
-    box_edge : float
-        Edge of the cube (um).
+    %(radii)s
+    %(box_edge)s
     boundary : {'walls', 'periodic'}
         Hard walls, or a periodic box (every diameter <= box_edge / 2).
     seed : int

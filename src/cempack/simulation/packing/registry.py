@@ -21,6 +21,7 @@ from typing import Any
 
 from numpy.typing import ArrayLike
 
+from ..._docs import shared
 from ...errors import CempackError
 from .core import Boundary, Packing
 
@@ -123,13 +124,13 @@ class Cost:
     particles_per_second: float = 3e4
     extra_bytes: Callable[[float], float] | None = None
 
+    @shared
     def bytes(self, n: float) -> float:
         """Estimated peak bytes for ``n`` particles.
 
         Parameters
         ----------
-        n : float
-            Number of particles.
+        %(n_particles)s
 
         Returns
         -------
@@ -138,13 +139,13 @@ class Cost:
         extra = 0.0 if self.extra_bytes is None else float(self.extra_bytes(n))
         return self.bytes_per_particle * n + extra
 
+    @shared
     def seconds(self, n: float) -> float:
         """Rough seconds for ``n`` particles (at least 1).
 
         Parameters
         ----------
-        n : float
-            Number of particles.
+        %(n_particles)s
 
         Returns
         -------
@@ -327,6 +328,7 @@ def get_algorithm(name: str) -> Algorithm:
     return _REGISTRY[name]
 
 
+@shared
 def pack_spheres(
     radii: ArrayLike,
     box_edge: float,
@@ -343,8 +345,7 @@ def pack_spheres(
 
     Parameters
     ----------
-    radii : array_like
-        Sphere radii (um).
+    %(radii)s
     box_edge : float
         Edge of the cubic container (um).
     algorithm : str

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..._docs import shared
+
 __all__ = [
     "PackingCheck",
     "verify_packing",
@@ -36,6 +38,7 @@ class PackingCheck:
         return self.n_overlapping_pairs == 0 and self.n_outside == 0
 
 
+@shared
 def verify_packing(
     positions: ArrayLike,
     radii: ArrayLike,
@@ -50,14 +53,9 @@ def verify_packing(
 
     Parameters
     ----------
-    positions : array_like (N, 3)
-        Centres (um).
-    radii : array_like (N,)
-        Radii (um).
-    box_edge : float
-        Edge of the cube (um).
-    boundary : {'walls', 'periodic'}
-        The container's boundary.
+    %(positions_radii)s
+    %(box_edge)s
+    %(boundary)s
     tol : float
         Overlap (um) tolerated, for rounding.
     """
@@ -156,6 +154,7 @@ class ContactNetwork:
         }
 
 
+@shared
 def contact_network(
     positions: ArrayLike,
     radii: ArrayLike,
@@ -174,14 +173,9 @@ def contact_network(
 
     Parameters
     ----------
-    positions : array_like (N, 3)
-        Centres (um).
-    radii : array_like (N,)
-        Radii (um).
-    box_edge : float
-        Edge of the cube (um).
-    boundary : {'walls', 'periodic'}
-        The container's boundary.
+    %(positions_radii)s
+    %(box_edge)s
+    %(boundary)s
     gap : float
         Relative gap counted as contact (the precision the packing was jammed to).
 
