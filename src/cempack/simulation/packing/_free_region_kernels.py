@@ -9,7 +9,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ._locality import delta, gather, sorted_cells, visit_window
+from ._locality import cell_range, delta, gather, sorted_cells
 from ._voxel_kernels import _pack, _unpack, list_blocks
 
 
@@ -271,55 +271,56 @@ def block_free_mask(jx0, jy0, jz0, mb, hl, r_lo, cells, L, periodic, scratch):
     if mask == 0:
         return mask
     grid, xyzr = cells
-    half = 0.5 * (mb - 1) * hl
-    cx, cy, cz = jx0 * hl + half, jy0 * hl + half, jz0 * hl + half
-    ctx = (jx0, jy0, jz0, mb, hl, r_lo, grid.start, xyzr, L, periodic, scratch)
-    for b in range(grid.band_R.size):
-        reach = r_lo + half + grid.band_R[b]
-        mask, stop = visit_window(grid, b, cx, cy, cz, reach, periodic, _block_cell, ctx, mask)
-        if stop:
-            break
-    return mask
-
-
-@nb.njit(error_model="numpy", cache=True, inline="always")
-def _block_cell(cell, ctx, mask):
-    """Visitor of :func:`block_free_mask`: clear the bits of the lattice points the spheres
-    of one cell cover; stop when none is left."""
-    jx0, jy0, jz0, mb, hl, r_lo, start, xyzr, L, periodic, scratch = ctx
-    one = np.uint64(1)
+    start = grid.start
     half = 0.5 * (mb - 1) * hl
     cx, cy, cz = jx0 * hl + half, jy0 * hl + half, jz0 * hl + half
     d2x, d2y, d2z = scratch[0], scratch[1], scratch[2]
-    for q in range(start[cell], start[cell + 1]):
-        px, py, pz = xyzr[q, 0], xyzr[q, 1], xyzr[q, 2]
-        s = r_lo + xyzr[q, 3]
-        s2 = s * s
-        # does the ball reach the block (with a margin of one spacing)?
-        ex = max(abs(delta(cx, px, L, periodic)) - half - hl, 0.0)
-        ey = max(abs(delta(cy, py, L, periodic)) - half - hl, 0.0)
-        ez = max(abs(delta(cz, pz, L, periodic)) - half - hl, 0.0)
-        if ex * ex + ey * ey + ez * ez >= s2:
-            continue
-        for a in range(mb):
-            dx = delta((jx0 + a) * hl, px, L, periodic)
-            dy = delta((jy0 + a) * hl, py, L, periodic)
-            dz = delta((jz0 + a) * hl, pz, L, periodic)
-            d2x[a], d2y[a], d2z[a] = dx * dx, dy * dy, dz * dz
-        for c in range(mb):
-            if d2z[c] >= s2:
-                continue
-            for b in range(mb):
-                dyz = d2y[b] + d2z[c]
-                if dyz >= s2:
-                    continue
-                for a in range(mb):
-                    # the sum in the order clearance() takes it
-                    if (d2x[a] + d2y[b]) + d2z[c] < s2:
-                        mask &= ~(one << np.uint64(a + mb * (b + mb * c)))
-        if mask == 0:
-            return mask, True
-    return mask, False
+    # the window walk written out, not visit_window: a visitor this large is not inlined,
+    # and the call per cell made the placement a third slower (docs/architecture.md)
+    for b_ in range(grid.band_R.size):
+        reach = r_lo + half + grid.band_R[b_]
+        cs = grid.band_cs[b_]
+        n = grid.band_n[b_]
+        off = grid.band_off[b_]
+        x0, x1, wx = cell_range(cx, reach, cs, n, periodic)
+        y0, y1, wy = cell_range(cy, reach, cs, n, periodic)
+        z0, z1, wz = cell_range(cz, reach, cs, n, periodic)
+        for kz in range(z0, z1 + 1):
+            iz = kz % n if wz else kz
+            for ky in range(y0, y1 + 1):
+                iy = ky % n if wy else ky
+                for kx in range(x0, x1 + 1):
+                    ix = kx % n if wx else kx
+                    cell = off + (iz * n + iy) * n + ix
+                    for q in range(start[cell], start[cell + 1]):
+                        px, py, pz = xyzr[q, 0], xyzr[q, 1], xyzr[q, 2]
+                        s = r_lo + xyzr[q, 3]
+                        s2 = s * s
+                        # does the ball reach the block (with a margin of one spacing)?
+                        ex = max(abs(delta(cx, px, L, periodic)) - half - hl, 0.0)
+                        ey = max(abs(delta(cy, py, L, periodic)) - half - hl, 0.0)
+                        ez = max(abs(delta(cz, pz, L, periodic)) - half - hl, 0.0)
+                        if ex * ex + ey * ey + ez * ez >= s2:
+                            continue
+                        for a in range(mb):
+                            dx = delta((jx0 + a) * hl, px, L, periodic)
+                            dy = delta((jy0 + a) * hl, py, L, periodic)
+                            dz = delta((jz0 + a) * hl, pz, L, periodic)
+                            d2x[a], d2y[a], d2z[a] = dx * dx, dy * dy, dz * dz
+                        for c in range(mb):
+                            if d2z[c] >= s2:
+                                continue
+                            for b in range(mb):
+                                dyz = d2y[b] + d2z[c]
+                                if dyz >= s2:
+                                    continue
+                                for a in range(mb):
+                                    # the sum in the order clearance() takes it
+                                    if (d2x[a] + d2y[b]) + d2z[c] < s2:
+                                        mask &= ~(one << np.uint64(a + mb * (b + mb * c)))
+                        if mask == 0:
+                            return mask
+    return mask
 
 
 #: Blocks whose free lattice points :func:`_block_masks` finds per parallel chunk.
