@@ -234,8 +234,12 @@ def test_parser_share_columns_and_names():
         np.testing.assert_allclose(p.passing, a.passing)
     with pytest.raises(PSDError, match="no column named 'Q3'"):
         parse_psd_table(text, passing_col="Q3")
-    with pytest.raises(PSDError, match="first row's share must be 0"):
-        parse_psd_table("1,10\n2,90\n", share_col=1)
+    # a first share above 0 lies below the smallest size: kept in a class one class width
+    # below (issue 26, item 3), not refused
+    p = parse_psd_table("1,10\n2,90\n", share_col=1)
+    np.testing.assert_allclose(p.sizes, [0.5, 1.0, 2.0])
+    np.testing.assert_allclose(p.passing, [0.0, 0.1, 1.0])
+    assert "10 % below the smallest size 1 um" in p.meta["below_lower_limit"]
 
 
 def test_example_instrument_export_parses(tmp_path):

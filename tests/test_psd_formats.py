@@ -49,7 +49,7 @@ def test_each_export_reads_with_no_flags(run_cli, name, layout, d50, d_max, samp
 def test_sympatec_share_below_the_lens_limit_goes_to_a_first_class():
     psd = read_instrument(DATA / "sympatec_helos.csv")
     assert psd.sizes[0] == pytest.approx(0.45) and psd.passing_at(0.9) == pytest.approx(0.04)
-    assert "4 % below the lower limit 0.9 um" in psd.meta["below_lower_limit"]
+    assert "4 % below the smallest size 0.9 um" in psd.meta["below_lower_limit"]
 
 
 def test_replicates_are_averaged_and_metadata_kept():
@@ -151,3 +151,72 @@ def test_a_material_file_reads_an_export_by_format(tmp_path):
     )
     m = load_material(tmp_path / "cem.toml")
     assert m.psd.d50 == pytest.approx(8 * 2**0.5) and m.psd.meta["format"] == "horiba"
+
+
+# ---------------------------------------------------------------------- issue 26, item 1
+@pytest.mark.parametrize(
+    ("header", "kind"),
+    [
+        # units and words are whole tokens: "um" is not in "Volume", nor in "Cum"
+        ("Volume In %", "differential"),
+        ("Cum(%)", "passing"),
+        ("Volume %", "differential"),
+        ("Size (µm)", "size"),  # U+00B5 micro sign
+        ("Size (μm)", "size"),  # U+03BC Greek mu
+        ("Korngröße [mm]", "size"),
+        # ISO 9276-1: Q3 is the cumulative curve, q3 the density
+        ("Q3/%", "passing"),
+        ("q3lg", "density_log"),
+        ("q3*/1/um", "density_lin"),
+        ("q3 lg /%", "density_log"),
+        ("Undersize (%)", "passing"),
+        ("Cum. >", "retained"),
+        ("Channel", "channel"),
+    ],
+)
+def test_headers_are_read_as_whole_words(header, kind):
+    from cempack.psd.formats import column_kind
+
+    assert column_kind(header) == kind
+
+
+def test_every_layout_is_one_table_entry_that_feeds_detection_docs_and_the_cli(run_cli):
+    from cempack.psd.formats import FORMATS, LAYOUTS, detect_format, layouts_markdown
+
+    assert list(FORMATS) == [x.name for x in LAYOUTS]
+    for x in LAYOUTS:  # each layout's own head is detected as that layout
+        assert detect_format(x.head)[0] == x.name, x.name
+    doc = (Path(__file__).parents[1] / "docs" / "psd_formats.md").read_text(encoding="utf-8")
+    assert layouts_markdown() in doc  # docs/psd_formats.md is generated from the table
+    code, out, _ = run_cli("psd", "--formats")
+    assert code == 0 and all(x.name in out for x in LAYOUTS)
+
+
+# ---------------------------------------------------------------------- issue 26, item 3
+@pytest.mark.parametrize(
+    "text",
+    [
+        # a plain table whose first size already has 1.6 % passing (as Beckman, CILAS and
+        # Anton Paar exports do)
+        "size_um,passing_pct\n2,1.6\n4,20\n8,60\n16,100\n",
+        # a Horiba-like export with a first channel above 0
+        "Diameter (um)\tq (%)\tUndersize (%)\n2.000\t1.600\t1.600\n4.000\t18.4\t20.0\n"
+        "8.000\t40.0\t60.0\n16.00\t40.0\t100.0\n",
+    ],
+)
+def test_material_below_the_smallest_size_is_kept_in_one_class_below(tmp_path, text, run_cli):
+    """"The curve must start where nothing passes" was a refusal no flag got round."""
+    from cempack.psd.formats import read_lab_file
+
+    f = tmp_path / "export.txt"
+    f.write_text(text, encoding="utf-8")
+    psd = read_lab_file(f)
+    # one class width below 2 um (the ratio of the first two sizes, 2): 1 um, at 0 %
+    assert psd.sizes[0] == pytest.approx(1.0) and psd.passing[0] == 0.0
+    assert psd.passing_at(2.0) == pytest.approx(0.016)
+    # d50: log-linear between 4 um (20 %) and 8 um (60 %): 4 * 2**(30/40)
+    assert psd.d50 == pytest.approx(4 * 2 ** 0.75, rel=1e-9)
+    assert "1.6 % below the smallest size 2 um" in psd.meta["below_lower_limit"]
+    code, out, err = run_cli("psd", f)
+    assert code == 0, err
+    assert "note: 1.6 % below the smallest size 2 um" in " ".join(out.split())

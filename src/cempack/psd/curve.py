@@ -43,6 +43,35 @@ def _loginterp(x: NDArray, xp: NDArray, fp: NDArray) -> NDArray:
     return np.interp(np.log(x), np.log(xp), fp)
 
 
+def spread_below(sizes: NDArray, passing: NDArray) -> tuple[NDArray, NDArray, str]:
+    """A curve whose smallest size already has material passing, given a class below it.
+
+    Laser-diffraction exports (Sympatec, Beckman, CILAS, Anton Paar: 0.25-4 % below the
+    lowest channel) and sieve analyses (the washing fines below 0.063 mm) report material
+    finer than their smallest size. That share is kept: it is spread over one more class
+    reaching one class width below the smallest size (the ratio of the first two sizes,
+    ``d_lo = d_0^2 / d_1``), where passing is 0. The choice is stated in the returned note.
+
+    Parameters
+    ----------
+    sizes : ndarray
+        Sizes (um), increasing, at least two.
+    passing : ndarray
+        Cumulative passing 0..1 at the sizes; ``passing[0] > 0``.
+
+    Returns
+    -------
+    (ndarray, ndarray, str)
+        The sizes and passing with the class prepended, and one line saying so.
+    """
+    lo = float(sizes[0] ** 2 / sizes[1])
+    note = (
+        f"{100 * passing[0]:.3g} % below the smallest size {sizes[0]:g} um (the instrument's "
+        f"lower limit) put in a class from {lo:.3g} um (one class width below)"
+    )
+    return np.insert(sizes, 0, lo), np.insert(passing, 0, 0.0), note
+
+
 @dataclass(frozen=True, eq=False)
 class PSD:
     """A cumulative particle size distribution by volume.

@@ -42,21 +42,156 @@ from typing import Any
 import numpy as np
 
 from ..errors import CempackError, PSDError
-from .curve import PSD
+from .curve import PSD, spread_below
 from .readers import read_export_text
 
-__all__ = ["FORMATS", "read_instrument", "detect_format", "column_kind", "read_lab_file"]
+__all__ = [
+    "Layout",
+    "LAYOUTS",
+    "FORMATS",
+    "layouts_markdown",
+    "read_instrument",
+    "detect_format",
+    "column_kind",
+    "read_lab_file",
+]
 
-#: The layouts :func:`read_instrument` knows, with a one-line description each.
-FORMATS = {
-    "mastersizer": "Malvern Mastersizer 3000, vertical table (size classes down the rows)",
-    "mastersizer-wide": "Malvern Mastersizer 3000, one row per measurement (replicates averaged)",
-    "horiba": "Horiba LA-950/960 (Diameter, q %, Undersize %; metadata header, footer)",
-    "sympatec": "Sympatec HELOS (x0, Q3 from the lens's lower limit, q3lg)",
-    "microtrac": "Microtrac S3500/Sync (sizes descending, %Chan, %Pass)",
-    "beckman": "Beckman Coulter LS 13 320 (channels, lower diameters, units line, Cum. < or >)",
-    "spreadsheet": "a spreadsheet table (size and passing or retained; mm or um; ; or ,)",
-}
+
+@dataclass(frozen=True)
+class Layout:
+    """One layout of a lab file: one entry of :data:`LAYOUTS`, which feeds detection
+    (:func:`detect_format`), ``cempack psd --formats``, the app's layout menu and the table
+    of docs/psd_formats.md (:func:`layouts_markdown`).
+
+    Attributes
+    ----------
+    name : str
+        The key ``--format`` takes.
+    instrument : str
+        The instrument (or kind of file).
+    holds : str
+        What the file holds (markdown).
+    read : str
+        How it is read (markdown).
+    clues : tuple of str
+        Words and phrases of the file (compared in lower case, micro signs as ``u``) that
+        recognise it; two are needed.
+    share_bound : {'upper', 'lower'}
+        Which end of its class a per-class share row's size is.
+    head : str
+        The first lines of a file of this layout (docs/psd_formats.md).
+    """
+
+    name: str
+    instrument: str
+    holds: str
+    read: str
+    clues: tuple[str, ...] = ()
+    share_bound: str = "upper"
+    head: str = ""
+
+    @property
+    def description(self) -> str:
+        """One line: the instrument and what the file holds."""
+        return f"{self.instrument}: {re.sub(r'[`*]', '', self.holds)}"
+
+
+#: Every layout :func:`read_instrument` knows, in the order detection weighs them.
+LAYOUTS: tuple[Layout, ...] = (
+    Layout(
+        "mastersizer",
+        "Malvern Mastersizer 3000, vertical table",
+        "metadata lines (`Sample Name:`, `Measurement Date and Time:`), `Size Classes (um)`, "
+        "`Volume Density (%)`, `Undersize (%)`",
+        "`Undersize` is the passing; without it, a row's volume density is the share of the "
+        "class from its size up to the next",
+        ("size classes", "volume density", "mastersizer", "measurement date"),
+        share_bound="lower",
+        head="Sample Name:,Fly ash FA-1\nInstrument:,Mastersizer 3000\n"
+        "Size Classes (µm),Volume Density (%),Undersize (%)\n0.500,0.00,0.00",
+    ),
+    Layout(
+        "mastersizer-wide",
+        "Malvern Mastersizer 3000, one row per measurement",
+        "metadata columns, then one column per size-class edge holding the volume density of "
+        "the class above it",
+        "replicate rows of one sample are averaged (`meta['replicates']`); rows of different "
+        "samples are refused",
+        share_bound="lower",
+        head="Sample Name,Measurement Date and Time,Dx (50) (µm),0.5,1,2,4,8\n"
+        "Fly ash FA-1,29/11/2026 14:02:11,12.1,0,5,10,20,25",
+    ),
+    Layout(
+        "horiba",
+        "Horiba LA-950/960",
+        "metadata header, `Diameter (um)`, `q (%)`, `Undersize (%)`, footer lines "
+        "(`Median Size:` ...)",
+        "`Undersize` is the passing; `q` (the channel ending at its diameter) if alone",
+        ("undersize", "q(%)", "la-9", "horiba"),
+        head="LA-960 Laser Scattering Particle Size Distribution Analyzer\tHORIBA\n"
+        "Diameter (µm)\tq (%)\tUndersize (%)\n0.500\t0.000\t0.000",
+    ),
+    Layout(
+        "sympatec",
+        "Sympatec HELOS",
+        "`x0/um` (upper class bounds), `Q3/%`, `q3lg`",
+        "the first Q3 value, at the lens's lower limit, is above 0: that share is put in a "
+        "first class reaching one class width below the limit, and the summary says so",
+        ("x0/um", "q3/%", "q3lg", "sympatec", "helos"),
+        head="Sympatec HELOS;Windox 5\nx0/µm;Q3/%;q3lg\n0.90;4.00;0.13",
+    ),
+    Layout(
+        "microtrac",
+        "Microtrac S3500/Sync",
+        "`Size(um)` descending, `%Chan`, `%Pass`",
+        "`%Pass` is the passing (sizes sorted)",
+        ("%chan", "%pass", "microtrac"),
+        head="Microtrac S3500,Sample ID: Filler LS-2\nSize(um),%Chan,%Pass\n704.0,0.00,100.00",
+    ),
+    Layout(
+        "beckman",
+        "Beckman Coulter LS 13 320",
+        "`Channel`, `Diameter (Lower)`, a units line under the header, `Volume %`, `Cum. <` "
+        "or `Cum. >`",
+        "`Cum. >` is retained (passing = 100 - retained) at the channel's lower diameter",
+        ("cum. <", "cum. >", "channel", "diameter (lower)", "ls 13 320", "beckman"),
+        share_bound="lower",
+        head="Beckman Coulter LS 13 320\nChannel,Diameter (Lower),Volume,Cum. >\n,um,%,Volume %\n"
+        "1,0.5,0.0,100.0",
+    ),
+    Layout(
+        "spreadsheet",
+        "a table from a spreadsheet",
+        "size and passing (or retained) columns; sizes in mm or um (from the header), `;`, "
+        "`,` or tabs, decimal commas, a byte-order mark, `%` signs",
+        "any of the column kinds below",
+        head="Material;Limestone filler LF-3\nKorngröße [mm];Durchgang [%]\n0,001;0 %",
+    ),
+)
+
+#: The layouts by name, with a one-line description each (from :data:`LAYOUTS`).
+FORMATS = {lay.name: lay.description for lay in LAYOUTS}
+_LAYOUT = {lay.name: lay for lay in LAYOUTS}
+
+
+def layouts_markdown() -> str:
+    """The table of docs/psd_formats.md and ``cempack psd --formats``: one row per layout
+    of :data:`LAYOUTS`, then the head of a file of each.
+
+    Returns
+    -------
+    str
+    """
+    rows = [
+        "| `--format` | instrument | what the file holds | how it is read |",
+        "|---|---|---|---|",
+    ]
+    rows += [f"| `{x.name}` | {x.instrument} | {x.holds} | {x.read} |" for x in LAYOUTS]
+    heads = []
+    for x in LAYOUTS:
+        heads += ["", f"`{x.name}`:", "", "```", x.head, "```"]
+    return "\n".join(rows + ["", "The first lines of a file of each layout:", *heads]) + "\n"
+
 
 _UNIT = re.compile(
     r"^[\s(\[]*(um|µm|μm|mm|nm|%|vol(ume)?\.?\s*%|number\s*%|micron)?[\s)\]]*$", re.I
@@ -171,8 +306,27 @@ def _table(text: str) -> _Table:
     return _Table(header, units, rows, meta, decimal)
 
 
+def _words(label: str) -> list[str]:
+    """The tokens of a header: runs of letters and digits (lower case, either micro sign
+    read as ``u``), and the signs ``%``, ``<``, ``>`` and ``/`` on their own. Words are
+    compared whole: "um" is not found in "Volume", nor "Cum"."""
+    lo = label.lower().replace("\u00b5", "u").replace("\u03bc", "u")
+    return re.findall(r"[^\W_]+|[%<>/]", lo)
+
+
+#: Whole words that name a size column, its unit among them.
+SIZE_WORDS = frozenset(
+    {"size", "sizes", "diameter", "x0", "x", "sieve", "mesh", "um", "mm", "nm", "micron",
+     "microns", "korngröße", "korngrosse", "korn", "siebweite", "aperture", "channel_size"}
+)  # fmt: skip
+
+
 def column_kind(label: str) -> str | None:
-    """What a column holds, from its header text (with its units).
+    """What a column holds, from the whole words of its header (with its units).
+
+    ``Q3`` (capital) is the cumulative curve and ``q3`` the density, as ISO 9276-1 writes
+    them; a lower-case ``q3`` is per log of size with ``lg``/``log`` in the header, else per
+    um.
 
     Parameters
     ----------
@@ -185,32 +339,38 @@ def column_kind(label: str) -> str | None:
         ``channel``, ``density_log``, ``density_lin``, ``retained``, ``passing``,
         ``differential``, ``size``, or None when the header says nothing known.
     """
-    t = label.strip()
-    lo = t.lower().replace("µ", "u").replace("μ", "u")
-    if re.search(r"channel\s*(no|#|number)?$|^channel$|^ch\.?$", lo):
+    w = _words(label)
+    ws = set(w)
+    if w and w[0] in ("channel", "ch") and ws <= {"channel", "ch", "no", "number"}:
         return "channel"
-    if re.search(r"q3\s*lg|q3\*|dlog|/\s*log|per\s*log", lo):
-        return "density_log"
-    if re.search(r"q3\s*/\s*\(?1\s*/\s*um|per\s*um|%/um", lo):
-        return "density_lin"
-    if re.search(r"cum\.?\s*>|retained|oversize|r3|rückstand|residue", lo):
-        return "retained"
-    if re.search(r"undersize|%\s*pass|passing|cum\.?\s*<|cumulative|durchgang|^q3\b", lo) or (
-        t.startswith("Q3")
-    ):
+    if re.search(r"(?<![A-Za-z])Q3(?![a-z])", label):
         return "passing"
-    if re.search(r"q\s*\(%\)|%\s*chan|volume density|volume\s*%|in class|differential|^q\b", lo):
+    if "q3lg" in ws or "dlog" in ws or ("q3" in ws and ws & {"lg", "log"}):
+        return "density_log"
+    if ("per" in ws or "/" in ws) and "log" in ws:
+        return "density_log"
+    if "q3" in ws or ("per" in ws and "um" in ws) or ("%" in ws and "/" in ws and "um" in ws):
+        return "density_lin"
+    cum = ws & {"cum", "cumulative", "kum", "kumulativ"}
+    if ws & {"retained", "oversize", "r3", "rückstand", "residue"} or (cum and ">" in ws):
+        return "retained"
+    if ws & {"undersize", "passing", "pass", "durchgang", "finer"} or cum:
+        return "passing"
+    if ws & {"chan", "differential", "density"} or ("volume" in ws and ws & {"%", "in"}):
         return "differential"
-    if re.search(r"size|diameter|x0|^x\b|um|mm|micron|korn|class", lo):
+    if w and w[0] == "q" and len(ws) <= 2:  # Horiba's "q (%)"
+        return "differential"
+    if ws & SIZE_WORDS or "classes" in ws:
         return "size"
     return None
 
 
 def _size_factor(label: str) -> float:
-    lo = label.lower().replace("µ", "u").replace("μ", "u")
-    if re.search(r"\bmm\b|\(mm\)|\[mm\]|/mm", lo):
+    """um per unit of a size column, from the whole words of its header (mm, nm, else um)."""
+    ws = set(_words(label))
+    if "mm" in ws:
         return 1000.0
-    if re.search(r"\bnm\b|\(nm\)|\[nm\]", lo):
+    if "nm" in ws:
         return 1e-3
     return 1.0
 
@@ -229,15 +389,7 @@ def detect_format(text: str) -> tuple[str, list[str]]:
         The layout and the clues that decided it.
     """
     lo = text.lower().replace("µ", "u").replace("μ", "u")
-    clues = {
-        "mastersizer-wide": [],
-        "mastersizer": ["size classes", "volume density", "mastersizer", "measurement date"],
-        "horiba": ["undersize", "q(%)", "la-9", "horiba"],
-        "sympatec": ["x0/um", "q3/%", "q3lg", "sympatec", "helos"],
-        "microtrac": ["%chan", "%pass", "microtrac"],
-        "beckman": ["cum. <", "cum. >", "channel", "diameter (lower)", "ls 13 320", "beckman"],
-    }
-    scores = {k: [c for c in v if c in lo] for k, v in clues.items()}
+    scores = {x.name: [c for c in x.clues if c in lo] for x in LAYOUTS if x.name != "spreadsheet"}
     # the wide Mastersizer layout: many numeric column names in one header row
     head = next((ln for ln in text.splitlines() if ln.lower().startswith("sample name")), "")
     numeric_cols = sum(_number(c, ".") is not None for c in re.split(r"[;,\t]", head))
@@ -409,7 +561,7 @@ def _vertical(
     elif kind == "differential":
         # Mastersizer and Beckman: the share of the class from this size up to the next;
         # Horiba and Microtrac channels: the class ending at this size
-        lower = fmt in ("mastersizer", "beckman")
+        lower = _LAYOUT[fmt].share_bound == "lower"
         share = vals / unit
         meta["share_bound"] = "lower" if lower else "upper"
         if lower:
@@ -418,24 +570,15 @@ def _vertical(
                 sizes = np.append(sizes, sizes[-1] * (sizes[-1] / sizes[-2]))
                 passing = np.append(passing, passing[-1] + share[-1])
         else:
-            passing = np.cumsum(share)
-            if share[0] > 1e-9:
-                sizes = np.insert(sizes, 0, sizes[0] / (sizes[1] / sizes[0]))
-                passing = np.insert(passing, 0, 0.0)
+            passing = np.cumsum(share)  # a first share > 0 is spread below, as for any curve
     else:  # q3 density: per log10 of size or per um, integrated over the classes
         x = np.log10(sizes) if kind == "density_log" else sizes
         dq = 0.5 * (vals[1:] + vals[:-1]) * np.diff(x)
         passing = np.concatenate([[0.0], np.cumsum(dq)])
         passing = passing / passing[-1]
         meta["density_integrated"] = "trapezoidal in log10(d)" if kind == "density_log" else "um"
-    if fmt == "sympatec" and kind == "passing" and passing[0] > 1e-9:
-        lo = sizes[0] / (sizes[1] / sizes[0])
-        meta["below_lower_limit"] = (
-            f"{100 * passing[0]:.3g} % below the lower limit {sizes[0]:g} um put in a class "
-            f"from {lo:.3g} um (one class width below)"
-        )
-        sizes = np.insert(sizes, 0, lo)
-        passing = np.insert(passing, 0, 0.0)
+    if passing[0] > 1e-9:  # material below the smallest size: kept, for every layout
+        sizes, passing, meta["below_lower_limit"] = spread_below(sizes, passing)
     return (*_trim(sizes, passing, meta), meta)
 
 

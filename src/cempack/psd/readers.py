@@ -16,7 +16,7 @@ import numpy as np
 
 from .._docs import shared
 from ..errors import CempackError, PSDError
-from .curve import PSD, ROUNDING_TOLERANCE
+from .curve import PSD, ROUNDING_TOLERANCE, spread_below
 
 __all__ = ["read_psd", "parse_psd_table", "read_export_text"]
 
@@ -150,13 +150,7 @@ def _cumulative(sizes_a, vals, rows_a, what, unit, share_bound, source, meta):
             )
         passing = frac
     else:
-        if share_bound == "upper":
-            if frac[0] > 0:
-                raise PSDError(
-                    f"{source}, line {rows_a[0]}: share {vals[0]:g}{sym} belongs to a class "
-                    f"below {sizes_a[0]:g} um with no lower bound; the first row's share must "
-                    "be 0 (or use share_bound='lower')"
-                )
+        if share_bound == "upper":  # a first share > 0 lies below the smallest size
             passing = np.cumsum(frac)
         else:
             if frac[-1] > 0:
@@ -166,11 +160,6 @@ def _cumulative(sizes_a, vals, rows_a, what, unit, share_bound, source, meta):
                     "be 0 (or use share_bound='upper')"
                 )
             passing = np.concatenate([[0.0], np.cumsum(frac[:-1])])
-    if passing[0] > 1e-9:
-        raise PSDError(
-            f"{source}, line {rows_a[0]}: passing at the smallest size {sizes_a[0]:g} um is "
-            f"{vals[0]:g}{sym}, not 0; the curve must start where nothing passes"
-        )
     top = passing[-1]
     if abs(top - 1.0) > ROUNDING_TOLERANCE:
         label = "passing at the largest size" if what == "passing" else "the shares sum to"
@@ -278,6 +267,8 @@ def parse_psd_table(
     meta: dict[str, Any] = {"source": source, "columns": {"size": size_col, what: value_col}}
     sizes_a, vals, rows_a = _ordered_sizes(sizes, values, rows, size_unit, source, meta)
     passing = _cumulative(sizes_a, vals, rows_a, what, unit, share_bound, source, meta)
+    if passing[0] > 1e-9 and sizes_a.size >= 2:  # material below the smallest size: kept
+        sizes_a, passing, meta["below_lower_limit"] = spread_below(sizes_a, passing)
     return PSD(sizes_a, passing, name=name or Path(source).stem, meta=meta)
 
 

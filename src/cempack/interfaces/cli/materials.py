@@ -31,10 +31,18 @@ def psd_cmd(
         str | None,
         typer.Option(
             "--format",
-            help="Layout of the export (detected if not given): mastersizer, "
-            "mastersizer-wide, horiba, sympatec, microtrac, beckman, spreadsheet.",
+            help="Layout of the export (detected if not given; --formats lists them).",
         ),
     ] = None,
+    formats: Annotated[
+        bool,
+        typer.Option(
+            "--formats",
+            is_eager=True,
+            callback=lambda v: _list_formats(v),
+            help="List the layouts cempack reads and exit.",
+        ),
+    ] = False,
     preview: Annotated[
         bool, typer.Option("--preview", help="Show what was detected and the curve read.")
     ] = False,
@@ -129,6 +137,23 @@ def psd_cmd(
     table(f"PSD {file.name}", ["quantity", "value"], rows, csv=csv_, show=not json_)
     if json_:
         emit_json(res)
+        return
+    if "below_lower_limit" in psd.meta:  # a choice made for the user: said in one line
+        console.print(f"note: {escape(psd.meta['below_lower_limit'])}", soft_wrap=True)
+
+
+def _list_formats(value: bool) -> None:
+    """``cempack psd --formats``: the layouts of :data:`cempack.psd.formats.LAYOUTS`."""
+    if not value:
+        return
+    from ...psd.formats import LAYOUTS
+
+    table(
+        "layouts (cempack psd --format NAME)",
+        ["name", "instrument", "what the file holds"],
+        [[x.name, x.instrument, x.description.split(": ", 1)[1]] for x in LAYOUTS],
+    )
+    raise typer.Exit()
 
 
 def _preview(psd: Any, json_: bool) -> None:
