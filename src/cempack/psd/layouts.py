@@ -1,0 +1,149 @@
+"""The layouts of lab files cempack reads: one table, :data:`LAYOUTS`, one entry per layout
+(in the manner of ASE's ``io/formats.py``). It feeds detection
+(:func:`cempack.psd.formats.detect_format`), ``cempack psd --formats``, the app's layout menu
+and the table of docs/psd_formats.md (:func:`layouts_markdown`). A new layout is one entry
+here and, where its columns need it, a branch of the reader."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+__all__ = ["Layout", "LAYOUTS", "FORMATS", "LAYOUT", "layouts_markdown"]
+
+
+@dataclass(frozen=True)
+class Layout:
+    """One layout of a lab file: one entry of :data:`LAYOUTS`, which feeds detection
+    (:func:`detect_format`), ``cempack psd --formats``, the app's layout menu and the table
+    of docs/psd_formats.md (:func:`layouts_markdown`).
+
+    Attributes
+    ----------
+    name : str
+        The key ``--format`` takes.
+    instrument : str
+        The instrument (or kind of file).
+    holds : str
+        What the file holds (markdown).
+    read : str
+        How it is read (markdown).
+    clues : tuple of str
+        Words and phrases of the file (compared in lower case, micro signs as ``u``) that
+        recognise it; two are needed.
+    share_bound : {'upper', 'lower'}
+        Which end of its class a per-class share row's size is.
+    head : str
+        The first lines of a file of this layout (docs/psd_formats.md).
+    """
+
+    name: str
+    instrument: str
+    holds: str
+    read: str
+    clues: tuple[str, ...] = ()
+    share_bound: str = "upper"
+    head: str = ""
+
+    @property
+    def description(self) -> str:
+        """One line: the instrument and what the file holds."""
+        return f"{self.instrument}: {re.sub(r'[`*]', '', self.holds)}"
+
+
+#: Every layout :func:`read_instrument` knows, in the order detection weighs them.
+LAYOUTS: tuple[Layout, ...] = (
+    Layout(
+        "mastersizer",
+        "Malvern Mastersizer 3000, vertical table",
+        "metadata lines (`Sample Name:`, `Measurement Date and Time:`), `Size Classes (um)`, "
+        "`Volume Density (%)`, `Undersize (%)`",
+        "`Undersize` is the passing; without it, a row's volume density is the share of the "
+        "class from its size up to the next",
+        ("size classes", "volume density", "mastersizer", "measurement date"),
+        share_bound="lower",
+        head="Sample Name:,Fly ash FA-1\nInstrument:,Mastersizer 3000\n"
+        "Size Classes (µm),Volume Density (%),Undersize (%)\n0.500,0.00,0.00",
+    ),
+    Layout(
+        "mastersizer-wide",
+        "Malvern Mastersizer 3000, one row per measurement",
+        "metadata columns, then one column per size-class edge holding the volume density of "
+        "the class above it",
+        "replicate rows of one sample are averaged (`meta['replicates']`); rows of different "
+        "samples are refused",
+        share_bound="lower",
+        head="Sample Name,Measurement Date and Time,Dx (50) (µm),0.5,1,2,4,8\n"
+        "Fly ash FA-1,29/11/2026 14:02:11,12.1,0,5,10,20,25",
+    ),
+    Layout(
+        "horiba",
+        "Horiba LA-950/960",
+        "metadata header, `Diameter (um)`, `q (%)`, `Undersize (%)`, footer lines "
+        "(`Median Size:` ...)",
+        "`Undersize` is the passing; `q` (the channel ending at its diameter) if alone",
+        ("undersize", "q(%)", "la-9", "horiba"),
+        head="LA-960 Laser Scattering Particle Size Distribution Analyzer\tHORIBA\n"
+        "Diameter (µm)\tq (%)\tUndersize (%)\n0.500\t0.000\t0.000",
+    ),
+    Layout(
+        "sympatec",
+        "Sympatec HELOS",
+        "`x0/um` (upper class bounds), `Q3/%`, `q3lg`",
+        "the first Q3 value, at the lens's lower limit, is above 0: that share is put in a "
+        "first class reaching one class width below the limit, and the summary says so",
+        ("x0/um", "q3/%", "q3lg", "sympatec", "helos"),
+        head="Sympatec HELOS;Windox 5\nx0/µm;Q3/%;q3lg\n0.90;4.00;0.13",
+    ),
+    Layout(
+        "microtrac",
+        "Microtrac S3500/Sync",
+        "`Size(um)` descending, `%Chan`, `%Pass`",
+        "`%Pass` is the passing (sizes sorted)",
+        ("%chan", "%pass", "microtrac"),
+        head="Microtrac S3500,Sample ID: Filler LS-2\nSize(um),%Chan,%Pass\n704.0,0.00,100.00",
+    ),
+    Layout(
+        "beckman",
+        "Beckman Coulter LS 13 320",
+        "`Channel`, `Diameter (Lower)`, a units line under the header, `Volume %`, `Cum. <` "
+        "or `Cum. >`",
+        "`Cum. >` is retained (passing = 100 - retained) at the channel's lower diameter",
+        ("cum. <", "cum. >", "channel", "diameter (lower)", "ls 13 320", "beckman"),
+        share_bound="lower",
+        head="Beckman Coulter LS 13 320\nChannel,Diameter (Lower),Volume,Cum. >\n,um,%,Volume %\n"
+        "1,0.5,0.0,100.0",
+    ),
+    Layout(
+        "spreadsheet",
+        "a table from a spreadsheet",
+        "size and passing (or retained) columns; sizes in mm or um (from the header), `;`, "
+        "`,` or tabs, decimal commas, a byte-order mark, `%` signs",
+        "any of the column kinds below",
+        head="Material;Limestone filler LF-3\nKorngröße [mm];Durchgang [%]\n0,001;0 %",
+    ),
+)
+
+#: The layouts by name, with a one-line description each (from :data:`LAYOUTS`).
+FORMATS = {lay.name: lay.description for lay in LAYOUTS}
+#: The layouts by name.
+LAYOUT = {lay.name: lay for lay in LAYOUTS}
+
+
+def layouts_markdown() -> str:
+    """The table of docs/psd_formats.md and ``cempack psd --formats``: one row per layout
+    of :data:`LAYOUTS`, then the head of a file of each.
+
+    Returns
+    -------
+    str
+    """
+    rows = [
+        "| `--format` | instrument | what the file holds | how it is read |",
+        "|---|---|---|---|",
+    ]
+    rows += [f"| `{x.name}` | {x.instrument} | {x.holds} | {x.read} |" for x in LAYOUTS]
+    heads = []
+    for x in LAYOUTS:
+        heads += ["", f"`{x.name}`:", "", "```", x.head, "```"]
+    return "\n".join(rows + ["", "The first lines of a file of each layout:", *heads]) + "\n"
