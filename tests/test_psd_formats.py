@@ -220,3 +220,27 @@ def test_material_below_the_smallest_size_is_kept_in_one_class_below(tmp_path, t
     code, out, err = run_cli("psd", f)
     assert code == 0, err
     assert "note: 1.6 % below the smallest size 2 um" in " ".join(out.split())
+
+
+# ---------------------------------------------------------------------- issue 26, item 6
+def test_material_new_reads_a_file_with_the_flags_cempack_psd_takes(run_cli, tmp_path, monkeypatch):
+    """material new took none of the column flags cempack psd suggests, so a file that
+    needs a flag could never become a material."""
+    import json
+
+    monkeypatch.setenv("CEMPACK_MATERIALS", str(tmp_path / "mats"))
+    f = tmp_path / "two_curves.csv"  # two cumulative columns: a flag must choose
+    f.write_text("size_um,passing_a,passing_b\n1,0,0\n10,50,20\n100,100,100\n")
+    code, _, err = run_cli("psd", f)
+    assert code == 2 and "--passing-col" in err
+    args = ["--passing-col", "passing_b"]
+    code, out, err = run_cli("psd", f, *args, "--json")
+    assert code == 0, err
+    d50 = json.loads(out[out.index("{") :])["d50_um"]
+    assert d50 == pytest.approx(10 * 10 ** (30 / 80))  # log-linear between 10 um (20 %) and 100
+    code, out, err = run_cli(
+        "material", "new", f, *args, "--name", "Filler B", "--role", "inert",
+        "--density", "2.7", "--beta", "0.6", "--json",
+    )  # fmt: skip
+    assert code == 0, err
+    assert json.loads(out[out.index("{") :])["d50_um"] == pytest.approx(d50)

@@ -21,6 +21,46 @@ from .common import (
     use_agg,
 )
 
+#: The options of every command that reads a PSD file (``cempack psd``, ``material new``):
+#: one definition, so that a file that needs a flag reads the same way everywhere.
+SizeColOpt = Annotated[str | None, typer.Option(help="Size column: index from 0 or header name.")]
+PassingColOpt = Annotated[
+    str | None, typer.Option(help="Cumulative passing column (index or name).")
+]
+ShareColOpt = Annotated[
+    str | None, typer.Option(help="Per-class volume share column (index or name).")
+]
+RetainedColOpt = Annotated[
+    str | None, typer.Option(help="Cumulative retained (oversize) column (index or name).")
+]
+DensityColOpt = Annotated[
+    str | None,
+    typer.Option(
+        help="q3 density column (index or name), per log of size unless its header says per um."
+    ),
+]
+UnitOpt = Annotated[
+    Literal["auto", "percent", "fraction"], typer.Option(help="auto, percent or fraction.")
+]
+ShareBoundOpt = Annotated[
+    Literal["upper", "lower"], typer.Option(help="upper or lower class bound of a share row.")
+]
+DecimalOpt = Annotated[str | None, typer.Option(help="Decimal mark: . or ,")]
+DelimiterOpt = Annotated[str | None, typer.Option(help="Column separator (auto).")]
+SizeUnitOpt = Annotated[Literal["um", "mm"] | None, typer.Option(help="um or mm.")]
+
+
+def _read_psd_file(file: Path, fmt: str | None, **flags: Any) -> Any:
+    """The PSD of a lab file read with the flags of the command
+    (:func:`cempack.psd.formats.read_lab_file`)."""
+    from ...psd.formats import read_lab_file
+
+    def col(v: Any) -> Any:
+        return int(v) if isinstance(v, str) and v.isdigit() else v
+
+    cols = ("size_col", "passing_col", "share_col", "retained_col", "density_col")
+    return read_lab_file(file, fmt, **{k: col(v) if k in cols else v for k, v in flags.items()})
+
 
 @app.command("psd")
 def psd_cmd(
@@ -46,33 +86,16 @@ def psd_cmd(
     preview: Annotated[
         bool, typer.Option("--preview", help="Show what was detected and the curve read.")
     ] = False,
-    size_col: Annotated[
-        str | None, typer.Option(help="Size column: index from 0 or header name.")
-    ] = None,
-    passing_col: Annotated[
-        str | None, typer.Option(help="Cumulative passing column (index or name).")
-    ] = None,
-    share_col: Annotated[
-        str | None, typer.Option(help="Per-class volume share column (index or name).")
-    ] = None,
-    retained_col: Annotated[
-        str | None, typer.Option(help="Cumulative retained (oversize) column (index or name).")
-    ] = None,
-    density_col: Annotated[
-        str | None,
-        typer.Option(
-            help="q3 density column (index or name), per log of size unless its header says per um."
-        ),
-    ] = None,
-    unit: Annotated[
-        Literal["auto", "percent", "fraction"], typer.Option(help="auto, percent or fraction.")
-    ] = "auto",
-    share_bound: Annotated[
-        Literal["upper", "lower"], typer.Option(help="upper or lower class bound of a share row.")
-    ] = "upper",
-    decimal: Annotated[str | None, typer.Option(help="Decimal mark: . or ,")] = None,
-    delimiter: Annotated[str | None, typer.Option(help="Column separator (auto).")] = None,
-    size_unit: Annotated[Literal["um", "mm"] | None, typer.Option(help="um or mm.")] = None,
+    size_col: SizeColOpt = None,
+    passing_col: PassingColOpt = None,
+    share_col: ShareColOpt = None,
+    retained_col: RetainedColOpt = None,
+    density_col: DensityColOpt = None,
+    unit: UnitOpt = "auto",
+    share_bound: ShareBoundOpt = "upper",
+    decimal: DecimalOpt = None,
+    delimiter: DelimiterOpt = None,
+    size_unit: SizeUnitOpt = None,
     d_min: Annotated[float | None, typer.Option(help="Report truncation at d_min (um).")] = None,
     density: Annotated[
         float | None, typer.Option(min=0.1, max=25.0, help="Density g/cm3 for cm2/g.")
@@ -85,19 +108,14 @@ def psd_cmd(
 
     Exports of the common laser-diffraction instruments are read as they are, their layout
     detected; column flags read any other table."""
-    from ...psd.formats import read_lab_file
-
-    def col(v: str | None) -> int | str | None:
-        return int(v) if v is not None and v.isdigit() else v
-
-    psd = read_lab_file(
+    psd = _read_psd_file(
         file,
         fmt,
-        size_col=col(size_col),
-        passing_col=col(passing_col),
-        share_col=col(share_col),
-        retained_col=col(retained_col),
-        density_col=col(density_col),
+        size_col=size_col,
+        passing_col=passing_col,
+        share_col=share_col,
+        retained_col=retained_col,
+        density_col=density_col,
         unit=unit,
         share_bound=share_bound,
         decimal=decimal,
@@ -228,6 +246,16 @@ def material_new_cmd(
     fmt: Annotated[
         str | None, typer.Option("--format", help="Layout of the export (detected).")
     ] = None,
+    size_col: SizeColOpt = None,
+    passing_col: PassingColOpt = None,
+    share_col: ShareColOpt = None,
+    retained_col: RetainedColOpt = None,
+    density_col: DensityColOpt = None,
+    unit: UnitOpt = "auto",
+    share_bound: ShareBoundOpt = "upper",
+    decimal: DecimalOpt = None,
+    delimiter: DelimiterOpt = None,
+    size_unit: SizeUnitOpt = None,
     out: Annotated[
         Path | None,
         typer.Option(help="Material file to write (default: NAME.toml in the materials folder)."),
@@ -237,18 +265,33 @@ def material_new_cmd(
     ] = False,
     json_: JsonOpt = False,
 ) -> None:
-    """Make a material file from a measured PSD (kept inline) and the material's data."""
+    """Make a material file from a measured PSD (kept inline) and the material's data.
+
+    The PSD file is read as ``cempack psd`` reads it, with the same flags."""
     from ...io import file_stem, material_document, user_materials_dir, write_toml
-    from ...psd.formats import read_instrument
 
     if beta is None and packing_density is None:
         raise CempackError(
             "give the CPM's --beta, or a measured --packing-density with the --K of its test"
         )
-    psd = read_instrument(psd_file, fmt)
+    psd = _read_psd_file(
+        psd_file,
+        fmt,
+        size_col=size_col,
+        passing_col=passing_col,
+        share_col=share_col,
+        retained_col=retained_col,
+        density_col=density_col,
+        unit=unit,
+        share_bound=share_bound,
+        decimal=decimal,
+        delimiter=delimiter,
+        size_unit=size_unit,
+    )
     head = psd.meta.get("header", {})
     where = ", ".join(f"{k}: {v}" for k, v in list(head.items())[:3])
-    note = f"PSD from {psd_file.name} ({psd.meta['format']}{'; ' + where if where else ''})"
+    layout = psd.meta.get("format", "table")
+    note = f"PSD from {psd_file.name} ({layout}{'; ' + where if where else ''})"
     flags = {
         "material.density": "--density",
         "material.role": "--role",
