@@ -244,3 +244,21 @@ def test_material_new_reads_a_file_with_the_flags_cempack_psd_takes(run_cli, tmp
     )  # fmt: skip
     assert code == 0, err
     assert json.loads(out[out.index("{") :])["d50_um"] == pytest.approx(d50)
+
+
+# ---------------------------------------------------------------------- issue 26, item 5
+def test_the_instruments_own_d_values_are_checked_against_the_curve(run_cli, tmp_path):
+    """The header's d10/d50/d90 were shown beside cempack's without comment, even 5-50 % off."""
+    from cempack.psd.formats import read_instrument
+
+    f = DATA / "mastersizer3000_vertical.csv"
+    (rec,) = read_instrument(f).meta["instrument_statistics"]
+    # the file's "Dx (50) (µm):,12.13" and the curve's d50 agree (within 0.04 %): no warning
+    assert rec["quantile"] == 0.5 and rec["instrument_um"] == 12.13 and "warning" not in rec
+    odd = tmp_path / "odd.csv"
+    odd.write_text(f.read_text(encoding="utf-8").replace("12.13", "15.00"), encoding="utf-8")
+    (rec,) = read_instrument(odd).meta["instrument_statistics"]
+    assert rec["difference"] == pytest.approx(rec["curve_um"] / 15.0 - 1.0)
+    assert "differs from the d50 of the curve read" in rec["warning"] and "-19.2 %" in rec["warning"]
+    code, out, _ = run_cli("psd", odd)
+    assert code == 0 and "warning: the file's Dx (50)" in " ".join(out.split())

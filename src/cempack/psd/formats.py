@@ -37,6 +37,7 @@ __all__ = [
     "detect_format",
     "column_kind",
     "read_lab_file",
+    "instrument_statistics",
 ]
 
 
@@ -308,9 +309,70 @@ def read_instrument(
     key = _key(head, "sample") or _key(head, "product") or _key(head, "material")
     sample = head.get(key) if key else None
     try:
-        return PSD(sizes, passing, name=name or sample or p.stem, meta=meta)
+        psd = PSD(sizes, passing, name=name or sample or p.stem, meta=meta)
     except CempackError as exc:
         raise PSDError(f"{p} (read as {fmt}): {exc}") from None
+    checks = instrument_statistics(psd)
+    if checks:
+        meta["instrument_statistics"] = checks
+    return psd
+
+
+#: How far (relative) the instrument's own d-value may lie from the curve's before a warning.
+STATISTICS_TOLERANCE = 0.03
+_D_KEY = re.compile(
+    r"^\s*(?:d\s*x|dv|d|x)\s*[(\[]?\s*(10|50|90|0[.,]1|0[.,]5|0[.,]9)\s*[)\]]?|^\s*median\b",
+    re.I,
+)
+
+
+def instrument_statistics(psd: PSD) -> list[dict[str, Any]]:
+    """The instrument's own d10/d50/d90 (or median) from the file's header, against the same
+    quantiles of the curve read: one record each, with a warning where they differ by more
+    than :data:`STATISTICS_TOLERANCE` (3 %).
+
+    Instruments compute their statistics from their own (often finer, or model-fitted)
+    distribution, so a few per cent is usual; more says the curve read is not the one the
+    instrument reported (a different column, a cut, a unit).
+
+    Parameters
+    ----------
+    psd : PSD
+        A curve read by :func:`read_instrument` (its ``meta['header']``).
+
+    Returns
+    -------
+    list of dict
+        ``quantile``, ``header`` (the key), ``instrument_um``, ``curve_um``, ``difference``
+        (relative) and, above the tolerance, ``warning`` (one sentence).
+    """
+    out = []
+    for key, raw in psd.meta.get("header", {}).items():
+        m = _D_KEY.match(str(key))
+        tok = str(raw).split()
+        value = (_number(tok[0], ".") or _number(tok[0], ",")) if tok else None
+        if not m or value is None or value <= 0:
+            continue
+        q = (m.group(1) or "50").replace(",", ".")
+        frac = float(q) if q.startswith("0") else int(q) / 100.0
+        factor = _size_factor(str(key))
+        got, want = float(psd.quantile(frac)), value * factor
+        rec = {
+            "quantile": frac,
+            "header": str(key),
+            "instrument_um": want,
+            "curve_um": got,
+            "difference": got / want - 1.0,
+        }
+        if abs(rec["difference"]) > STATISTICS_TOLERANCE:
+            rec["warning"] = (
+                f"the file's {key.strip().rstrip(':')} {raw} differs from the "
+                f"d{round(100 * frac)} of the curve read ({got:.4g} um) by "
+                f"{100 * rec['difference']:+.1f} %: the instrument may have reported another "
+                "curve (column, cut or unit)"
+            )
+        out.append(rec)
+    return out
 
 
 def _key(d: dict, want: str) -> str | None:

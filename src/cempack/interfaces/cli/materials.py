@@ -158,6 +158,9 @@ def psd_cmd(
         return
     if "below_lower_limit" in psd.meta:  # a choice made for the user: said in one line
         console.print(f"note: {escape(psd.meta['below_lower_limit'])}", soft_wrap=True)
+    for rec in psd.meta.get("instrument_statistics", []):
+        if "warning" in rec:
+            console.print(f"[yellow]warning:[/yellow] {escape(rec['warning'])}", soft_wrap=True)
 
 
 def _list_formats(value: bool) -> None:

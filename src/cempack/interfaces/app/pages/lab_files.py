@@ -35,6 +35,9 @@ def _preview_rows(psd: Any) -> list[list[Any]]:
     ]
     rows += [[str(k), str(v)] for k, v in m.get("header", {}).items()]
     rows += [["note", m[k]] for k in ("below_lower_limit", "trimmed") if k in m]
+    rows += [
+        ["warning", r["warning"]] for r in m.get("instrument_statistics", []) if "warning" in r
+    ]
     if m.get("replicates_averaged"):
         rows.append(["note", f"{m['replicates']} replicates averaged"])
     return rows
