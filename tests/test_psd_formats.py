@@ -31,6 +31,8 @@ CASES = [
     # Cum. > (retained) 50 % at the lower diameter 8 um: exactly 8
     ("spreadsheet_mm.csv", "spreadsheet", 8 * 2**0.5, 125.0, "Limestone filler LF-3"),
     # mm, ';', decimal commas, BOM, '%' signs: 38 % at 0.008 mm, 62 % at 0.016 mm
+    ("en933_sand_0_4.csv", "sieve", 500 * 2 ** (12.2 / 23.01), 8000.0, "en933_sand_0_4"),
+    # g retained on mm sieves, M1 1000 g: 37.80 % passing at 0.5 mm, 60.81 % at 1 mm
 ]
 
 
@@ -205,7 +207,7 @@ def test_every_layout_is_one_table_entry_that_feeds_detection_docs_and_the_cli(r
     ],
 )
 def test_material_below_the_smallest_size_is_kept_in_one_class_below(tmp_path, text, run_cli):
-    """"The curve must start where nothing passes" was a refusal no flag got round."""
+    """'The curve must start where nothing passes' was a refusal no flag got round."""
     from cempack.psd.formats import read_lab_file
 
     f = tmp_path / "export.txt"
@@ -215,7 +217,7 @@ def test_material_below_the_smallest_size_is_kept_in_one_class_below(tmp_path, t
     assert psd.sizes[0] == pytest.approx(1.0) and psd.passing[0] == 0.0
     assert psd.passing_at(2.0) == pytest.approx(0.016)
     # d50: log-linear between 4 um (20 %) and 8 um (60 %): 4 * 2**(30/40)
-    assert psd.d50 == pytest.approx(4 * 2 ** 0.75, rel=1e-9)
+    assert psd.d50 == pytest.approx(4 * 2**0.75, rel=1e-9)
     assert "1.6 % below the smallest size 2 um" in psd.meta["below_lower_limit"]
     code, out, err = run_cli("psd", f)
     assert code == 0, err
@@ -259,6 +261,57 @@ def test_the_instruments_own_d_values_are_checked_against_the_curve(run_cli, tmp
     odd.write_text(f.read_text(encoding="utf-8").replace("12.13", "15.00"), encoding="utf-8")
     (rec,) = read_instrument(odd).meta["instrument_statistics"]
     assert rec["difference"] == pytest.approx(rec["curve_um"] / 15.0 - 1.0)
-    assert "differs from the d50 of the curve read" in rec["warning"] and "-19.2 %" in rec["warning"]
+    assert (
+        "differs from the d50 of the curve read" in rec["warning"] and "-19.2 %" in rec["warning"]
+    )
     code, out, _ = run_cli("psd", odd)
     assert code == 0 and "warning: the file's Dx (50)" in " ".join(out.split())
+
+
+# ---------------------------------------------------------------------- issue 26, item 4
+SIEVES = DATA  # the sieve sheets lie beside the instrument exports
+
+
+def test_an_en_933_1_sieve_analysis_reads_with_no_flag(run_cli):
+    """A sieve analysis (sizes in mm coarse to fine, g retained, a Pan row, the washing
+    loss) read only after editing the file by hand."""
+    from cempack.psd.fits import characterise
+    from cempack.psd.formats import read_instrument
+
+    psd = read_instrument(SIEVES / "en933_sand_0_4.csv")
+    assert psd.meta["format"] == "sieve"
+    # by hand from the sheet (M1 = 1000 g): retained cumulative 38.5, 190.5, 391.9, 622.0,
+    # 812.2, 922.5, 957.7 g on 4, 2, 1, 0.5, 0.25, 0.125, 0.063 mm
+    for d_mm, retained in ((4, 38.5), (1, 391.9), (0.125, 922.5), (0.063, 957.7)):
+        assert psd.passing_at(1000 * d_mm) == pytest.approx(1 - retained / 1000, abs=1e-12)
+    # the fines by EN 933-1: (M1 - M2 + P) / M1 = (1000 - 962 + 4.1) / 1000
+    assert psd.meta["fines"] == pytest.approx(0.0421)
+    # d50 log-linear between 0.5 mm (37.80 %) and 1 mm (60.81 %)
+    assert psd.d50 == pytest.approx(500 * 2 ** ((50 - 37.8) / (60.81 - 37.8)), rel=1e-9)
+    # fineness modulus, EN 12620: (3.85 + 19.05 + 39.19 + 62.20 + 81.22 + 92.25) / 100
+    fm = characterise(psd)["fineness_modulus"]
+    assert fm["EN"] == pytest.approx(2.9776, abs=1e-9)
+    code, out, err = run_cli("psd", SIEVES / "en933_sand_0_4.csv")
+    assert code == 0, err
+    assert "fineness modulus" in out and "2.98" in out
+
+
+def test_a_sieve_sheet_of_masses_alone_fine_to_coarse_with_a_german_pan():
+    from cempack.psd.formats import read_instrument
+
+    psd = read_instrument(SIEVES / "gravel_2_8_fine_first.csv")
+    # no M1: the total of the masses (500 g) is the dry mass; nothing passes 0.063 mm
+    assert psd.meta["format"] == "sieve" and psd.meta["M1_g"] is None
+    assert psd.passing_at(4000) == pytest.approx((45.5 + 3.0 + 1.5) / 500)
+    # 240 g stay on the 8 mm sieve: 52 % passes it, all passes 11.2 mm
+    assert psd.passing_at(8000) == pytest.approx(0.52) and psd.d_max == pytest.approx(11200)
+    assert "below_lower_limit" not in psd.meta
+
+
+def test_sieve_masses_that_do_not_add_up_are_refused():
+    from cempack.errors import PSDError
+    from cempack.psd.sieves import read_sieve_table
+
+    text = (SIEVES / "en933_sand_0_4.csv").read_text(encoding="utf-8").replace("201.4", "301.4")
+    with pytest.raises(PSDError, match="not 100 % within 1 %"):
+        read_sieve_table(text)

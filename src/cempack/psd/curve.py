@@ -66,8 +66,8 @@ def spread_below(sizes: NDArray, passing: NDArray) -> tuple[NDArray, NDArray, st
     """
     lo = float(sizes[0] ** 2 / sizes[1])
     note = (
-        f"{100 * passing[0]:.3g} % below the smallest size {sizes[0]:g} um (the instrument's "
-        f"lower limit) put in a class from {lo:.3g} um (one class width below)"
+        f"{100 * passing[0]:.3g} % below the smallest size {sizes[0]:g} um (the finest the "
+        f"file measures) put in a class from {lo:.3g} um (one class width below)"
     )
     return np.insert(sizes, 0, lo), np.insert(passing, 0, 0.0), note
 

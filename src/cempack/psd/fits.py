@@ -236,6 +236,10 @@ def characterise(
     }
     if density is not None:
         res["specific_surface_cm2_g"] = psd.specific_surface(density)
+    if psd.meta.get("format") == "sieve":  # an aggregate: its fineness modulus
+        from .sieves import fineness_modulus
+
+        res["fineness_modulus"] = {s: fineness_modulus(psd, s) for s in ("EN", "ASTM")}
     if d_min is not None:
         tr = psd.truncate(d_min=d_min)
         res["truncation"] = {"d_min_um": d_min, "removed_below": tr.removed_below, "kept": tr.kept}

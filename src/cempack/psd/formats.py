@@ -27,6 +27,7 @@ from ..errors import CempackError, PSDError
 from .curve import PSD, spread_below
 from .layouts import FORMATS, LAYOUT, LAYOUTS, Layout, layouts_markdown
 from .readers import read_export_text
+from .sieves import read_sieve_table
 
 __all__ = [
     "Layout",
@@ -237,7 +238,11 @@ def detect_format(text: str) -> tuple[str, list[str]]:
         The layout and the clues that decided it.
     """
     lo = text.lower().replace("µ", "u").replace("μ", "u")
-    scores = {x.name: [c for c in x.clues if c in lo] for x in LAYOUTS if x.name != "spreadsheet"}
+    scores = {
+        x.name: [c for c in x.clues if re.search(rf"(?<![a-z0-9]){re.escape(c)}(?![a-z0-9])", lo)]
+        for x in LAYOUTS
+        if x.name != "spreadsheet"
+    }
     # the wide Mastersizer layout: many numeric column names in one header row
     head = next((ln for ln in text.splitlines() if ln.lower().startswith("sample name")), "")
     numeric_cols = sum(_number(c, ".") is not None for c in re.split(r"[;,\t]", head))
@@ -300,6 +305,11 @@ def read_instrument(
     try:
         if fmt == "mastersizer-wide":
             sizes, passing, meta = _wide(text)
+        elif fmt == "sieve":
+            sizes, passing, meta = read_sieve_table(text)
+            if passing[0] > 1e-9:  # the fines, below the finest sieve
+                sizes, passing, meta["below_lower_limit"] = spread_below(sizes, passing)
+            sizes, passing = _trim(sizes, passing, meta)
         else:
             sizes, passing, meta = _vertical(text, fmt, value_col, value_kind)
     except PSDError as exc:

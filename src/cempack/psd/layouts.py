@@ -82,7 +82,7 @@ LAYOUTS: tuple[Layout, ...] = (
         "metadata header, `Diameter (um)`, `q (%)`, `Undersize (%)`, footer lines "
         "(`Median Size:` ...)",
         "`Undersize` is the passing; `q` (the channel ending at its diameter) if alone",
-        ("undersize", "q(%)", "la-9", "horiba"),
+        ("undersize", "q(%)", "la-950", "la-960", "horiba"),
         head="LA-960 Laser Scattering Particle Size Distribution Analyzer\tHORIBA\n"
         "Diameter (µm)\tq (%)\tUndersize (%)\n0.500\t0.000\t0.000",
     ),
@@ -113,6 +113,18 @@ LAYOUTS: tuple[Layout, ...] = (
         share_bound="lower",
         head="Beckman Coulter LS 13 320\nChannel,Diameter (Lower),Volume,Cum. >\n,um,%,Volume %\n"
         "1,0.5,0.0,100.0",
+    ),
+    Layout(
+        "sieve",
+        "a sieve analysis (EN 933-1, ASTM C136)",
+        "sieve sizes in mm (coarse to fine or fine to coarse), the mass retained on each "
+        "(g or %), a `Pan` row, optionally the dry mass `M1` and the mass after washing `M2`",
+        "passing = 1 - (mass retained on the sieve and the coarser ones) / M1; the fines "
+        "(washing loss and pan) go into one class below the finest sieve; the fineness "
+        "modulus is reported",
+        ("sieve", "pan", "en 933", "astm c136", "washing", "siebanalyse", "sieb"),
+        head="Sieve analysis EN 933-1;Sand 0/4\nDry mass M1 [g];1000.0\n"
+        "Mass after washing M2 [g];962.0\nSieve [mm];Retained [g]\n4;38.5",
     ),
     Layout(
         "spreadsheet",

@@ -150,6 +150,11 @@ def psd_cmd(
             rows.append([label, f"fit failed ({psd.sizes.size} points): did not converge"])
         else:
             rows.append([label, f"{f['params'][a]:.3g}, {f['params'][b]:.3g} ({f['r2']:.4f})"])
+    if "fineness_modulus" in res:
+        fm = res["fineness_modulus"]
+        rows.append(
+            ["fineness modulus, EN 12620 / ASTM C136", f"{fm['EN']:.2f} / {fm['ASTM']:.2f}"]
+        )
     if d_min is not None:
         rows.append([f"volume below d_min = {d_min:g} \u00b5m", res["truncation"]["removed_below"]])
     table(f"PSD {file.name}", ["quantity", "value"], rows, csv=csv_, show=not json_)
