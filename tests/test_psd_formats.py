@@ -246,6 +246,12 @@ def test_material_new_reads_a_file_with_the_flags_cempack_psd_takes(run_cli, tmp
     )  # fmt: skip
     assert code == 0, err
     assert json.loads(out[out.index("{") :])["d50_um"] == pytest.approx(d50)
+    from cempack.interfaces.cli.materials import PSD_FLAGS
+
+    for cmd in (["psd"], ["material", "new"]):  # one set of flags, shown by both commands
+        out = " ".join(run_cli(*cmd, "--help")[1].split())
+        for name in PSD_FLAGS:
+            assert "--" + name.replace("_", "-") in out, (cmd, name)
 
 
 # ---------------------------------------------------------------------- issue 26, item 5

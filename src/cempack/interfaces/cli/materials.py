@@ -62,7 +62,52 @@ def _read_psd_file(file: Path, fmt: str | None, **flags: Any) -> Any:
     return read_lab_file(file, fmt, **{k: col(v) if k in cols else v for k, v in flags.items()})
 
 
+#: The PSD flags a command takes through :func:`with_psd_flags`: name -> (option, default).
+PSD_FLAGS: dict[str, tuple[Any, Any]] = {
+    "size_col": (SizeColOpt, None),
+    "passing_col": (PassingColOpt, None),
+    "share_col": (ShareColOpt, None),
+    "retained_col": (RetainedColOpt, None),
+    "density_col": (DensityColOpt, None),
+    "unit": (UnitOpt, "auto"),
+    "share_bound": (ShareBoundOpt, "upper"),
+    "decimal": (DecimalOpt, None),
+    "delimiter": (DelimiterOpt, None),
+    "size_unit": (SizeUnitOpt, None),
+}
+
+
+def with_psd_flags(fn: Any) -> Any:
+    """Give a command the options of :data:`PSD_FLAGS` (defined once, in the manner of a
+    shared Click option group): typer sees them in the command's signature, and the command
+    receives them together as its ``psd_flags`` argument, for :func:`_read_psd_file`."""
+    import functools
+    import inspect
+    import typing
+
+    hints = typing.get_type_hints(fn, include_extras=True)
+    own = [p for n, p in inspect.signature(fn).parameters.items() if n != "psd_flags"]
+    own = [p.replace(annotation=hints.get(p.name, p.annotation)) for p in own]
+    extra = [
+        inspect.Parameter(n, inspect.Parameter.KEYWORD_ONLY, default=d, annotation=a)
+        for n, (a, d) in PSD_FLAGS.items()
+    ]
+    positional = [p for p in own if p.kind is not inspect.Parameter.KEYWORD_ONLY]
+    keyword = [p.replace(kind=inspect.Parameter.KEYWORD_ONLY) for p in own if p not in positional]
+
+    @functools.wraps(fn)
+    def command(*args: Any, **kwargs: Any) -> Any:
+        flags = {n: kwargs.pop(n, PSD_FLAGS[n][1]) for n in PSD_FLAGS}
+        return fn(*args, psd_flags=flags, **kwargs)
+
+    command.__signature__ = inspect.Signature(positional + extra + keyword)
+    command.__annotations__ = {p.name: p.annotation for p in positional + extra + keyword}
+    del command.__wrapped__  # typer reads the signature above, not the function's own
+    return command
+
+
 @app.command("psd")
+@with_psd_flags
 def psd_cmd(
     file: Annotated[
         Path, typer.Argument(help="A laser-diffraction export or a CSV/TSV table of a PSD.")
@@ -86,16 +131,7 @@ def psd_cmd(
     preview: Annotated[
         bool, typer.Option("--preview", help="Show what was detected and the curve read.")
     ] = False,
-    size_col: SizeColOpt = None,
-    passing_col: PassingColOpt = None,
-    share_col: ShareColOpt = None,
-    retained_col: RetainedColOpt = None,
-    density_col: DensityColOpt = None,
-    unit: UnitOpt = "auto",
-    share_bound: ShareBoundOpt = "upper",
-    decimal: DecimalOpt = None,
-    delimiter: DelimiterOpt = None,
-    size_unit: SizeUnitOpt = None,
+    psd_flags: dict[str, Any] | None = None,
     d_min: Annotated[float | None, typer.Option(help="Report truncation at d_min (um).")] = None,
     density: Annotated[
         float | None, typer.Option(min=0.1, max=25.0, help="Density g/cm3 for cm2/g.")
@@ -108,20 +144,7 @@ def psd_cmd(
 
     Exports of the common laser-diffraction instruments are read as they are, their layout
     detected; column flags read any other table."""
-    psd = _read_psd_file(
-        file,
-        fmt,
-        size_col=size_col,
-        passing_col=passing_col,
-        share_col=share_col,
-        retained_col=retained_col,
-        density_col=density_col,
-        unit=unit,
-        share_bound=share_bound,
-        decimal=decimal,
-        delimiter=delimiter,
-        size_unit=size_unit,
-    )
+    psd = _read_psd_file(file, fmt, **(psd_flags or {}))
     if preview:
         _preview(psd, json_)
         return
@@ -229,6 +252,7 @@ app.add_typer(material_app, name="material")
 
 
 @material_app.command("new")
+@with_psd_flags
 def material_new_cmd(
     psd_file: Annotated[Path, typer.Argument(help="PSD export (any layout `cempack psd` reads).")],
     name: Annotated[str, typer.Option(help="Name of the material, e.g. 'CEM I 52.5 R'.")],
@@ -254,16 +278,7 @@ def material_new_cmd(
     fmt: Annotated[
         str | None, typer.Option("--format", help="Layout of the export (detected).")
     ] = None,
-    size_col: SizeColOpt = None,
-    passing_col: PassingColOpt = None,
-    share_col: ShareColOpt = None,
-    retained_col: RetainedColOpt = None,
-    density_col: DensityColOpt = None,
-    unit: UnitOpt = "auto",
-    share_bound: ShareBoundOpt = "upper",
-    decimal: DecimalOpt = None,
-    delimiter: DelimiterOpt = None,
-    size_unit: SizeUnitOpt = None,
+    psd_flags: dict[str, Any] | None = None,
     out: Annotated[
         Path | None,
         typer.Option(help="Material file to write (default: NAME.toml in the materials folder)."),
@@ -282,20 +297,7 @@ def material_new_cmd(
         raise CempackError(
             "give the CPM's --beta, or a measured --packing-density with the --K of its test"
         )
-    psd = _read_psd_file(
-        psd_file,
-        fmt,
-        size_col=size_col,
-        passing_col=passing_col,
-        share_col=share_col,
-        retained_col=retained_col,
-        density_col=density_col,
-        unit=unit,
-        share_bound=share_bound,
-        decimal=decimal,
-        delimiter=delimiter,
-        size_unit=size_unit,
-    )
+    psd = _read_psd_file(psd_file, fmt, **(psd_flags or {}))
     head = psd.meta.get("header", {})
     where = ", ".join(f"{k}: {v}" for k, v in list(head.items())[:3])
     layout = psd.meta.get("format", "table")
