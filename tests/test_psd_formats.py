@@ -8,6 +8,7 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from cempack.errors import CempackError
@@ -321,3 +322,17 @@ def test_sieve_masses_that_do_not_add_up_are_refused():
     text = (SIEVES / "en933_sand_0_4.csv").read_text(encoding="utf-8").replace("201.4", "301.4")
     with pytest.raises(PSDError, match="not 100 % within 1 %"):
         read_sieve_table(text)
+
+
+# ---------------------------------------------------------------------- issue 26, item 2 (part)
+@pytest.mark.parametrize("encoding", ["utf-16", "utf-16-le", "utf-16-be"])
+def test_a_utf_16_export_reads_as_its_utf_8_twin(tmp_path, encoding):
+    """UTF-16 exports were refused as "NUL bytes" (issue 25, item 14, handed to this issue)."""
+    src = DATA / "horiba_la960.txt"
+    text = src.read_bytes().decode("cp1252")
+    f = tmp_path / "horiba_utf16.txt"
+    f.write_bytes(text.encode(encoding))  # "utf-16" writes a byte-order mark
+    psd, ref = read_instrument(f), read_instrument(src)
+    assert psd.meta["encoding"] == encoding and psd.meta["format"] == "horiba"
+    np.testing.assert_array_equal(psd.sizes, ref.sizes)
+    np.testing.assert_array_equal(psd.passing, ref.passing)

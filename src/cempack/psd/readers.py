@@ -313,10 +313,26 @@ def read_psd(path: str | Path, **options: Any) -> PSD:
 
 
 @shared
+def _utf16(data: bytes) -> str | None:
+    """``'utf-16'`` for a byte-order mark FF FE or FE FF, ``'utf-16-le'`` or ``'utf-16-be'``
+    for text without one whose every second byte is 0 (ASCII characters in UTF-16), else
+    None."""
+    if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        return "utf-16"
+    half = len(data) // 2
+    if half >= 4 and len(data) % 2 == 0:
+        if data[1::2].count(0) >= 0.9 * half and data[0::2].count(0) == 0:
+            return "utf-16-le"
+        if data[0::2].count(0) >= 0.9 * half and data[1::2].count(0) == 0:
+            return "utf-16-be"
+    return None
+
+
 def read_export_text(path: str | Path) -> tuple[str, str]:
     """The text of a PSD file or instrument export and its encoding: a regular file of
-    bounded size (:func:`cempack.limits.read_input_bytes`), UTF-8 with or without a BOM, else
-    cp1252 (Windows instrument software; a micro sign as byte 0xB5).
+    bounded size (:func:`cempack.limits.read_input_bytes`), UTF-16 (LE or BE, with a BOM or
+    recognised by its zero bytes, as some vendor software writes), UTF-8 with or without a
+    BOM, else cp1252 (Windows instrument software; a micro sign as byte 0xB5).
 
     Parameters
     ----------
@@ -325,7 +341,8 @@ def read_export_text(path: str | Path) -> tuple[str, str]:
     Returns
     -------
     (str, str)
-        The text and ``'utf-8'`` or ``'cp1252'``.
+        The text and ``'utf-16'``, ``'utf-16-le'``, ``'utf-16-be'``, ``'utf-8'`` or
+        ``'cp1252'``.
 
     Raises
     ------
@@ -339,10 +356,18 @@ def read_export_text(path: str | Path) -> tuple[str, str]:
         data = read_input_bytes(p, "PSD file", MAX_PSD_BYTES)
     except CempackError as exc:
         raise PSDError(str(exc)) from None
-    try:
-        text, encoding = data.decode("utf-8-sig"), "utf-8"
-    except UnicodeDecodeError:
-        text, encoding = data.decode("cp1252", errors="replace"), "cp1252"
+    encoding = _utf16(data)
+    if encoding is not None:  # as some vendor software writes
+        try:
+            text = data.decode(encoding)
+        except UnicodeDecodeError:
+            raise PSDError(f"{p}: looks like {encoding.upper()} text but does not decode") from None
+        text = text.lstrip("\ufeff")
+    else:
+        try:
+            text, encoding = data.decode("utf-8-sig"), "utf-8"
+        except UnicodeDecodeError:
+            text, encoding = data.decode("cp1252", errors="replace"), "cp1252"
     if "\x00" in text:
         raise PSDError(f"{p}: not a text PSD export (it holds NUL bytes)")
     return text, encoding
