@@ -336,3 +336,14 @@ def test_a_utf_16_export_reads_as_its_utf_8_twin(tmp_path, encoding):
     assert psd.meta["encoding"] == encoding and psd.meta["format"] == "horiba"
     np.testing.assert_array_equal(psd.sizes, ref.sizes)
     np.testing.assert_array_equal(psd.passing, ref.passing)
+
+
+def test_a_header_wider_than_its_table_is_one_sentence(tmp_path):
+    """Found by the fuzz test: a header naming a size column the rows do not have gave an
+    IndexError instead of an error of cempack's."""
+    from cempack.errors import PSDError
+
+    f = tmp_path / "odd.csv"
+    f.write_text("0.0,,um\n0.0,0.0\n0.0,0.0\n", encoding="utf-8")
+    with pytest.raises(PSDError):
+        read_instrument(f)

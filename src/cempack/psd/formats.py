@@ -413,12 +413,15 @@ def _vertical(
     labels = [
         (h + " " + (t.units[i] if i < len(t.units) else "")).strip() for i, h in enumerate(t.header)
     ]
-    labels += [""] * (len(t.rows[0]) - len(labels))
+    a = np.array(t.rows, dtype=float)
+    width = a.shape[1]  # a header wider than the table names no column the table holds
+    labels = labels[:width] + [""] * (width - len(labels))
     kinds = [column_kind(lab) for lab in labels]
     size_i = _choose(kinds, labels, "size", "--size-col")
     if size_i is None:
         size_i = 1 if kinds and kinds[0] == "channel" else 0
-    a = np.array(t.rows, dtype=float)
+    if size_i >= width:
+        raise PSDError(f"the table has {width} column(s), too few for a size and a curve")
     sizes = a[:, size_i] * _size_factor(labels[size_i])
     meta: dict[str, Any] = {"header": t.meta, "decimal": t.decimal, "size_column": labels[size_i]}
     if value_col is not None:

@@ -312,7 +312,6 @@ def read_psd(path: str | Path, **options: Any) -> PSD:
     return parse_psd_table(text, source=str(p), **options)
 
 
-@shared
 def _utf16(data: bytes) -> str | None:
     """``'utf-16'`` for a byte-order mark FF FE or FE FF, ``'utf-16-le'`` or ``'utf-16-be'``
     for text without one whose every second byte is 0 (ASCII characters in UTF-16), else
@@ -328,6 +327,7 @@ def _utf16(data: bytes) -> str | None:
     return None
 
 
+@shared
 def read_export_text(path: str | Path) -> tuple[str, str]:
     """The text of a PSD file or instrument export and its encoding: a regular file of
     bounded size (:func:`cempack.limits.read_input_bytes`), UTF-16 (LE or BE, with a BOM or
