@@ -73,13 +73,20 @@ def test_spacing_target_and_errors(paper_materials):
         OptimizePCSpec(materials=MATS)
 
 
-def test_optimize_pc_cli_verifies_by_simulation(run_cli, tmp_path):
+def _least_pc_config(tmp_path, verify_box_edge: float):
+    """The shipped least-PC example with its materials found, one candidate verified by one
+    seed in a box of ``verify_box_edge`` um."""
     cfg = tmp_path / "opt.toml"
     text = (EXAMPLES / "optimize_pc" / "least_pc_60mpa.toml").read_text()
     text = text.replace('"../materials/', f'"{EXAMPLES / "materials"}/')
-    text = text.replace("verify_box_edge = 300.0", "verify_box_edge = 160.0")
+    text = text.replace("verify_box_edge = 300.0", f"verify_box_edge = {verify_box_edge}")
     text = text.replace("verify_seeds = 2", "verify_seeds = 1").replace("verify = 2", "verify = 1")
     cfg.write_text(text)
+    return cfg
+
+
+def test_optimize_pc_cli_verifies_by_simulation(run_cli, tmp_path):
+    cfg = _least_pc_config(tmp_path, verify_box_edge=160.0)
     code, out, err = run_cli("optimize-pc", cfg, "--out", tmp_path / "o", "--json")
     assert code == 0, err
     d = json.loads(out)
@@ -111,13 +118,8 @@ def test_strength_predictions_state_their_calibration_and_flag_extrapolation(pap
 
 def test_a_failed_verification_says_why(run_cli, tmp_path):
     """optimize-pc said "simulation failed" without the reason (issue 25, item 14)."""
-    cfg = tmp_path / "opt.toml"
-    text = (EXAMPLES / "optimize_pc" / "least_pc_60mpa.toml").read_text()
-    text = text.replace('"../materials/', f'"{EXAMPLES / "materials"}/')
     # a box too small for 100 PC neighbours: every verification fails, for a reason
-    text = text.replace("verify_box_edge = 300.0", "verify_box_edge = 50.0")
-    text = text.replace("verify_seeds = 2", "verify_seeds = 1").replace("verify = 2", "verify = 1")
-    cfg.write_text(text)
+    cfg = _least_pc_config(tmp_path, verify_box_edge=50.0)
     code, out, err = run_cli("optimize-pc", cfg, "--out", tmp_path / "o")
     line = next(ln for ln in out.splitlines() if "simulation failed" in ln)
     assert "PC particles" in line and "k = 100" in line, out

@@ -355,9 +355,13 @@ class Project:
         """
         from ...io import write_json
 
-        path = self.inside(self.folder("batches") / f"{safe_name(stem)}.sheet.json")
+        path = self._sheet_path(stem)
         path.parent.mkdir(parents=True, exist_ok=True)
         return write_json(path, record)
+
+    def _sheet_path(self, stem: str) -> Path:
+        """``batches/STEM.sheet.json``, the stem sanitised, inside the project."""
+        return self.inside(self.folder("batches") / f"{safe_name(stem)}.sheet.json")
 
     def sheet_record(self, stem: str) -> dict[str, Any] | None:
         """What :meth:`save_sheet_record` kept for a mix, or None (none, or unreadable).
@@ -369,7 +373,7 @@ class Project:
         """
         import json
 
-        path = self.inside(self.folder("batches") / f"{safe_name(stem)}.sheet.json")
+        path = self._sheet_path(stem)
         try:
             rec = json.loads(path.read_text(encoding="utf-8"))
             sf = float(rec["solid_fraction"])
