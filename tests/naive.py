@@ -74,7 +74,9 @@ def naive_simplex_grid(n, step, lower=None, upper=None):
 
 
 # ---------------------------------------------------------------------- placement (paper §7)
-def naive_pack(radii, box_edge, seed=0, boundary="walls", max_attempts=100_000, resolution=None):
+def naive_pack(
+    radii, box_edge, seed=0, boundary="walls", max_attempts=100_000, resolution=None, inclusions=()
+):
     """The paper's placement, written literally in plain Python.
 
     Spheres one by one, biggest first; a random centre inside the container at least the
@@ -86,15 +88,18 @@ def naive_pack(radii, box_edge, seed=0, boundary="walls", max_attempts=100_000, 
     can touch it from up to that distance, so that sum is used here as the half-edge); an
     exact overlap check against the spheres in the box; redraw until it fits.
 
-    Returns a list of (x, y, z, r) in placement order; stops at the first sphere that does
-    not fit within ``max_attempts``.
+    ``inclusions``: fixed spheres (x, y, z, r), taken as placed before the first draw.
+
+    Returns a list of (x, y, z, r) in placement order (without the inclusions); stops at the
+    first sphere that does not fit within ``max_attempts``.
     """
     rng = random.Random(seed)
     L = box_edge
     periodic = boundary == "periodic"
     order = sorted(range(len(radii)), key=lambda i: -radii[i])
-    placed = []
-    r_big = 0.0
+    placed = [tuple(float(v) for v in c) for c in inclusions]
+    m = len(placed)
+    r_big = max([c[3] for c in placed], default=0.0)
     for i in order:
         r = radii[i]
         for _ in range(max_attempts):
@@ -123,8 +128,8 @@ def naive_pack(radii, box_edge, seed=0, boundary="walls", max_attempts=100_000, 
                 r_big = max(r_big, r)
                 break
         else:
-            return placed
-    return placed
+            return placed[m:]
+    return placed[m:]
 
 
 def naive_nearest_neighbour_distances(points, box_edge=None):

@@ -145,6 +145,17 @@ def _clear_of_batch(x, y, z, r, acc_idx, n_acc, pos, rad, L, periodic):
     return True
 
 
+@nb.njit(error_model="numpy", cache=True)
+def place_fixed(pos, rad, m, grid, vox, r_next, L, periodic):
+    """Register the first ``m`` spheres, whose positions are set (inclusions placed before
+    the grains), in the grid, and lower the exclusion bounds around them for spheres of
+    radius up to ``r_next``: placed as if drawn, only not drawn."""
+    for j in range(m):
+        insert(j, pos, rad, grid)
+        if vox.nv > 0:
+            update_voxels(pos[j, 0], pos[j, 1], pos[j, 2], rad[j], r_next, vox, L, periodic)
+
+
 @nb.njit(error_model="numpy", cache=True, inline="always")
 def _take(i, x, y, z, acc_idx, n_acc, pos, rad, grid, L, periodic):
     """Place sphere i at (x, y, z) if it overlaps none of the ``n_acc`` spheres accepted

@@ -28,6 +28,8 @@ __all__ = [
     "Packing",
     "Boundary",
     "check_spheres",
+    "check_inclusions",
+    "paste_volume",
     "check_choice",
     "band_table",
     "linked_grid",
@@ -72,6 +74,11 @@ class Packing:
         What stopped the placement: sphere, radius, criterion, fraction reached.
     stats : dict
         The algorithm's record of its work (attempts, steps, seconds, threads).
+    inclusions : ndarray (M, 4) or None
+        Fixed spheres placed before the grains, rows (x, y, z, r) in um: aggregate grains
+        the paste packs around (docs/spacing.md, "Profiles around an aggregate"). They are
+        not in ``positions``; the grains' packing fraction is taken over the volume they
+        leave.
     """
 
     positions: NDArray[np.float64]
@@ -85,6 +92,7 @@ class Packing:
     jammed: bool = False
     jam: dict[str, Any] | None = None
     stats: dict[str, Any] = field(default_factory=dict)
+    inclusions: NDArray[np.float64] | None = None
 
     @property
     def n(self) -> int:
@@ -92,9 +100,14 @@ class Packing:
         return int(self.radii.size)
 
     @property
+    def paste_volume(self) -> float:
+        """Volume the grains may fill (um3): L^3 less the inclusions' volume."""
+        return paste_volume(self.box_edge, self.inclusions)
+
+    @property
     def packing_fraction(self) -> float:
-        """Solid volume fraction of the container, sum(4/3 pi r^3) / L^3."""
-        return float(np.sum(4.0 / 3.0 * np.pi * self.radii**3) / self.box_edge**3)
+        """Solid volume fraction of the paste, sum(4/3 pi r^3) / (L^3 - V_inclusions)."""
+        return float(np.sum(4.0 / 3.0 * np.pi * self.radii**3) / self.paste_volume)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-friendly summary (no per-particle arrays)."""
@@ -109,7 +122,83 @@ class Packing:
             "jammed": self.jammed,
             "jam": self.jam,
             "stats": self.stats,
+            "inclusions": None if self.inclusions is None else self.inclusions.tolist(),
         }
+
+
+def paste_volume(box_edge: float, inclusions: ArrayLike | None) -> float:
+    """The cube's volume less that of the inclusions (rows x, y, z, r; um3).
+
+    Parameters
+    ----------
+    box_edge : float
+        Edge of the cube (um).
+    inclusions : array_like (M, 4) or None
+        The inclusions (:func:`check_inclusions`), None for none.
+    """
+    v = float(box_edge) ** 3
+    if inclusions is None:
+        return v
+    r = np.asarray(inclusions, dtype=float).reshape(-1, 4)[:, 3]
+    return v - float(np.sum(4.0 / 3.0 * np.pi * r**3))
+
+
+def check_inclusions(
+    inclusions: ArrayLike | None, box_edge: float, periodic: bool, r_max: float
+) -> NDArray[np.float64] | None:
+    """Fixed spheres (rows x, y, z, r in um) checked: inside the box, apart, larger than
+    every grain.
+
+    Parameters
+    ----------
+    inclusions : array_like (M, 4) or None
+        Centres and radii (um); None or empty for none.
+    box_edge : float
+        Edge of the cube (um).
+    periodic : bool
+        Periodic box (centres in [0, L), diameters <= L/2) or walls (each inside the cube).
+    r_max : float
+        Largest radius of the grains: an inclusion is placed before them, so it may not be
+        smaller.
+
+    Returns
+    -------
+    ndarray (M, 4) or None
+    """
+    if inclusions is None:
+        return None
+    a = np.asarray(inclusions, dtype=float)
+    if a.size == 0:
+        return None
+    if a.ndim != 2 or a.shape[1] != 4:
+        raise CempackError(f"inclusions must be rows (x, y, z, r) in um, got shape {a.shape}")
+    L = float(box_edge)
+    for k, (x, y, z, r) in enumerate(a):
+        name = f"inclusion {k + 1} (centre {x:g}, {y:g}, {z:g} um, radius {r:g} um)"
+        if not (np.isfinite([x, y, z, r]).all() and r > 0):
+            raise CempackError(f"{name}: centre and radius must be finite, the radius positive")
+        if r < r_max:
+            raise CempackError(
+                f"{name}: an inclusion must be at least as large as every grain "
+                f"(the largest has radius {r_max:g} um)"
+            )
+        lo, hi = (0.0, L) if periodic else (r, L - r)
+        if periodic and 2 * r > L / 2:
+            raise CempackError(f"{name}: a periodic box needs its diameter <= {L / 2:g} um")
+        if min(x, y, z) < lo or max(x, y, z) > hi or (periodic and max(x, y, z) >= L):
+            raise CempackError(f"{name} does not lie inside the {L:g} um box")
+    c, r = a[:, :3], a[:, 3]
+    for i in range(len(a)):
+        d = c[i + 1 :] - c[i]
+        if periodic:
+            d -= L * np.round(d / L)
+        dist = np.sqrt((d**2).sum(axis=1))
+        bad = np.flatnonzero(dist < r[i] + r[i + 1 :])
+        if bad.size:
+            raise CempackError(f"inclusions {i + 1} and {i + 2 + int(bad[0])} overlap")
+    if paste_volume(L, a) <= 0:
+        raise CempackError("the inclusions leave no volume for the paste")
+    return np.ascontiguousarray(a)
 
 
 def check_choice(name: str, value: Any, allowed: tuple[str, ...]) -> str:

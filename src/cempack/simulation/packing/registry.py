@@ -14,11 +14,13 @@ the paper's placement), ``dense`` (:func:`~cempack.simulation.packing.dense.pack
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 from numpy.typing import ArrayLike
 
 from ..._docs import shared
@@ -339,6 +341,7 @@ def pack_spheres(
     on_jam: str = "raise",
     threads: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    inclusions: ArrayLike | None = None,
     **options: Any,
 ) -> Packing:
     """Pack spheres of the given radii in a cube with the named algorithm.
@@ -367,6 +370,9 @@ def pack_spheres(
     progress : callable, optional
         ``progress(n_done, n_total)``; ``dense`` and ``auto`` also call its ``dense``
         method if it has one.
+    inclusions : array_like (M, 4), optional
+        Fixed spheres (x, y, z, r in um) the grains pack around; only algorithms that take
+        an ``inclusions`` argument (``rsa``) do.
     **options
         Options of the algorithm (``algorithms()[name].options``); an option set to None
         means its default. ``rsa``: resolution, max_attempts, tracking, group_ratio, chunk;
@@ -391,6 +397,10 @@ def pack_spheres(
     if on_jam not in alg.on_jam:
         allowed = ", ".join(repr(v) for v in alg.on_jam)
         raise CempackError(f"on_jam must be one of {allowed} for {algorithm!r}, got {on_jam!r}")
+    if inclusions is not None and np.size(inclusions):
+        if "inclusions" not in inspect.signature(alg.function).parameters:
+            raise CempackError(f"algorithm {algorithm!r} cannot pack around inclusions; use 'rsa'")
+        given["inclusions"] = inclusions
     return alg.function(
         radii,
         box_edge,

@@ -77,6 +77,10 @@ def relax_sweeps(packing: Packing, sweeps: int = 500, seed: int = 0) -> Packing:
         raise CempackError(f"sweeps must be a whole number >= 0, got {sweeps!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise CempackError(f"seed must be a whole number >= 0, got {seed!r}")
+    if packing.inclusions is not None:
+        raise CempackError(
+            "relax_sweeps does not move grains around inclusions; set relax_sweeps = 0"
+        )
     L, periodic = packing.box_edge, packing.boundary == "periodic"
     pos = np.ascontiguousarray(packing.positions, dtype=np.float64).copy()
     rad = np.ascontiguousarray(packing.radii, dtype=np.float64)

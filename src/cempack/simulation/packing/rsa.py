@@ -31,6 +31,7 @@ from .core import (
     Packing,
     ThreadGovernor,
     check_choice,
+    check_inclusions,
     check_spheres,
     full_parallel,
     linked_grid,
@@ -235,6 +236,7 @@ def pack_rsa(
     tracking: bool = True,
     group_ratio: float = 1.05,
     chunk: int = 200_000,
+    inclusions: ArrayLike | None = None,
 ) -> Packing:
     """Place spheres largest first at uniformly random non-overlapping positions (the paper).
 
@@ -276,6 +278,9 @@ def pack_rsa(
     group_ratio, chunk : float, int
         Spheres within a radius ratio ``group_ratio`` (and at most ``chunk`` of them) share
         one free-region list.
+    inclusions : array_like (M, 4), optional
+        Fixed spheres (x, y, z, r in um) in place before the first draw, as placed grains
+        (aggregate grains; :func:`~.core.check_inclusions`).
 
     Returns
     -------
@@ -290,33 +295,31 @@ def pack_rsa(
     r, L, periodic = check_spheres(radii, box_edge, boundary)
     check_choice("on_jam", on_jam, ("raise", "stop", "defer"))
     h = check_lattice(resolution, float(r.max()), L, periodic)
+    fixed = check_inclusions(inclusions, L, periodic, float(r.max()))
+    m = 0 if fixed is None else len(fixed)  # the inclusions come first
     if isinstance(max_attempts, bool) or int(max_attempts) < 1:
         raise CempackError(f"max_attempts must be >= 1, got {max_attempts!r}")
     n_threads = thread_count(threads)
     order = np.argsort(-r, kind="stable")
-    rad = np.ascontiguousarray(r[order])
-    n = rad.size
-    pos = np.zeros((n, 3))
-    grid = linked_grid(rad[0], rad[-1], L, n)
-    vox, depth = _voxels(rad, L, h, periodic, n_threads, tracking)
+    n = r.size
+    pos, rad, grid, vox, depth = _start(r[order], fixed, (L, periodic, h), n_threads, tracking)
     stats = np.zeros(K.N_STATS)
     t0 = time.perf_counter()
-    # with threads=None, none are taken from CPUs other processes keep busy (re-measured
-    # between groups); the packing is the same for any number of threads
+    # threads=None: none of the CPUs other processes keep busy (the packing is the same)
     governor = ThreadGovernor(threads, n, n_threads)
     draws = (seed_state(seed), seed_state(seed + 0x5EED)[0], np.zeros(1, dtype=np.int64))
     switch = SWITCH_FAILS if tracking else int(max_attempts) + 1
     limits = (int(max_attempts), switch, group_ratio, chunk, on_jam)
     with numba_threads(n_threads):
         placed, first_status, first_fail, deferred = _place_groups(
-            pos, rad, (L, periodic, h), grid, (vox, depth), draws, limits, stats, progress, governor
-        )
+            pos, rad, (L, periodic, h), grid, (vox, depth), draws, limits, stats, progress,
+            governor, m,
+        )  # fmt: skip
     voxel_size = vox.vs if vox.nv else None
     st = _stats_record(stats, placed, voxel_size, grid, t0, n_threads, governor)
-    keep = np.zeros(n, dtype=bool)
-    keep[: first_fail if first_status != K.OK and on_jam != "defer" else n] = True
-    for a, b in deferred:
-        keep[a:b] = False
+    pos, rad, first_fail = pos[m:], rad[m:], first_fail - m  # grains only from here on
+    deferred = [(a - m, b - m) for a, b in deferred]
+    keep = _kept(n, first_fail if first_status != K.OK and on_jam != "defer" else n, deferred)
     packing = Packing(
         positions=pos[keep],
         radii=rad[keep],
@@ -327,20 +330,54 @@ def pack_rsa(
         seed=int(seed),
         n_requested=int(n),
         stats=st,
+        inclusions=fixed,
     )
     if first_status == K.OK:
         return packing
     jam = _jam_record(packing, rad, first_status, first_fail, h, int(max_attempts), deferred)
+    return _jammed(packing, jam, on_jam)
+
+
+def _jammed(packing: Packing, jam: dict, on_jam: str) -> Packing:
+    """The packing flagged jammed with its ``jam`` record, or (``on_jam='raise'``) the
+    :class:`~cempack.errors.JammingError` that says where it stopped."""
     if on_jam == "raise":
-        f = first_fail
         raise JammingError(
-            f"placement jammed at spheres of diameter {2 * rad[f]:g} um: {f:,} of "
-            f"{n:,} placed, packing fraction {packing.packing_fraction:.4f} of "
-            f"{jam['requested_packing_fraction']:.4f} requested; {jam['message']}"
+            f"placement jammed at spheres of diameter {jam['diameter_um']:g} um: "
+            f"{jam['sphere']:,} of {packing.n_requested:,} placed, packing fraction "
+            f"{packing.packing_fraction:.4f} of {jam['requested_packing_fraction']:.4f} "
+            f"requested; {jam['message']}"
         )
     if on_jam != "defer":
         jam.pop("deferred_groups")
     return replace(packing, jammed=True, jam=jam)
+
+
+def _start(rad_g, fixed, box, n_threads, tracking):
+    """Arrays, grid and voxels of a placement of the grains ``rad_g`` (largest first) behind
+    the inclusions ``fixed`` (rows x, y, z, r, or None): the inclusions come first, as placed
+    spheres, registered in the grid and the exclusion voxels (:func:`~._rsa_kernels.place_fixed`).
+    Returns (pos, rad, grid, vox, depth)."""
+    L, periodic, h = box
+    m = 0 if fixed is None else len(fixed)
+    rad = np.ascontiguousarray(np.concatenate([fixed[:, 3], rad_g]) if m else rad_g)
+    pos = np.zeros((rad.size, 3))
+    grid = linked_grid(rad[0], rad[-1], L, rad.size)
+    vox, depth = _voxels(rad[m:], L, h, periodic, n_threads, tracking)
+    if m:
+        pos[:m] = fixed[:, :3]
+        K.place_fixed(pos, rad, m, grid, vox, float(rad[m]), L, periodic)
+    return pos, rad, grid, vox, depth
+
+
+def _kept(n, upto, deferred):
+    """Which of ``n`` grains a packing keeps: those before ``upto``, less the ``deferred``
+    ranges."""
+    keep = np.zeros(n, dtype=bool)
+    keep[:upto] = True
+    for a, b in deferred:
+        keep[a:b] = False
+    return keep
 
 
 def _voxels(rad, L, h, periodic, n_threads, tracking):
@@ -359,9 +396,10 @@ def _voxels(rad, L, h, periodic, n_threads, tracking):
     return vox, depth
 
 
-def _place_groups(pos, rad, box, grid, voxels, draws, limits, stats, progress, governor):
-    """Place the size groups of ``rad`` largest first: blind draws, then free-region
-    sampling where they stop paying (:func:`_place_blind`, :func:`_place_rest`).
+def _place_groups(pos, rad, box, grid, voxels, draws, limits, stats, progress, governor, first=0):
+    """Place the size groups of ``rad[first:]`` largest first (``rad[:first]`` are in place):
+    blind draws, then free-region sampling where they stop paying (:func:`_place_blind`,
+    :func:`_place_rest`).
 
     ``voxels = (vox, depth)``, ``draws = (state, key, counter)`` (the random streams),
     ``limits = (max_attempts, switch_fails, group_ratio, chunk, on_jam)``. Returns (spheres
@@ -372,11 +410,12 @@ def _place_groups(pos, rad, box, grid, voxels, draws, limits, stats, progress, g
     state, key, counter = draws
     max_attempts, switch, group_ratio, chunk, on_jam = limits
     h = box[2]
-    n = rad.size
+    n = rad.size - first
     placed = 0
     first_status, first_fail = K.OK, -1
     deferred: list[tuple[int, int]] = []
-    for start, stop in _groups(rad, group_ratio, chunk):
+    for start, stop in _groups(rad[first:], group_ratio, chunk):
+        start, stop = start + first, stop + first
         if governor.check():
             vox = vox._replace(tasks=governor.now)
         r_lo = float(rad[stop - 1])
@@ -470,7 +509,7 @@ def _jam_record(packing, rad, status, f, h, max_attempts, deferred) -> dict:
         "n_placed": int(packing.n),
         "n_requested": int(n),
         "packing_fraction_reached": packing.packing_fraction,
-        "requested_packing_fraction": float(np.sum(4 / 3 * np.pi * rad**3) / packing.box_edge**3),
+        "requested_packing_fraction": float(np.sum(4 / 3 * np.pi * rad**3) / packing.paste_volume),
         "criterion": "no_room" if status == K.JAM_NO_ROOM else "max_attempts",
         "proven": status == K.JAM_NO_ROOM and (h > 0.0 or unresolved == 0.0),
         "message": criterion,

@@ -45,6 +45,7 @@ def verify_packing(
     box_edge: float,
     boundary: str = "walls",
     tol: float = 1e-9,
+    inclusions: ArrayLike | None = None,
 ) -> PackingCheck:
     """Count overlapping pairs (centre distance < r_i + r_j - tol) and spheres outside.
 
@@ -58,10 +59,19 @@ def verify_packing(
     %(boundary)s
     tol : float
         Overlap (um) tolerated, for rounding.
+    inclusions : array_like (M, 4), optional
+        Fixed spheres (x, y, z, r in um): pairs of a grain and an inclusion, or of two
+        inclusions, count as the others do, and so does an inclusion outside the box.
     """
     x = np.asarray(positions, dtype=float).reshape(-1, 3)
     r = np.asarray(radii, dtype=float).ravel()
+    n, vol = int(r.size), float(np.sum(4 / 3 * np.pi * r**3))
     L = float(box_edge)
+    v_paste = L**3
+    if inclusions is not None and np.size(inclusions):
+        inc = np.asarray(inclusions, dtype=float).reshape(-1, 4)
+        x, r = np.vstack([x, inc[:, :3]]), np.concatenate([r, inc[:, 3]])
+        v_paste -= float(np.sum(4 / 3 * np.pi * inc[:, 3] ** 3))
     periodic = boundary == "periodic"
     if periodic:
         outside = np.any((x < 0) | (x >= L), axis=1)
@@ -75,11 +85,11 @@ def verify_packing(
         if bad.any():
             worst = max(worst, float(over[bad].max()))
     return PackingCheck(
-        n=int(r.size),
+        n=n,
         n_overlapping_pairs=n_pairs,
         max_overlap_um=worst,
         n_outside=int(np.count_nonzero(outside)),
-        packing_fraction=float(np.sum(4 / 3 * np.pi * r**3) / L**3),
+        packing_fraction=vol / v_paste,
     )
 
 
