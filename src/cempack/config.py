@@ -38,12 +38,11 @@ from .mix.materials import CLASSES_PER_DECADE as CPM_CLASSES_PER_DECADE
 from .simulation.population import D_MIN, DEFAULT_CLASSES_PER_DECADE
 
 __all__ = [
-    "Strict", "PSDSpec", "PackingSpec", "MaterialSpec", "MaterialFile", "ComponentSpec",
-    "MixSpec", "MixFile", "OptimizeMaterialSpec", "OptimizeSpec", "OptimizeFile", "PackSpec",
-    "SpacingSpec", "PackFile", "SweepTask", "SweepSpec", "SweepFile", "OptimizePCSpec",
+    "Strict", "PSDSpec", "PackingSpec", "MaterialSpec", "MaterialFile", "ComponentSpec", "MixSpec",
+    "MixFile", "OptimizeMaterialSpec", "OptimizeSpec", "OptimizeFile", "PackSpec", "SpacingSpec",
+    "InclusionSpec", "PackFile", "SweepTask", "SweepSpec", "SweepFile", "OptimizePCSpec",
     "ContainerSpec", "ConcreteSpec", "ConcreteFile", "OptimizePCFile", "load_toml", "validate",
-    "format_validation_error", "reference_markdown", "FILES"
-]  # fmt: skip
+    "format_validation_error", "reference_markdown", "FILES"]  # fmt: skip
 
 
 class Strict(BaseModel):
@@ -282,6 +281,15 @@ class OptimizeFile(Strict):
 
 
 # ---------------------------------------------------------------------- packing and spacing
+class InclusionSpec(Strict):
+    """``[[pack.inclusions]]``: an aggregate grain in place before the paste (a sphere)."""
+
+    diameter: Positive = _d("diameter (um): at least the largest grain's")
+    centre: Annotated[list[float], Field(min_length=3, max_length=3)] | None = _d(
+        "centre x, y, z (um); default: the box centre (one inclusion only)", None
+    )
+
+
 class PackSpec(Strict):
     """``[pack]``: a packing of a mix (population, placement, labels)."""
 
@@ -324,7 +332,9 @@ class PackSpec(Strict):
         "500 bring a dense packing to hard-sphere structure, docs/dense.md)",
         0,
     )
-
+    inclusions: list[InclusionSpec] = _d(
+        "aggregate grains the paste packs around (rsa only; docs/spacing.md)", []
+    )
     options: dict[str, Any] = _d(
         "options of the algorithm, checked against what it declares (kind, bounds): e.g. "
         "resolution, max_attempts, tracking, group_ratio, chunk for rsa, max_steps for dense "

@@ -25,6 +25,7 @@ from .._files import OutputFolder, check_manifest, file_sha256
 from ..errors import CempackError
 from ..io import write_json, write_particles, write_particles_csv, write_vtu
 from .pack_label_measure import MeasureOptions, Simulation, pc_spacing
+from .packing.core import check_inclusions
 
 __all__ = [
     "PACK_FILES",
@@ -192,6 +193,8 @@ class PackingFolder:
         Its ``summary.json``.
     positions, radii, is_pc : ndarray
         The particles.
+    inclusions : ndarray (M, 4) or None
+        The aggregate grains the paste was packed around, rows (x, y, z, r) in um.
     """
 
     path: Path
@@ -199,6 +202,7 @@ class PackingFolder:
     positions: NDArray[np.float64]
     radii: NDArray[np.float64]
     is_pc: NDArray[np.bool_]
+    inclusions: NDArray[np.float64] | None = None
 
 
 def read_packing_folder(folder: str | Path, *, allow_jammed: bool = False) -> PackingFolder:
@@ -292,7 +296,11 @@ def read_packing_folder(folder: str | Path, *, allow_jammed: bool = False) -> Pa
             f"{_count(summary.get('n_requested'))} particles placed); its spacing is not that "
             "of the mix (pass --allow-jammed to measure it anyway)"
         )
-    return PackingFolder(d, summary, pos, rad, is_pc)
+    try:
+        inc = check_inclusions(summary.get("inclusions_um"), L, boundary == "periodic", 0.0)
+    except (CempackError, TypeError, ValueError) as exc:
+        raise CempackError(f"{summary_path}: inclusions_um: {exc}") from None
+    return PackingFolder(d, summary, pos, rad, is_pc, inc)
 
 
 def _count(n: Any) -> str:

@@ -21,6 +21,7 @@ Writing the result to a folder is a separate step (:mod:`cempack.simulation.fold
 
 from __future__ import annotations
 
+import inspect
 import platform
 import time
 from collections.abc import Callable, Mapping
@@ -37,10 +38,12 @@ from ..errors import CempackError, JammingError
 from ..limits import check_memory
 from ..mix.materials import Mix
 from .packing import Packing, get_algorithm, pack_spheres
+from .packing.core import check_inclusions
 from .population import (
     D_MIN,
     DEFAULT_CLASSES_PER_DECADE,
     Population,
+    _container,
     assign_labels,
     build_population,
     estimate_counts,
@@ -99,6 +102,11 @@ class PackOptions:
         The algorithm's own options (``resolution``, ``max_attempts``, ``max_steps``, ... or
         those an algorithm registered from outside declares), checked against its
         declaration; None values mean the default and are dropped.
+    inclusions : tuple of mapping
+        Aggregate grains in place before the paste (``[[pack.inclusions]]``): each a
+        ``diameter`` (um) and a ``centre`` (x, y, z in um; None: the box centre, for one
+        inclusion). The paste fills the volume they leave (docs/spacing.md, "Profiles
+        around an aggregate").
 
     Examples
     --------
@@ -124,12 +132,23 @@ class PackOptions:
     truncation: Literal["drop", "renormalize"] = "drop"
     relax_sweeps: int = 0
     options: Mapping[str, Any] = field(default_factory=dict)
+    inclusions: tuple[Mapping[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
         s = self.seed
         if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or not 0 <= s < 2**63:
             raise CempackError(f"seed must be a whole number from 0 to 2**63 - 1, got {s!r}")
         object.__setattr__(self, "seed", int(s))
+        object.__setattr__(self, "inclusions", _inclusions(self.inclusions))
+        if self.inclusions and self.relax_sweeps:
+            raise CempackError(
+                "relax_sweeps does not move grains around inclusions; set relax_sweeps = 0"
+            )
+        fn = get_algorithm(self.algorithm).function
+        if self.inclusions and "inclusions" not in inspect.signature(fn).parameters:
+            raise CempackError(
+                f"algorithm {self.algorithm!r} cannot pack around inclusions; use 'rsa'"
+            )
         checked = get_algorithm(self.algorithm).check_options(dict(self.options))
         object.__setattr__(self, "options", checked)
 
@@ -181,7 +200,32 @@ class PackOptions:
     def population_kwargs(self) -> dict[str, Any]:
         """The keyword arguments of :func:`~cempack.simulation.population.estimate_counts`
         (and of :func:`~cempack.simulation.population.build_population`)."""
-        return {k: getattr(self, k) for k in POPULATION_FIELDS}
+        out = {k: getattr(self, k) for k in POPULATION_FIELDS}
+        d = np.array([i["diameter"] for i in self.inclusions], dtype=float)
+        out["excluded_volume"] = float(np.sum(np.pi / 6 * d**3))
+        return out
+
+    def inclusion_rows(self, box_edge: float) -> NDArray[np.float64] | None:
+        """The inclusions as rows (x, y, z, r) in um for a box of edge ``box_edge`` (a
+        centre not given is the box centre), None for none.
+
+        Parameters
+        ----------
+        box_edge : float
+            Edge of the box (um).
+
+        Returns
+        -------
+        ndarray (M, 4) or None
+        """
+        if not self.inclusions:
+            return None
+        if len(self.inclusions) > 1 and any(i["centre"] is None for i in self.inclusions):
+            raise CempackError("with more than one inclusion, give each its centre (um)")
+        mid = [box_edge / 2] * 3
+        return np.array(
+            [[*(i["centre"] or mid), i["diameter"] / 2] for i in self.inclusions], dtype=float
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """The record written beside a result: the fields, the algorithm's options as a
@@ -189,6 +233,27 @@ class PackOptions:
         out = asdict(self)
         out["options"] = dict(self.options)
         return out
+
+
+def _inclusions(given: Any) -> tuple[dict[str, Any], ...]:
+    """``PackOptions.inclusions`` as dicts of a float ``diameter`` and a ``centre`` (three
+    floats or None), each checked."""
+    out = []
+    for k, inc in enumerate(given or ()):
+        where = f"inclusion {k + 1}"
+        if not isinstance(inc, Mapping) or set(inc) - {"diameter", "centre"}:
+            raise CempackError(f"{where} must be a table of 'diameter' and 'centre', got {inc!r}")
+        d = inc.get("diameter")
+        if isinstance(d, bool) or not isinstance(d, (int, float)) or not d > 0:
+            raise CempackError(f"{where}: diameter must be a positive number of um, got {d!r}")
+        c = inc.get("centre")
+        if c is not None:
+            numbers = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in c)
+            if len(c) != 3 or not numbers:
+                raise CempackError(f"{where}: centre must be three numbers (um), got {c!r}")
+            c = [float(v) for v in c]
+        out.append({"diameter": float(d), "centre": c})
+    return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -329,7 +394,7 @@ class Simulation:
                     **entry,
                     "n_requested": entry.pop("n"),
                     "n_placed": int(sel.sum()),
-                    "realised_placed_fraction": float(vol[sel].sum() / pk.box_edge**3),
+                    "realised_placed_fraction": float(vol[sel].sum() / pk.paste_volume),
                 }
             )
         out = {
@@ -339,6 +404,7 @@ class Simulation:
             "packing_density": pop.packing_density,
             "box_edge_um": pk.box_edge,
             "boundary": pk.boundary,
+            "inclusions_um": None if pk.inclusions is None else pk.inclusions.tolist(),
             "resolution_um": pk.resolution,
             "d_min_um": pop.d_min,
             "d_max_um": pop.d_max,
@@ -385,7 +451,14 @@ def estimate(mix: Mix, options: PackOptions, max_memory_gb: float | None = None)
         ``n_particles``, ``counts`` (per material), ``per_material`` ({name: count}),
         ``bytes``, ``seconds`` and ``rate`` (particles per second).
     """
-    counts = estimate_counts(mix, options.packing_density, **options.population_kwargs())
+    kw = options.population_kwargs()
+    if options.inclusions:  # refused before anything is printed or allocated
+        L, _, d_hi = _container(
+            mix, options.packing_density, kw["box_edge"], kw["d_min"], kw["d_max"],
+            kw["classes_per_decade"],
+        )  # fmt: skip
+        check_inclusions(options.inclusion_rows(L), L, options.boundary == "periodic", d_hi / 2)
+    counts = estimate_counts(mix, options.packing_density, **kw)
     n = float(counts.sum())
     cost = get_algorithm(options.algorithm).cost
     need = cost.bytes(n)
@@ -557,6 +630,7 @@ def simulate(
             on_jam=options.on_jam,
             progress=progress,
             threads=threads,
+            inclusions=options.inclusion_rows(pop.box_edge),
             **options.options,
         )
     except JammingError as exc:

@@ -77,6 +77,9 @@ class Population:
         Container edge (um), PSD cut (um), largest class bound (um), requested PD.
     target_volume, realised_volume : ndarray (n_materials,)
         Volume (um3) of each material to place (PD x V x f_m x share >= d_min) and placed.
+    excluded_volume : float
+        Volume of the container (um3) taken by inclusions (aggregate grains placed before
+        the paste): V is the container's volume less this.
     """
 
     radii: NDArray[np.float64]
@@ -96,6 +99,7 @@ class Population:
     diameters: str
     seed: int
     meta: dict[str, Any] = field(default_factory=dict)
+    excluded_volume: float = 0.0
 
     @property
     def n(self) -> int:
@@ -104,8 +108,8 @@ class Population:
 
     @property
     def box_volume(self) -> float:
-        """Container volume (um3)."""
-        return self.box_edge**3
+        """Volume the paste fills (um3): the container's less its inclusions'."""
+        return self.box_edge**3 - self.excluded_volume
 
     @property
     def target_fraction(self) -> float:
@@ -267,17 +271,28 @@ def _container(
 
 
 def _class_volumes(
-    mix: Mix, packing_density: float, L: float, edges: NDArray, truncation: str
+    mix: Mix,
+    packing_density: float,
+    L: float,
+    edges: NDArray,
+    truncation: str,
+    excluded_volume: float = 0.0,
 ) -> tuple[NDArray, NDArray]:
     """Solid volume (um3) per size class (rows, coarse to fine) and material (columns) of a
-    population in a box of edge ``L``, and each material's passing at the class edges."""
+    population in a box of edge ``L`` less ``excluded_volume``, and each material's passing
+    at the class edges."""
     if truncation not in ("drop", "renormalize"):
         raise CempackError(f"truncation must be 'drop' or 'renormalize', got {truncation!r}")
+    ex = float(excluded_volume)
+    if not (math.isfinite(ex) and 0 <= ex < L**3):
+        raise CempackError(
+            f"the inclusions' volume {ex:.4g} um3 must be below the box's {L**3:.4g} um3"
+        )
     vol = np.zeros((edges.size - 1, len(mix.materials)))
     qs = np.zeros((len(mix.materials), edges.size))
     for m, (mat, f) in enumerate(zip(mix.materials, mix.fractions, strict=True)):
         q = mat.psd.passing_at(edges)
-        vol_k = packing_density * L**3 * f * (q[:-1] - q[1:])
+        vol_k = packing_density * (L**3 - ex) * f * (q[:-1] - q[1:])
         if truncation == "renormalize" and q[0] - q[-1] > 0:
             vol_k = vol_k / (q[0] - q[-1])
         vol[:, m], qs[m] = vol_k, q
@@ -293,6 +308,7 @@ def estimate_counts(
     d_max: float | None = None,
     classes_per_decade: int = DEFAULT_CLASSES_PER_DECADE,
     truncation: str = "drop",
+    excluded_volume: float = 0.0,
 ) -> NDArray:
     """Expected particles per material of :func:`build_population`, without building it.
 
@@ -307,7 +323,7 @@ def estimate_counts(
         Materials and their solid volume fractions.
     packing_density : float
         Solid volume fraction of the paste.
-    box_edge, d_min, d_max, classes_per_decade, truncation
+    box_edge, d_min, d_max, classes_per_decade, truncation, excluded_volume
         As for :func:`build_population`.
 
     Returns
@@ -325,7 +341,7 @@ def estimate_counts(
     True
     """
     L, edges, _ = _container(mix, packing_density, box_edge, d_min, d_max, classes_per_decade)
-    vol, _ = _class_volumes(mix, packing_density, L, edges, truncation)
+    vol, _ = _class_volumes(mix, packing_density, L, edges, truncation, excluded_volume)
     v1 = np.pi / 6 * np.sqrt(edges[:-1] * edges[1:]) ** 3
     return np.sum(vol / v1[:, None], axis=0)
 
@@ -341,6 +357,7 @@ def build_population(
     diameters: Literal["representative", "continuous"] = "representative",
     seed: int = 0,
     truncation: Literal["drop", "renormalize"] = "drop",
+    excluded_volume: float = 0.0,
 ) -> Population:
     """Number of particles per material and size class for a container.
 
@@ -370,6 +387,9 @@ def build_population(
         cut PSD to 100 % so that the particles within the cuts carry the full packing density
         (more particles of every class; a material with more fines gains most, so the PC share
         of the particles and the PC spacing change too). docs/placement.md compares them.
+    excluded_volume : float
+        Volume (um3) of the container that inclusions take (``[[pack.inclusions]]``): the
+        paste fills the rest, V = L^3 - excluded_volume.
 
     Returns
     -------
@@ -379,7 +399,7 @@ def build_population(
     if diameters not in ("representative", "continuous"):
         raise CempackError(f"diameters must be 'representative' or 'continuous', got {diameters!r}")
     n_cls, n_mat = edges.size - 1, len(mix.materials)
-    vol, qs = _class_volumes(mix, packing_density, L, edges, truncation)
+    vol, qs = _class_volumes(mix, packing_density, L, edges, truncation, excluded_volume)
     counts = np.zeros((n_cls, n_mat), dtype=np.int64)
     target = np.zeros(n_mat)
     realised = np.zeros(n_mat)
@@ -436,6 +456,7 @@ def build_population(
         realised_volume=realised,
         diameters=diameters,
         seed=int(seed),
+        excluded_volume=float(excluded_volume),
         meta={
             "classes_per_decade": classes_per_decade,
             "removed_below_d_min": removed[:, 0].tolist(),
