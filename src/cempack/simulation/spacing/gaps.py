@@ -278,11 +278,14 @@ def shuffled_labels(labels: ArrayLike, classes: ArrayLike, seed: int = 0) -> NDA
     return lab
 
 
-def _radius_expectation(radii: ArrayLike, f) -> float:  # noqa: ANN001
+def _radius_expectation(radii: ArrayLike, f, xs: NDArray) -> NDArray:  # noqa: ANN001
+    """E_R[f(R, x)] over the sample ``radii`` for each x of ``xs``: the distinct radii
+    weighted by their counts (the same mean as over the sample, in one array operation)."""
     r = np.asarray(radii, dtype=float).reshape(-1)
     if r.size == 0 or np.any(r < 0):
         raise CempackError("the radius distribution needs radii >= 0")
-    return float(np.mean(f(r)))
+    u, w = np.unique(r, return_counts=True)
+    return f(u[None, :], xs[:, None]) @ (w / w.sum())
 
 
 def poisson_gap_survival(
@@ -303,9 +306,7 @@ def poisson_gap_survival(
         The grain's radius.
     """
     gs = np.atleast_1d(np.asarray(g, dtype=float))
-    vol = np.array(
-        [_radius_expectation(radii, lambda r, x=x: np.maximum(0.0, r_i + r + x) ** 3) for x in gs]
-    )
+    vol = _radius_expectation(radii, lambda r, x: np.maximum(0.0, r_i + r + x) ** 3, gs)
     return np.exp(-number_density * 4.0 * math.pi / 3.0 * vol)
 
 
@@ -324,7 +325,7 @@ def poisson_contact_survival(
         A sample of the radii.
     """
     rs = np.atleast_1d(np.asarray(r, dtype=float))
-    vol = np.array([_radius_expectation(radii, lambda R, x=x: (R + x) ** 3 - R**3) for x in rs])
+    vol = _radius_expectation(radii, lambda R, x: (R + x) ** 3 - R**3, rs)
     return np.exp(-number_density * 4.0 * math.pi / 3.0 * vol)
 
 
