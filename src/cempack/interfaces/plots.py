@@ -189,6 +189,7 @@ def plot_cross_section(
     z: float | None = None,
     ax: Any = None,
     names: list[str] | None = None,
+    inclusions: ArrayLike | None = None,
 ) -> Any:
     """2D cross-section of a packing at height ``z``: circles coloured by material.
 
@@ -205,6 +206,8 @@ def plot_cross_section(
         Where to draw; a new figure if None.
     names : list of str, optional
         Material names for the legend.
+    inclusions : array_like (M, 4), optional
+        Aggregate grains (x, y, z, r in um), drawn grey where the section cuts them.
     """
     import matplotlib.pyplot as plt
     from matplotlib.collections import PatchCollection
@@ -226,10 +229,17 @@ def plot_cross_section(
         label = (
             names[int(m)] if names is not None and np.issubdtype(type(m), np.integer) else str(m)
         )
-        ax.add_collection(
-            PatchCollection(patches, facecolor=cmap(k % 10), edgecolor="none", label=label)
-        )
+        ax.add_collection(PatchCollection(patches, facecolor=cmap(k % 10), edgecolor="none"))
         ax.plot([], [], "o", color=cmap(k % 10), label=label)
+    if inclusions is not None:
+        inc = np.asarray(inclusions, dtype=float).reshape(-1, 4)
+        dz = inc[:, 2] - z
+        cut = np.abs(dz) < inc[:, 3]
+        discs = [Circle((a, b), np.sqrt(c**2 - e**2)) for a, b, c, e in
+                 zip(inc[cut, 0], inc[cut, 1], inc[cut, 3], dz[cut], strict=True)]  # fmt: skip
+        if discs:
+            ax.add_collection(PatchCollection(discs, facecolor="0.6", edgecolor="0.3"))
+            ax.plot([], [], "o", color="0.6", label="aggregate")
     ax.set_xlim(0, box_edge)
     ax.set_ylim(0, box_edge)
     ax.set_aspect("equal")

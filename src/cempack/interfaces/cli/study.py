@@ -1,4 +1,4 @@
-"""Studies and the app: ``paper``, ``optimize-pc``, ``serve``."""
+"""Studies and the app: ``paper``, ``itz``, ``optimize-pc``, ``serve``."""
 
 from __future__ import annotations
 
@@ -14,6 +14,9 @@ from ...limits import check_output_dir
 from .common import (
     JsonOpt,
     KOpt,
+    MemoryOpt,
+    SeedOpt,
+    ThreadsOpt,
     app,
     console,
     emit_json,
@@ -39,6 +42,12 @@ def paper_cmd(
         bool, typer.Option("--no-simulation", help="Only the analytic part.")
     ] = False,
     k: KOpt = K_NEIGHBOURS,
+    structure: Annotated[
+        bool, typer.Option("--structure", help="Also the structure measures of each packing.")
+    ] = False,
+    shuffles: Annotated[
+        int, typer.Option(min=2, max=100, help="Label shuffles per packing (--structure).")
+    ] = 5,
     json_: JsonOpt = False,
 ) -> None:
     """Reproduce the paper's study: mix design, CPM, packings, PC spacing, regressions."""
@@ -63,6 +72,7 @@ def paper_cmd(
             k=k,
             simulate=not no_simulation,
             progress=note,
+            structure=shuffles if structure else 0,
         )
     if json_:
         emit_json(r)
@@ -106,7 +116,62 @@ def paper_cmd(
         console.print(
             f"strength vs {escape(f['x_name'])}: R2 = {f['r2']:.3f} (paper {f['paper_r2']})"
         )
+    if "structure" in r:
+        for name, a in r["structure"]["strength"].items():
+            part = a["partial_r_given_baseline"]
+            console.print(
+                f"{escape(name)}: R2 with strength {a['r2_strength']:.3f}, R2 on the Poisson "
+                f"baseline {a['r2_on_baseline']:.3f}, partial r {part:+.2f}"
+            )
     console.print(f"report: {out / 'report.md'}")
+
+
+@app.command("itz")
+def itz_cmd(
+    config: Annotated[Path, typer.Argument(help="Run or packing TOML file ([pack], a mix).")],
+    out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/itz"),
+    seeds: Annotated[int, typer.Option(min=1, max=100, help="Packings (seed-to-seed spread).")] = 5,
+    seed: SeedOpt = None,
+    diameter: Annotated[
+        float | None,
+        typer.Option(help="One aggregate grain of this diameter (um) at the box centre."),
+    ] = None,
+    bin_um: Annotated[float, typer.Option("--bin-um", help="Shell thickness (um).")] = 2.0,
+    depth_um: Annotated[
+        float | None, typer.Option("--depth-um", help="Where the bulk starts (um).")
+    ] = None,
+    threads: ThreadsOpt = None,
+    max_memory: MemoryOpt = None,
+    json_: JsonOpt = False,
+) -> None:
+    """The paste's ITZ around an aggregate grain: profiles, width and first layer over seeds."""
+    from ...workflows.itz import itz_setup, run_itz
+
+    check_output_dir(out)
+    itz_setup(config, seed, diameter)  # a config without an aggregate is refused here
+    use_agg()
+    with status_lines("packing around the aggregate", not json_) as say:
+        st = run_itz(
+            config, out, seeds=seeds, seed=seed, diameter=diameter, bin_um=bin_um,
+            depth_um=depth_um, threads=threads, max_memory_gb=max_memory, progress=say,
+        )  # fmt: skip
+    if json_:
+        emit_json(st.to_dict())
+        return
+    cols, rows = st.table()
+    table(f"ITZ profiles over the bulk, {len(st.seeds)} seeds (mean +- sd)", cols, rows)
+    for key, w in st.widths.items():
+        console.print(
+            f"ITZ width ({key.replace('_', ' ')}): {st.width_of_mean[key]:.1f} \u00b5m of the "
+            f"mean profile; per seed {w['mean']:.1f} +- {w['sd']:.1f} \u00b5m ({w['n_finite']} "
+            f"of {len(st.seeds)} return to the bulk)"
+        )
+    fl = {k: v["mean"] for k, v in st.first_layer.items()}
+    console.print(
+        f"first layer: {fl['grains_per_1000um2']:.3g} grains per 1000 \u00b5m2, PC share "
+        f"{fl['pc_number_share']:.3f} against {fl['pc_number_share_bulk']:.3f} in the bulk"
+    )
+    console.print(f"wrote {out}")
 
 
 @app.command("optimize-pc")
