@@ -92,3 +92,75 @@ def test_cempack_spacing_structure_reports_every_measure_and_keeps_it(run_cli, t
     from cempack.simulation.folder import read_packing_folder
 
     read_packing_folder(out)  # the summary rewritten with its manifest: still one unit
+
+
+def test_strength_analysis_separates_number_density_from_the_rest():
+    # a measure that is the baseline itself: all of it is number density (R2 on baseline 1),
+    # nothing is left for the partial correlation; one that is not (independent of the
+    # baseline, strength built from both) keeps a partial correlation the residual method
+    # gives too (regress x and y on b, correlate the residuals)
+    from cempack.workflows.paper_structure import strength_analysis
+
+    rng = np.random.default_rng(4)
+    b = rng.uniform(10, 14, 7)
+    z = rng.normal(size=7)
+    y = 100 - 4 * b + 3 * z
+    out = strength_analysis({"same": list(2 * b + 1), "other": list(z)}, list(b), list(y))
+    assert out["same"]["r2_on_baseline"] == pytest.approx(1.0)
+    assert out["same"]["r2_strength"] == pytest.approx(out["poisson_baseline_um"]["r2_strength"])
+
+    def resid(v):
+        A = np.vstack([b, np.ones_like(b)]).T
+        return v - A @ np.linalg.lstsq(A, v, rcond=None)[0]
+
+    want = np.corrcoef(resid(z), resid(y))[0, 1]
+    assert out["other"]["partial_r_given_baseline"] == pytest.approx(want)
+    lo, hi = out["other"]["r2_strength_ci95"]
+    assert 0 <= lo <= out["other"]["r2_strength"] <= hi <= 1
+
+
+def test_cempack_paper_structure_and_itz_report_each_measure_against_number_density(
+    run_cli, tmp_path
+):
+    import json
+
+    from scipy.stats import linregress
+
+    out = tmp_path / "paper"
+    code, text, err = run_cli("paper", "--out", out, "--box", "240", "--seeds", "2",
+                              "--structure", "--shuffles", "2", "--itz")  # fmt: skip
+    assert code == 0, err
+    assert "partial r" in text and "ITZ of M_C28_0.60" in text
+    r = json.loads((out / "paper.json").read_text())
+    st = r["structure"]
+    assert len(st["per_paste"]) == 7
+    # the per-paste means recomputed from every seed's own record
+    xs, cs, base = [], [], []
+    for row in r["pastes"]:
+        runs = row["simulation"]["runs"]
+        vals = [next(m["value"] for m in run["structure"]["rows"] if m["name"] == "pc_gap_mean_um")
+                for run in runs]  # fmt: skip
+        summary = st["per_paste"][row["mix"]]["pc_gap_mean_um"]
+        assert summary["seeds"] == 2
+        assert summary["value"]["mean"] == pytest.approx(np.mean(vals))
+        assert summary["value"]["sd"] == pytest.approx(np.std(vals, ddof=1))
+        xs.append(np.mean(vals))
+        cs.append(row["paper"]["cs_mpa"])
+        base.append(row["simulation"]["poisson_baseline_um"])
+    a = st["strength"]["pc_gap_mean_um"]
+    assert a["r2_strength"] == pytest.approx(linregress(xs, cs).rvalue ** 2)
+    assert a["r2_on_baseline"] == pytest.approx(linregress(base, xs).rvalue ** 2)
+    report = (out / "report.md").read_text()
+    assert "## Structure measures: what the packing adds to number density" in report
+    assert "partial r given baseline" in report
+    # the ITZ of every paste, around one aggregate of half the (periodic) box
+    itz = r["itz"]
+    assert itz["box_edge_um"] == 240.0 and itz["aggregate_diameter_um"] == 120.0
+    assert len(itz["pastes"]) == 7
+    for row in r["pastes"]:
+        e = itz["pastes"][row["mix"]]
+        fillers = set(row["simulation"]["mix"]["materials"]) - {"CEM I 52.5 R"}
+        assert set(e["fillers"]) <= fillers
+        assert 0 < e["first_layer"]["pc_number_share"]["mean"] < 1
+        assert e["itz_width_um"]["solid_fraction"]["n_finite"] <= 2
+    assert "## The ITZ around an aggregate grain" in report

@@ -21,7 +21,10 @@ import numpy as np
 
 from ..errors import CempackError
 
-__all__ = ["ItzStudy", "run_itz", "itz_setup", "itz_study", "ITZ_KEYS"]
+__all__ = [
+    "ItzStudy", "run_itz", "itz_setup", "itz_study", "paper_itz", "paper_itz_lines", "ITZ_KEYS",
+    "PAPER_ITZ_BOX",
+]  # fmt: skip
 
 #: The profiles whose ITZ width the study reports.
 ITZ_KEYS = ("solid_fraction", "pc_share", "pc_number_density", "number_density")
@@ -330,3 +333,134 @@ def _write(study: ItzStudy, sim: Any, out: Path) -> dict[str, Path]:
         record["files"] = sorted(["itz.json", *(p.name for p in paths.values())])
         paths["json"] = write_json(d / "itz.json", record)
     return {k: out / p.name for k, p in paths.items()}
+
+
+#: The ITZ study of the paper's pastes: a periodic box of this edge (um), PSDs cut at a
+#: fifth of it less (d_max = edge / 4.8: a periodic box needs every diameter <= edge / 2, and
+#: the aggregate takes half the edge), one aggregate grain of half the edge at the centre.
+PAPER_ITZ_BOX = 600.0
+
+
+def paper_itz(
+    pastes: list[Any],
+    mixes: list[Any],
+    *,
+    seeds: int = 5,
+    box_edge: float | None = None,
+    d_min: float = 6.0,
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """The ITZ of each of the paper's pastes around one aggregate grain (``cempack paper
+    --itz``): per paste the ITZ widths (of the seed-mean profile, and per seed) and the first
+    layer, the paper's PD and lattice, in the periodic box of :data:`PAPER_ITZ_BOX`.
+
+    Parameters
+    ----------
+    pastes : list of PaperPaste
+        The pastes.
+    mixes : list of Mix
+        Their mixes (:func:`cempack.workflows.paper.paper_mix`).
+    seeds : int
+        Packings per paste.
+    box_edge : float, optional
+        The periodic box (um; default :data:`PAPER_ITZ_BOX`).
+    d_min : float
+        PSD cut (um).
+    progress : callable, optional
+        ``progress(text)`` before each packing.
+
+    Returns
+    -------
+    dict
+        ``box_edge_um``, ``d_max_um``, ``aggregate_diameter_um``, ``seeds`` and ``pastes``
+        (per paste: fillers, widths, width of the mean profile, first layer, mean solid
+        fraction of the paste).
+    """
+    from ..simulation.pack_label_measure import PackOptions
+    from .paper import paper_pack_options
+
+    L = PAPER_ITZ_BOX if box_edge is None else float(box_edge)
+    d_max, D = L / 4.8, L / 2
+    out = {"box_edge_um": L, "d_max_um": d_max, "aggregate_diameter_um": D, "seeds": seeds,
+           "pastes": {}}  # fmt: skip
+    for p, mix in zip(pastes, mixes, strict=True):
+        keys = paper_pack_options(p, seed=0, box_edge=L, d_min=d_min)
+        keys.update(boundary="periodic", d_max=d_max,
+                    inclusions=({"diameter": D, "centre": None},))  # fmt: skip
+        opts = PackOptions.from_dict(keys)
+
+        def say(text: str, name: str = p.mix) -> None:
+            if progress is not None:
+                progress(f"ITZ of {name}, {text}")
+
+        st, _ = itz_study(mix, opts, seeds, {"bin_um": 2.0}, progress=say)
+        out["pastes"][p.mix] = {
+            "fillers": [
+                m.name
+                for m, f in zip(mix.materials, mix.fractions, strict=True)
+                if not m.is_cement and f > 0
+            ],  # fmt: skip
+            "itz_width_um": st.widths,
+            "itz_width_of_mean_profile_um": st.width_of_mean,
+            "first_layer": st.first_layer,
+            "solid_fraction": float(np.mean([k["solid_fraction"] for k in st.packings])),
+            "jammed_seeds": int(sum(k["jammed"] for k in st.packings)),
+        }
+    return out
+
+
+def _um(v: float) -> str:
+    """A width for the report: whole um, or 'no return' / '-' where there is none."""
+    return f"{v:.0f}" if math.isfinite(v) else "-"
+
+
+def paper_itz_lines(section: dict[str, Any]) -> list[str]:
+    """The report's section on the ITZ of the paper's pastes (markdown lines).
+
+    Parameters
+    ----------
+    section : dict
+        paper.json's ``itz`` (:func:`paper_itz`).
+
+    Returns
+    -------
+    list of str
+    """
+    lines = [
+        "## The ITZ around an aggregate grain",
+        "",
+        f"Each paste at its PD around one aggregate grain of {section['aggregate_diameter_um']:g}"
+        f" um in a periodic {section['box_edge_um']:g} um box (PSDs cut at "
+        f"{section['d_max_um']:g} um), {section['seeds']} seeds. Width: where the seed-mean "
+        "profile returns within 5 % of the bulk, - where it does not within the profile's depth "
+        "(per seed: mean +- sd over the seeds that return, and how many do). "
+        "First layer: grains within 2 um of the aggregate, their PC share by number against "
+        'the bulk\'s (docs/spacing.md, "Profiles around an aggregate").',
+        "",
+        "| paste | fillers | width, solid fraction [um] | width, PC share [um] "
+        "| grains per 1000 um2 | PC share first layer / bulk |",
+        "|---|---|---|---|---|---|",
+    ]
+    for mix, e in section["pastes"].items():
+        w, wm, fl = e["itz_width_um"], e["itz_width_of_mean_profile_um"], e["first_layer"]
+        cells = []
+        for key in ("solid_fraction", "pc_share"):
+            cells.append(f"{_um(wm[key])} (per seed {_um(w[key]['mean'])} +- "
+                         f"{_um(w[key]['sd'])}, {w[key]['n_finite']} of {section['seeds']} "
+                         "return)")  # fmt: skip
+        share = fl["pc_number_share"]["mean"] / fl["pc_number_share_bulk"]["mean"]
+        lines.append(
+            f"| {mix} | {', '.join(e['fillers'])} | {cells[0]} | {cells[1]} "
+            f"| {fl['grains_per_1000um2']['mean']:.2f} | {share:.3f} |"
+        )
+    lines += [
+        "",
+        "What this shows and does not: the zone is the packing's wall effect around a sphere "
+        "(no hydration, no water films, no bleeding, spherical grains); its widths have the "
+        "scale of the 15-50 um measured in real concretes by backscattered-electron imaging, "
+        "which says the wall effect has the right size, not that the model predicts an ITZ. "
+        "PC labels are drawn at random within each size class, so any PC excess or deficit "
+        "near the aggregate comes from the sizes of the cement and the fillers alone.",
+        "",
+    ]
+    return lines

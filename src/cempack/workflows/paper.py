@@ -10,6 +10,7 @@ R2 = 0.677 and 0.360; the rounded table gives slightly different values).
 from __future__ import annotations
 
 import csv
+import time
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -196,6 +197,8 @@ def run_study(
     k: int = K_NEIGHBOURS,
     simulate: bool = True,
     progress=None,
+    structure: int = 0,
+    itz: bool = False,
 ) -> dict:
     """Reproduce the paper's study with the example materials and write a report.
 
@@ -205,13 +208,16 @@ def run_study(
     packing at the measured PD (Table 4) as the paper does (section 7), the PC labels and the
     mean and std of the distances from each PC particle to its ``k`` nearest PC neighbours,
     next to the Poisson baseline and the paper's value, for ``seeds`` seeds. Then the
-    regressions of strength on simulated spacing and on w/c (Figures 5 and 7).
+    regressions of strength on simulated spacing and on w/c (Figures 5 and 7). With
+    ``structure`` (a number of label shuffles, >= 2), also the structure measures of every
+    packing, their excess over number density and the strength analysis of
+    :mod:`cempack.workflows.paper_structure`. With ``itz``, also each paste's ITZ around an
+    aggregate grain (:func:`cempack.workflows.itz.paper_itz`, ``seeds`` seeds, the periodic
+    box of ``box_edge`` or :data:`~cempack.workflows.itz.PAPER_ITZ_BOX`).
 
     Writes ``paper.json``, ``report.md`` and figures into ``out_dir``; returns paper.json's
     content. ``progress(text)`` is called as each paste starts.
     """
-    import time
-
     import numpy as np
 
     from .._files import OutputFolder
@@ -232,7 +238,9 @@ def run_study(
         stages["design_and_cpm"] += time.perf_counter() - t0
         if simulate:
             mix = paper_mix(p, mats, K)
-            runs, first = _simulate_paste(p, mix, seeds, box_edge, d_min, k, stages, progress)
+            runs, first = _simulate_paste(
+                p, mix, (seeds, box_edge, d_min, k, structure), stages, progress
+            )
             if first is not None:
                 hist[p.mix] = first
             row["simulation"] = {"mix": mix.to_dict(), "runs": runs, **_seed_summary(runs)}
@@ -264,6 +272,18 @@ def run_study(
         f = linear_fit(xs, cs, "simulated 100NN PC distance [µm]", "compressive strength [MPa]")
         result["regressions"]["simulated_nn_um"] = dict(f.to_dict(), paper_r2=PAPER_R2["nn100_um"])
         fits["simulated_nn_um"] = f
+        if structure:
+            from .paper_structure import study_section
+
+            result["structure"] = study_section(rows, [float(v) for v in cs])
+    if simulate and itz:
+        from .itz import paper_itz
+
+        t0 = time.perf_counter()
+        mixes = [paper_mix(p, mats, K) for p in pastes]
+        result["itz"] = paper_itz(pastes, mixes, seeds=seeds, box_edge=box_edge, d_min=d_min,
+                                  progress=progress)  # fmt: skip
+        stages["itz"] = time.perf_counter() - t0
     from .report import write_paper_figures, write_paper_report
 
     # paper.json, the figures and the report are one unit: swapped in whole when complete,
@@ -336,10 +356,14 @@ def _material_rows(mats, d_min):
     ]
 
 
-def _simulate_paste(p, mix, seeds, box_edge, d_min, k, stages, progress):
+def _simulate_paste(p, mix, how, stages, progress):
     """The paper's packing of one paste for each seed (section 7), measured unless jammed:
-    the entries of paper.json's ``runs`` and the spacing of seed 0 (for the histogram)."""
+    the entries of paper.json's ``runs`` and the spacing of seed 0 (for the histogram).
+    ``how = (seeds, box_edge, d_min, k, structure)``; ``structure``: label shuffles of the
+    structure measures (0: none)."""
     from ..simulation.pack_label_measure import MeasureOptions, PackOptions, simulate
+
+    seeds, box_edge, d_min, k, structure = how
 
     runs, first = [], None
     for s in range(seeds):
@@ -368,6 +392,12 @@ def _simulate_paste(p, mix, seeds, box_edge, d_min, k, stages, progress):
             entry["spacing"] = packed.spacing.to_dict()
             if s == 0:
                 first = packed.spacing
+            if structure:
+                from .paper_structure import seed_entry
+
+                t0 = time.perf_counter()
+                entry["structure"] = seed_entry(packed, structure, s)
+                stages["structure"] = stages.get("structure", 0.0) + time.perf_counter() - t0
         runs.append(entry)
     return runs, first
 

@@ -257,6 +257,14 @@ def write_paper_report(r: dict, figs: dict) -> str:
     ]
     if "simulated_nn_um" in r["regressions"]:
         lines += _discussion(r)
+    if "structure" in r:
+        from .paper_structure import report_lines
+
+        lines += report_lines(r["structure"])
+    if "itz" in r:
+        from .itz import paper_itz_lines
+
+        lines += paper_itz_lines(r["itz"])
     lines += [
         "## Materials (illustrative PSDs)",
         "",

@@ -48,6 +48,9 @@ def paper_cmd(
     shuffles: Annotated[
         int, typer.Option(min=2, max=100, help="Label shuffles per packing (--structure).")
     ] = 5,
+    itz: Annotated[
+        bool, typer.Option("--itz", help="Also each paste's ITZ around an aggregate grain.")
+    ] = False,
     json_: JsonOpt = False,
 ) -> None:
     """Reproduce the paper's study: mix design, CPM, packings, PC spacing, regressions."""
@@ -73,6 +76,7 @@ def paper_cmd(
             simulate=not no_simulation,
             progress=note,
             structure=shuffles if structure else 0,
+            itz=itz,
         )
     if json_:
         emit_json(r)
@@ -123,6 +127,12 @@ def paper_cmd(
                 f"{escape(name)}: R2 with strength {a['r2_strength']:.3f}, R2 on the Poisson "
                 f"baseline {a['r2_on_baseline']:.3f}, partial r {part:+.2f}"
             )
+    for mix, e in r.get("itz", {}).get("pastes", {}).items():
+        w = e["itz_width_of_mean_profile_um"]
+        console.print(
+            f"ITZ of {mix}: solid fraction back within 5 % at {w['solid_fraction']:.0f} \u00b5m, "
+            f"PC share at {w['pc_share']:.0f} \u00b5m"
+        )
     console.print(f"report: {out / 'report.md'}")
 
 
