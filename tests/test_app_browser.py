@@ -418,6 +418,41 @@ def test_a_reload_mid_job_reattaches_and_cancel_stops_it(server, browser, page):
     assert not (project / "runs" / jid / "packing" / "summary.json").exists()
 
 
+def test_a_packing_around_an_aggregate_grain_shows_its_itz(server, page, shots):
+    from cempack.simulation.folder import read_packing_folder
+    from cempack.simulation.packing.verify import verify_packing
+
+    url, project, proc = server
+    _a_mix(project)
+    page.goto(f"{url}/packing")
+    page.get_by_test_id("pack-box").fill("400")
+    page.get_by_test_id("pack-dmin").fill("6")
+    page.get_by_test_id("pack-aggregate").fill("200")
+    # the default placement cannot pack around a grain, and the page says so
+    _until(page, "error", r"cannot pack around inclusions")
+    _choose(page, page, "pack-alg", "rsa")
+    _until(page, "pack-estimate", r"particles")
+    page.get_by_test_id("pack-run").click()
+    page.wait_for_url(re.compile(r"job=pack-"))
+    _job_done(page, timeout=240_000)
+    text = page.get_by_test_id("itz-table").inner_text()
+    assert "ITZ width, solid fraction" in text
+    _shot(page, shots, "packing_itz")
+    jid = page.url.split("job=")[1]
+    f = read_packing_folder(project / "runs" / jid / "packing", allow_jammed=True)
+    np.testing.assert_array_equal(f.inclusions, [[200.0, 200.0, 200.0, 100.0]])
+    assert verify_packing(f.positions, f.radii, 400.0, inclusions=f.inclusions).ok
+    # the first layer the page shows, counted from the particle file with numpy alone (the
+    # grains within 2 um of the aggregate and clear of the walls' guard, a 50 um zone here)
+    gap = np.linalg.norm(f.positions - 200.0, axis=1) - f.radii - 100.0
+    area = 4 * np.pi * 100.0**2
+    row = next(ln for ln in text.splitlines() if "grains per 1000" in ln)
+    shown = float(row.split()[-1])
+    clear = np.all((f.positions >= 50.0) & (f.positions <= 350.0), axis=1)
+    assert shown == pytest.approx(1e3 * np.sum((gap < 2.0) & clear) / area, rel=1e-3)
+    assert proc.poll() is None
+
+
 def test_off_loopback_a_token_is_needed(tmp_path):
     _chromium()
     proc, port, lines = _start(tmp_path / "p", "--host", "0.0.0.0")

@@ -67,7 +67,8 @@ def pack_options(params: dict[str, Any]) -> Any:
     ----------
     params : dict
         ``packing_density``, ``box_edge``, ``d_min``, and optionally ``boundary``,
-        ``algorithm``, ``seed``.
+        ``algorithm``, ``seed`` and ``aggregate_um`` (one aggregate grain of that diameter
+        at the box centre; 0 or none: no aggregate).
 
     Returns
     -------
@@ -75,6 +76,7 @@ def pack_options(params: dict[str, Any]) -> Any:
     """
     from ...simulation import PackOptions
 
+    d = float(params.get("aggregate_um") or 0.0)
     return PackOptions(
         packing_density=float(params["packing_density"]),
         box_edge=float(params["box_edge"]),
@@ -83,6 +85,7 @@ def pack_options(params: dict[str, Any]) -> Any:
         algorithm=params.get("algorithm", "rsa"),
         seed=int(params.get("seed", 0)),
         on_jam="stop",
+        inclusions=({"diameter": d, "centre": None},) if d > 0 else (),
     )
 
 

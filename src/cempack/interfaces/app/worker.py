@@ -79,6 +79,18 @@ def _slab(pos: Any, rad: Any, is_pc: Any, L: float) -> dict[str, Any]:
     }
 
 
+def _itz(run: Any) -> dict[str, Any]:
+    """The profiles of a packing around its aggregate grain (2 um shells), for the page."""
+    from ...simulation.spacing.profiles import inclusion_profiles
+
+    pk = run.packing
+    prof = inclusion_profiles(
+        pk.positions, pk.radii, run.is_pc, pk.inclusions, pk.box_edge,
+        periodic=pk.boundary == "periodic", seed=pk.seed,
+    )  # fmt: skip
+    return prof.to_dict()
+
+
 def run_pack_job(folder: Path, project: Path, params: dict[str, Any]) -> dict[str, Any]:
     """Pack a mix, label it and measure the PC spacing in memory (one
     :func:`cempack.simulation.simulate`, as ``cempack pack`` then ``cempack spacing``
@@ -97,8 +109,12 @@ def run_pack_job(folder: Path, project: Path, params: dict[str, Any]) -> dict[st
     summary["spacing"]["histogram"] = run.spacing.coarse_histogram()
     write_packing_folder(run, folder / "packing", config=config, summary=summary)
     pk = run.packing
-    write_json(folder / "slab.json", _slab(pk.positions, pk.radii, run.is_pc, pk.box_edge))
+    slab = _slab(pk.positions, pk.radii, run.is_pc, pk.box_edge)
+    slab["inclusions"] = None if pk.inclusions is None else pk.inclusions.tolist()
+    write_json(folder / "slab.json", slab)
+    extra = {} if pk.inclusions is None else {"itz": _itz(run)}
     return {
+        **extra,
         "mix": mix.name,
         "n_placed": summary["n_placed"],
         "n_requested": summary["n_requested"],

@@ -113,9 +113,14 @@ def _pack_result(s: dict[str, Any], folder: Path) -> None:
             }
 
         z0, z1 = slab["z_range_um"]
+        data = [trace(False), trace(True)]
+        for inc in slab.get("inclusions") or []:
+            band = _sphere_band(inc, z0, z1)
+            if band is not None:
+                data.append(band)
         ui.plotly(
             {
-                "data": [trace(False), trace(True)],
+                "data": data,
                 "layout": {
                     "title": {
                         "text": f"slab z {z0:.0f}-{z1:.0f} {UM} ({len(slab['r']):,} of "
@@ -134,8 +139,72 @@ def _pack_result(s: dict[str, Any], folder: Path) -> None:
                 },
             }
         ).classes("w-1/2")
+    if "itz" in r:
+        _itz_result(r["itz"])
     where = ui.label(f"files: runs/{folder.name}/packing in the project folder")
     where.classes("text-caption text-grey-8").tooltip(str(folder / "packing"))
+
+
+def _sphere_band(inc: list[float], z0: float, z1: float) -> dict | None:
+    """The part of an aggregate sphere (x, y, z, r) between heights z0 and z1, as a plotly
+    surface (None where the slab misses it)."""
+    import math
+
+    x, y, z, r = inc
+    lo, hi = max(z0, z - r), min(z1, z + r)
+    if lo >= hi:
+        return None
+    t = [math.acos((hi - z) / r) + k / 12 * (math.acos((lo - z) / r) - math.acos((hi - z) / r))
+         for k in range(13)]  # fmt: skip
+    f = [2 * math.pi * k / 36 for k in range(37)]
+    grid = [[(x + r * math.sin(a) * math.cos(b), y + r * math.sin(a) * math.sin(b),
+              z + r * math.cos(a)) for b in f] for a in t]  # fmt: skip
+    return {
+        "type": "surface", "name": "aggregate", "showscale": False, "opacity": 0.8,
+        "colorscale": [[0, "#757575"], [1, "#757575"]], "showlegend": True,
+        "x": [[p[0] for p in row] for row in grid], "y": [[p[1] for p in row] for row in grid],
+        "z": [[p[2] for p in row] for row in grid],
+    }  # fmt: skip
+
+
+def _itz_result(itz: dict[str, Any]) -> None:
+    """The profiles around the aggregate grain over their bulk values, the ITZ widths and
+    the first layer (docs/spacing.md, "Profiles around an aggregate")."""
+    t = [a + itz["bin_um"] / 2 for a in itz["t_um"]]
+    b = itz["bulk"]
+    curves = [
+        (key, label)
+        for key, label in (("solid_fraction", "solid fraction"), ("pc_share", "PC share of solids"),
+                           ("number_density", "grain centres per volume"))
+        if b[key]
+    ]  # fmt: skip
+    ui.label("Around the aggregate grain (one seed: the app's profile is mostly noise "
+             "beyond the first tens of um; cempack itz gives the seed-to-seed spread)"
+             ).classes("text-subtitle1 q-mt-md")  # fmt: skip
+    with ui.row().classes("w-full no-wrap"):
+        ui.plotly(
+            {
+                "data": [{"type": "scatter", "mode": "lines+markers", "name": label, "x": t,
+                          "y": [v / b[key] for v in itz[key]]} for key, label in curves],
+                "layout": {
+                    "xaxis": {"title": {"text": f"distance from the aggregate surface [{UM}]"}},
+                    "yaxis": {"title": {"text": "over the bulk value"}},
+                    "shapes": [{"type": "rect", "xref": "paper", "x0": 0, "x1": 1, "y0": 0.95,
+                                "y1": 1.05, "fillcolor": "#e0e0e0", "line": {"width": 0},
+                                "layer": "below"}],
+                    "height": 360, "margin": {"l": 55, "r": 10, "t": 20, "b": 45},
+                },
+            }
+        ).classes("w-1/2")  # fmt: skip
+        w, fl = itz["itz_width_um"], itz["first_layer"]
+        rows = [[f"ITZ width, {k.replace('_', ' ')} [{UM}]", w[k]] for k in w]
+        rows += [
+            [f"grains per 1000 {UM}2 near it", fl["grains_per_1000um2"]],
+            ["PC share by number there", fl["pc_number_share"]],
+            ["PC share by number in the bulk", fl["pc_number_share_bulk"]],
+        ]  # fmt: skip
+        with ui.column().classes("w-1/2"):
+            table(["around the aggregate", "value"], rows, "itz-table", digits=4)
 
 
 @ui.page("/packing")
@@ -162,6 +231,10 @@ def packing_page(job: str | None = None) -> None:
         )
         seed = tid(ui.number("seed", value=last.get("seed", 0), format="%d"), "pack-seed")
         k = tid(ui.number("PC neighbours k", value=last.get("k", 100), format="%d"), "pack-k")
+        agg = tid(
+            ui.number(f"aggregate grain [{UM}] (0: none)", value=last.get("aggregate_um", 0.0)),
+            "pack-aggregate",
+        ).tooltip("one sphere at the box centre the paste packs around (placement rsa)")
     pd_note = tid(ui.label(""), "pack-pd-source")
 
     def default_pd() -> None:
@@ -201,6 +274,7 @@ def packing_page(job: str | None = None) -> None:
             "seed": int(seed.value),
             "k": int(k.value),
             "boundary": "walls",
+            "aggregate_um": float(agg.value or 0.0),
         }
 
     def estimate() -> dict[str, Any] | None:
@@ -224,7 +298,7 @@ def packing_page(job: str | None = None) -> None:
         )
         return prm
 
-    for el in (mix, pd, box, dmin, alg):
+    for el in (mix, pd, box, dmin, alg, agg):
         el.on_value_change(lambda _: estimate())
     estimate()
 
