@@ -593,3 +593,15 @@ def naive_clusters(points, radii, gap, box_edge, periodic):
             high = {seen[i] for i in range(n) if points[i][axis] + radii[i] >= box_edge - gap}
             spans = spans or bool(low & high)
     return sorted(sizes, reverse=True), spans
+
+
+def naive_near_contacts(points, radii, gap, box_edge=None):
+    """Per grain, the other grains with surface gap in [0, gap]: a double loop."""
+    out = []
+    for i, a in enumerate(points):
+        n = 0
+        for j, b in enumerate(points):
+            if i != j and 0 <= _naive_distance(a, b, box_edge) - radii[i] - radii[j] <= gap:
+                n += 1
+        out.append(n)
+    return out

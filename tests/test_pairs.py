@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cempack.errors import CempackError
-from cempack.simulation.spacing.pairs import pair_correlation, pc_clusters
-from tests.naive import naive_clusters, naive_pair_correlation
+from cempack.simulation.spacing.pairs import near_contacts, pair_correlation, pc_clusters
+from tests.naive import naive_clusters, naive_near_contacts, naive_pair_correlation
 
 
 @settings(max_examples=30, deadline=None)
@@ -43,6 +43,23 @@ def test_the_clusters_match_their_naive_twin(n, seed, gap, periodic):
     assert res.sizes.tolist() == sizes
     assert res.spans == spans
     assert res.largest_share == pytest.approx(sizes[0] / n)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    n=st.integers(1, 40),
+    seed=st.integers(0, 2**31),
+    gap=st.floats(0.01, 2.0),
+    periodic=st.booleans(),
+)
+def test_the_near_contacts_match_their_naive_twin(n, seed, gap, periodic):
+    rng = np.random.default_rng(seed)
+    L = 10.0
+    x = rng.random((n, 3)) * L
+    r = rng.random(n) * 0.8
+    got = near_contacts(x, r, gap, box_edge=L, periodic=periodic)
+    want = naive_near_contacts(x.tolist(), r.tolist(), gap, L if periodic else None)
+    assert got.tolist() == want
 
 
 def test_poisson_points_have_a_flat_pair_correlation():

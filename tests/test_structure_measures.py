@@ -22,10 +22,13 @@ def _poisson_spheres(seed, L=40.0, n=8000):
 
 def test_on_poisson_spheres_every_measure_matches_its_closed_form():
     x, r, pc, L = _poisson_spheres(1)
-    res = structure_measures(x, r, pc, L, periodic=True, n_points=30_000, shuffles=3)
+    # 6 shuffles: with fewer, a 3-sd test on their spread raises false alarms often enough
+    # that six measures would see one (docs/spacing.md)
+    res = structure_measures(x, r, pc, L, periodic=True, n_points=30_000, shuffles=6)
     rows = {row["name"]: row for row in res.rows}
     assert set(rows) == {m.name for m in MEASURES}
-    for name in ("pc_gap_mean_um", "pc_any_gap_mean_um", "contact_mean_um", "contact_pc_mean_um"):
+    for name in ("pc_gap_mean_um", "pc_any_gap_mean_um", "contact_mean_um", "contact_pc_mean_um",
+                 "pc_contacts_per_grain"):  # fmt: skip
         row = rows[name]
         assert row["excess"] == pytest.approx(0.0, abs=0.03 * abs(row["reference"]) + 0.02), row
     # labels drawn at random: no measure moves under the shuffle
@@ -42,6 +45,8 @@ def test_labels_placed_by_position_survive_the_shuffle():
     assert rows["pc_gap_mean_um"]["survives_shuffle"]
     assert rows["pc_gap_mean_um"]["value"] < rows["pc_gap_mean_um"]["shuffled_mean"]
     assert rows["contact_pc_mean_um"]["survives_shuffle"]
+    near = rows["pc_contacts_per_grain"]
+    assert near["survives_shuffle"] and near["value"] > near["shuffled_mean"]
     assert not rows["contact_mean_um"]["survives_shuffle"]  # no label in it
     cols, table = res.table()
     assert cols[0] == "measure" and len(table) == len(MEASURES)

@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ...errors import CempackError
 
-__all__ = ["pair_correlation", "pc_clusters", "ClusterResult"]
+__all__ = ["pair_correlation", "pc_clusters", "ClusterResult", "near_contacts"]
 
 
 def pair_correlation(
@@ -122,6 +122,64 @@ class ClusterResult:
         }
 
 
+def _pairs_within(x, r, gap, box_edge, periodic):
+    """Pairs (i < j) whose surface gap |x_i - x_j| - r_i - r_j may be at most ``gap`` (all
+    pairs with centres closer than 2 r_max + gap), and their gaps."""
+    from scipy.spatial import cKDTree
+
+    pts = np.mod(x, box_edge) if periodic else x
+    tree = cKDTree(pts, boxsize=box_edge if periodic else None)
+    pairs = tree.query_pairs(2 * float(r.max()) + gap, output_type="ndarray")
+    if not pairs.size:
+        return pairs.reshape(0, 2), np.zeros(0)
+    d = pts[pairs[:, 0]] - pts[pairs[:, 1]]
+    if periodic:
+        d -= box_edge * np.round(d / box_edge)
+    return pairs, np.sqrt(np.einsum("ij,ij->i", d, d)) - r[pairs[:, 0]] - r[pairs[:, 1]]
+
+
+def near_contacts(
+    positions: ArrayLike,
+    radii: ArrayLike,
+    gap: float,
+    *,
+    box_edge: float,
+    periodic: bool = False,
+) -> NDArray[np.int64]:
+    """For each grain, the other grains whose surfaces lie within ``gap`` of its own
+    (surface gap in [0, gap], um): the short-range pair correlation integrated over the
+    contact shell.
+
+    Parameters
+    ----------
+    positions, radii : array_like
+        The grains (e.g. the PC grains of a packing), um.
+    gap : float
+        Width of the contact shell (um, > 0).
+    box_edge : float
+        Edge of the box (um).
+    periodic : bool
+        Minimum-image distances.
+
+    Returns
+    -------
+    ndarray of int
+        One count per grain.
+    """
+    x = np.asarray(positions, dtype=float).reshape(-1, 3)
+    r = np.asarray(radii, dtype=float).reshape(-1)
+    if not (isinstance(gap, (int, float)) and math.isfinite(gap) and gap > 0):
+        raise CempackError(f"the contact shell must be > 0 um wide, got {gap!r}")
+    out = np.zeros(x.shape[0], dtype=np.int64)
+    if x.shape[0] < 2:
+        return out
+    pairs, g = _pairs_within(x, r, gap, box_edge, periodic)
+    near = pairs[(g >= 0) & (g <= gap)]
+    np.add.at(out, near[:, 0], 1)
+    np.add.at(out, near[:, 1], 1)
+    return out
+
+
 def pc_clusters(
     positions: ArrayLike,
     radii: ArrayLike,
@@ -149,7 +207,6 @@ def pc_clusters(
     """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
-    from scipy.spatial import cKDTree
 
     x = np.asarray(positions, dtype=float).reshape(-1, 3)
     r = np.asarray(radii, dtype=float).reshape(-1)
@@ -157,15 +214,8 @@ def pc_clusters(
         raise CempackError(f"the linking gap must be >= 0 um, got {gap!r}")
     if x.shape[0] == 0:
         return ClusterResult(gap, np.zeros(0, int), False)
-    pts = np.mod(x, box_edge) if periodic else x
-    tree = cKDTree(pts, boxsize=box_edge if periodic else None)
-    pairs = tree.query_pairs(2 * float(r.max()) + gap, output_type="ndarray")
-    if pairs.size:
-        d = pts[pairs[:, 0]] - pts[pairs[:, 1]]
-        if periodic:
-            d -= box_edge * np.round(d / box_edge)
-        linked = np.sqrt(np.einsum("ij,ij->i", d, d)) - r[pairs[:, 0]] - r[pairs[:, 1]] <= gap
-        pairs = pairs[linked]
+    pairs, g = _pairs_within(x, r, gap, box_edge, periodic)
+    pairs = pairs[g <= gap]
     n = x.shape[0]
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
     _, labels = connected_components(graph, directed=False)

@@ -40,12 +40,14 @@ from .gaps import (
     shuffled_labels,
     surface_gaps,
 )
-from .pairs import pc_clusters
+from .pairs import near_contacts, pc_clusters
 
 __all__ = ["Measure", "MEASURES", "StructureResult", "structure_measures", "size_classes"]
 
 #: The gap that links two PC grains into a cluster for the cluster measure (um).
 CLUSTER_GAP_UM = 1.0
+#: The width of the contact shell of the near-contact measure (um).
+CONTACT_UM = 1.0
 
 
 @dataclass(frozen=True)
@@ -74,6 +76,34 @@ def _contact_mean(ctx: _Context, pc: NDArray | None) -> float:
         ctx.x, ctx.r, ctx.points, pc, box_edge=ctx.box_edge, periodic=ctx.periodic
     )
     return float(e.mean())
+
+
+def _contacts(ctx: _Context, pc: NDArray) -> float:
+    """Mean number of PC grains within :data:`CONTACT_UM` of a PC grain's surface (the PC
+    grains away from the walls)."""
+    src = pc & ctx.inside
+    if not src.any() or pc.sum() < 2:
+        return math.nan
+    n = near_contacts(ctx.x[pc], ctx.r[pc], CONTACT_UM, box_edge=ctx.box_edge,
+                      periodic=ctx.periodic)  # fmt: skip
+    return float(n[src[pc]].mean())
+
+
+def _poisson_contacts(ctx: _Context, pc: NDArray) -> float:
+    r"""The same count for Poisson PC centres of the packing's PC number density and radii:
+    :math:`n 	frac{4\pi}{3} E_R[(r_i + R + \delta)^3 - (r_i + R)^3]`, averaged over the
+    sources (the ideal-gas count in the contact shell; value over reference is the mean
+    :math:`g_{PC}` there)."""
+    src_r = ctx.r[pc & ctx.inside]
+    if src_r.size == 0:
+        return math.nan
+    n = pc.sum() / ctx.box_edge**3
+    u, w = np.unique(ctx.r[pc], return_counts=True)
+    s, ws = np.unique(src_r, return_counts=True)
+    a = s[:, None] + u[None, :]
+    shell = (a + CONTACT_UM) ** 3 - a**3
+    per_src = shell @ (w / w.sum())
+    return float(n * 4 * math.pi / 3 * (per_src @ (ws / ws.sum())))
 
 
 def _cluster_share(ctx: _Context, pc: NDArray) -> float:
@@ -147,6 +177,12 @@ MEASURES: tuple[Measure, ...] = (
         "mean distance of the liquid to the nearest PC surface",
         lambda c, pc: _contact_mean(c, pc),
         lambda c, pc: poisson_contact_mean(pc.sum() / c.box_edge**3, _radius_sample(c.r[pc])),
+    ),
+    Measure(
+        "pc_contacts_per_grain",
+        f"PC grains within {CONTACT_UM:g} um of a PC grain's surface (g_PC at contact)",
+        _contacts,
+        _poisson_contacts,
     ),
     Measure(
         "pc_cluster_share",
