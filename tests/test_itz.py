@@ -150,6 +150,11 @@ def test_profiles_around_a_phantom_inclusion_are_flat():
     )
     dens, err = np.asarray(prof.pc_number_density), np.asarray(prof.pc_number_density_err)
     assert np.all(np.abs(dens - prof.bulk["pc_number_density"]) < 4 * err + 1e-4)
+    # the plot draws each profile over its bulk value, at the slab centres
+    lines = {ln.get_label(): ln for ln in prof.plot().get_lines()}
+    np.testing.assert_allclose(lines["solid fraction"].get_xdata(), np.asarray(prof.t_um) + 1.0)
+    np.testing.assert_allclose(lines["solid fraction"].get_ydata(),
+                               phi / prof.bulk["solid_fraction"])  # fmt: skip
 
 
 def test_profiles_around_a_large_sphere_agree_with_an_independent_count(tmp_path):

@@ -483,3 +483,19 @@ def test_size_groups_are_their_literal_twin(radii, ratio, chunk):
 
     rad = np.sort(np.asarray(radii))[::-1]
     assert _groups(rad, ratio, chunk) == naive_groups(rad, ratio, chunk)
+
+
+@pytest.mark.parametrize(
+    ("L", "r_min", "h", "periodic", "n"),
+    [(1000.0, 3.36, 1.0, False, 357_432), (1000.0, 1.68, 1.0, False, 1_914_931),
+     (200.0, 1.0, 0.0, True, 50_000), (120.0, 3.4, 0.0, False, 500)],
+)  # fmt: skip
+def test_the_voxel_estimate_is_the_array_the_placement_allocates(L, r_min, h, periodic, n):
+    # the memory estimate printed before a packing counts the exclusion voxels of the grid
+    # the placement then allocates (not an upper bound for any box)
+    from cempack.simulation.packing import rsa
+
+    rad = np.full(n, r_min)
+    vox, _ = rsa._voxels(rad, L, h, periodic, 1, True)
+    got = rsa.voxel_bytes(n, box_edge=L, r_min=r_min, resolution=h or None, periodic=periodic)
+    assert got == vox.t.nbytes

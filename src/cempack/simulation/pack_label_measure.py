@@ -22,6 +22,7 @@ Writing the result to a folder is a separate step (:mod:`cempack.simulation.fold
 from __future__ import annotations
 
 import inspect
+import math
 import platform
 import time
 from collections.abc import Callable, Mapping
@@ -452,16 +453,21 @@ def estimate(mix: Mix, options: PackOptions, max_memory_gb: float | None = None)
         ``bytes``, ``seconds`` and ``rate`` (particles per second).
     """
     kw = options.population_kwargs()
+    L, edges, d_hi = _container(
+        mix, options.packing_density, kw["box_edge"], kw["d_min"], kw["d_max"],
+        kw["classes_per_decade"],
+    )  # fmt: skip
+    periodic = options.boundary == "periodic"
     if options.inclusions:  # refused before anything is printed or allocated
-        L, _, d_hi = _container(
-            mix, options.packing_density, kw["box_edge"], kw["d_min"], kw["d_max"],
-            kw["classes_per_decade"],
-        )  # fmt: skip
-        check_inclusions(options.inclusion_rows(L), L, options.boundary == "periodic", d_hi / 2)
+        check_inclusions(options.inclusion_rows(L), L, periodic, d_hi / 2)
     counts = estimate_counts(mix, options.packing_density, **kw)
     n = float(counts.sum())
     cost = get_algorithm(options.algorithm).cost
-    need = cost.bytes(n)
+    smallest = (
+        float(edges[-1]) if options.diameters == "continuous" else math.sqrt(edges[-1] * edges[-2])
+    )
+    need = cost.bytes(n, box_edge=L, r_min=smallest / 2, periodic=periodic,
+                      resolution=options.options.get("resolution"))  # fmt: skip
     check_memory(
         need,
         f"packing mix {mix.name!r} (about {n:,.0f} particles, {options.algorithm})",

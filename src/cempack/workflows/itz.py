@@ -138,23 +138,16 @@ class ItzStudy:
         -------
         matplotlib Axes
         """
-        from ..simulation.spacing.profiles import ITZ_TOLERANCE
+        from ..simulation.spacing.profiles import PLOTTED, relative_axes
 
-        if ax is None:
-            from matplotlib.figure import Figure
-
-            ax = Figure(figsize=(6, 3.6)).subplots()
+        ax = relative_axes(ax, "aggregate surface")
         p0 = self.profiles[0]
         t = np.asarray(p0.t_um) + p0.bin_um / 2
-        for key, label in (("solid_fraction", "solid fraction"), ("pc_share", "PC share of solids"),
-                           ("number_density", "grain centres per um3")):  # fmt: skip
+        for key, label in PLOTTED:
             m, s = self.mean_profile(key)
             ax.plot(t, m, marker=".", label=label)
             if np.isfinite(s).all():
                 ax.fill_between(t, m - s, m + s, alpha=0.2)
-        ax.axhspan(1 - ITZ_TOLERANCE, 1 + ITZ_TOLERANCE, color="0.9", zorder=0)
-        ax.set_xlabel("distance from the aggregate surface (um)")
-        ax.set_ylabel("over the bulk value")
         ax.set_title(f"{len(self.seeds)} seeds, mean +- sd")
         ax.legend(fontsize=8)
         return ax

@@ -73,7 +73,7 @@ def estimate_pack_bytes(n: float, algorithm: str = "rsa") -> float:
     Examples
     --------
     >>> round(estimate_pack_bytes(2e6) / 1e9, 2)
-    1.74
+    0.99
     """
     alg = algorithms().get(algorithm)
     return (alg.cost if alg is not None else Cost()).bytes(n)

@@ -119,27 +119,36 @@ class Cost:
     particles_per_second : float
         Rough rate on 2 cores (longer near jamming).
     extra_bytes : callable, optional
-        ``extra_bytes(n)``: memory beyond the per-particle part (e.g. a voxel grid).
+        ``extra_bytes(n, **geometry)``: memory beyond the per-particle part (e.g. a voxel
+        grid), given the count and, where known, the geometry of the run (``box_edge``,
+        ``r_min``, ``resolution``, ``periodic``).
+    base_bytes : float
+        What the process holds before the first particle (Python, numpy, numba, the
+        compiled kernels), part of a peak RSS.
     """
 
     bytes_per_particle: float = 1800.0
     particles_per_second: float = 3e4
-    extra_bytes: Callable[[float], float] | None = None
+    extra_bytes: Callable[..., float] | None = None
+    base_bytes: float = 0.0
 
     @shared
-    def bytes(self, n: float) -> float:
+    def bytes(self, n: float, **geometry: Any) -> float:
         """Estimated peak bytes for ``n`` particles.
 
         Parameters
         ----------
         %(n_particles)s
+        **geometry
+            ``box_edge``, ``r_min``, ``resolution``, ``periodic`` of the run, passed to
+            ``extra_bytes``.
 
         Returns
         -------
         float
         """
-        extra = 0.0 if self.extra_bytes is None else float(self.extra_bytes(n))
-        return self.bytes_per_particle * n + extra
+        extra = 0.0 if self.extra_bytes is None else float(self.extra_bytes(n, **geometry))
+        return self.base_bytes + self.bytes_per_particle * n + extra
 
     @shared
     def seconds(self, n: float) -> float:

@@ -521,14 +521,24 @@ def _jam_record(packing, rad, status, f, h, max_attempts, deferred) -> dict:
     }
 
 
-def voxel_bytes(n: float) -> float:
-    """Bytes of the exclusion voxels (float32) of a placement of ``n`` spheres
-    (:func:`voxel_grid`'s axis for that many).
+def voxel_bytes(
+    n: float,
+    *,
+    box_edge: float | None = None,
+    r_min: float | None = None,
+    resolution: float | None = None,
+    periodic: bool = False,
+) -> float:
+    """Bytes of the exclusion voxels (float32) of a placement of ``n`` spheres: the grid of
+    :func:`voxel_grid` where the geometry is given, else the largest it could be for that
+    many spheres.
 
     Parameters
     ----------
     n : float
         Number of spheres.
+    box_edge, r_min, resolution, periodic : optional
+        The box edge, the smallest radius, the lattice (um) and the boundary of the run.
 
     Returns
     -------
@@ -538,12 +548,22 @@ def voxel_bytes(n: float) -> float:
     --------
     >>> voxel_bytes(1) == 4.0 * MAX_GRID_AXIS**3
     True
+    >>> voxel_bytes(2e6, box_edge=1000.0, r_min=1.5, resolution=1.0) == 4.0 * 500**3
+    True
     """
-    axis = min(MAX_VOXEL_AXIS, max(MAX_GRID_AXIS, int(np.cbrt(VOXELS_PER_SPHERE * max(n, 1)))))
-    return 4.0 * axis**3
+    if box_edge is None or r_min is None:
+        axis = min(MAX_VOXEL_AXIS, max(MAX_GRID_AXIS, int(np.cbrt(VOXELS_PER_SPHERE * max(n, 1)))))
+        return 4.0 * axis**3
+    h = 0.0 if resolution is None else float(resolution)
+    nv, _, _ = voxel_grid(float(box_edge), float(r_min), h, bool(periodic), int(max(n, 1)))
+    return 4.0 * max(nv, 1) ** 3
 
 
-#: Peak memory and rate of :func:`pack_rsa`: about 580 B per particle measured for the paper
-#: paste M_C22_0.60 (384,096 particles) besides the exclusion voxels; about 1e5 particles per
-#: second on 2 cores.
-COST = Cost(bytes_per_particle=600, particles_per_second=1e5, extra_bytes=voxel_bytes)
+#: Peak memory and rate of :func:`pack_rsa` as measured for the paper paste M_C28_0.60 in the
+#: paper's box at d_min 6, 3, 2 and 1 um (3.6e5 to 2.2e7 particles; benchmarks/bench_estimate.py,
+#: docs/performance.md): a peak RSS of 0.21 GB before the first particle (imports, kernels),
+#: 120 B per particle (population, packing, grid, labels) and the exclusion voxels; about
+#: 9e4 particles per second on 2 cores.
+COST = Cost(
+    bytes_per_particle=120, particles_per_second=9e4, extra_bytes=voxel_bytes, base_bytes=2.1e8
+)

@@ -196,22 +196,47 @@ class SurfaceProfiles:
         -------
         matplotlib Axes
         """
-        if ax is None:
-            from matplotlib.figure import Figure
-
-            ax = Figure(figsize=(6, 3.6)).subplots()
+        ax = relative_axes(ax, "aggregate surface" if self.surface == "inclusions" else "wall")
         t = np.asarray(self.t_um) + self.bin_um / 2
         b = self.bulk
-        for key, label in (("solid_fraction", "solid fraction"), ("pc_share", "PC share of solids"),
-                           ("pc_number_density", "PC centres per um3")):  # fmt: skip
+        for key, label in PLOTTED:
             if b[key] and math.isfinite(b[key]):
                 ax.plot(t, np.asarray(getattr(self, key)) / b[key], marker=".", label=label)
-        ax.axhspan(1 - ITZ_TOLERANCE, 1 + ITZ_TOLERANCE, color="0.9", zorder=0)
-        where = "aggregate surface" if self.surface == "inclusions" else "wall"
-        ax.set_xlabel(f"distance from the {where} (um)")
-        ax.set_ylabel("over the bulk value")
         ax.legend(fontsize=8)
         return ax
+
+
+#: The profiles a plot draws over their bulk values, with their labels.
+PLOTTED = (
+    ("solid_fraction", "solid fraction"),
+    ("pc_share", "PC share of solids"),
+    ("number_density", "grain centres per um3"),
+)
+
+
+def relative_axes(ax: Any, where: str) -> Any:
+    """Axes for profiles over their bulk values against the distance from ``where``, with
+    the 5 % band of the ITZ width (a new figure's when ``ax`` is None).
+
+    Parameters
+    ----------
+    ax : matplotlib Axes or None
+        Where to draw.
+    where : str
+        The surface, for the x label.
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    if ax is None:
+        from matplotlib.figure import Figure
+
+        ax = Figure(figsize=(6, 3.6)).subplots()
+    ax.axhspan(1 - ITZ_TOLERANCE, 1 + ITZ_TOLERANCE, color="0.9", zorder=0)
+    ax.set_xlabel(f"distance from the {where} (um)")
+    ax.set_ylabel("over the bulk value")
+    return ax
 
 
 #: The older name of :class:`SurfaceProfiles` (profiles from the walls only).
