@@ -161,11 +161,19 @@ def test_each_algorithm_declares_its_cost():
     from cempack.simulation.packing.rsa import MAX_GRID_AXIS
 
     costs = {name: algorithms()[name].cost for name in ("rsa", "dense", "auto")}
-    # the per-particle part grows linearly; the voxel grid is at least MAX_GRID_AXIS^3 floats
+    # the per-particle part grows linearly (in one box the voxel grid stays the same); with
+    # no geometry the voxel grid is at least MAX_GRID_AXIS^3 floats
+    box = {"box_edge": 1000.0, "r_min": 1.5, "resolution": 1.0}
     for c in costs.values():
-        assert c.bytes(2e6) - c.bytes(1e6) == pytest.approx(c.bytes_per_particle * 1e6, rel=0.2)
+        assert c.bytes(2e6, **box) - c.bytes(1e6, **box) == pytest.approx(
+            c.bytes_per_particle * 1e6
+        )
         assert c.bytes(1) >= 4.0 * MAX_GRID_AXIS**3
     assert costs["rsa"].bytes(1e6) < costs["dense"].bytes(1e6)
+    # an extra_bytes of the count alone (an algorithm registered from outside) still works
+    from cempack.simulation.packing import Cost
+
+    assert Cost(10.0, extra_bytes=lambda n: 5.0).bytes(3.0, **box) == 35.0
 
 
 def test_pack_options_take_the_table_keys_once():

@@ -147,7 +147,12 @@ class Cost:
         -------
         float
         """
-        extra = 0.0 if self.extra_bytes is None else float(self.extra_bytes(n, **geometry))
+        extra = 0.0
+        if self.extra_bytes is not None:
+            params = inspect.signature(self.extra_bytes).parameters
+            takes_all = any(p.kind is p.VAR_KEYWORD for p in params.values())
+            given = {k: v for k, v in geometry.items() if takes_all or k in params}
+            extra = float(self.extra_bytes(n, **given))  # one of n alone is still called
         return self.base_bytes + self.bytes_per_particle * n + extra
 
     @shared
