@@ -337,10 +337,10 @@ PAPER_ITZ_BOX = 600.0
 def paper_itz(
     pastes: list[Any],
     mixes: list[Any],
+    pack_keys: list[dict[str, Any]],
     *,
     seeds: int = 5,
     box_edge: float | None = None,
-    d_min: float = 6.0,
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """The ITZ of each of the paper's pastes around one aggregate grain (``cempack paper
@@ -353,12 +353,13 @@ def paper_itz(
         The pastes.
     mixes : list of Mix
         Their mixes (:func:`cempack.workflows.paper.paper_mix`).
+    pack_keys : list of dict
+        Their ``[pack]`` keys (:func:`cempack.workflows.paper.paper_pack_options`): PD,
+        d_min, lattice; the box, its boundary, the cut and the aggregate are set here.
     seeds : int
         Packings per paste.
     box_edge : float, optional
         The periodic box (um; default :data:`PAPER_ITZ_BOX`).
-    d_min : float
-        PSD cut (um).
     progress : callable, optional
         ``progress(text)`` before each packing.
 
@@ -370,15 +371,13 @@ def paper_itz(
         fraction of the paste).
     """
     from ..simulation.pack_label_measure import PackOptions
-    from .paper import paper_pack_options
 
     L = PAPER_ITZ_BOX if box_edge is None else float(box_edge)
     d_max, D = L / 4.8, L / 2
     out = {"box_edge_um": L, "d_max_um": d_max, "aggregate_diameter_um": D, "seeds": seeds,
            "pastes": {}}  # fmt: skip
-    for p, mix in zip(pastes, mixes, strict=True):
-        keys = paper_pack_options(p, seed=0, box_edge=L, d_min=d_min)
-        keys.update(boundary="periodic", d_max=d_max,
+    for p, mix, given in zip(pastes, mixes, pack_keys, strict=True):
+        keys = dict(given, seed=0, box_edge=L, boundary="periodic", d_max=d_max,
                     inclusions=({"diameter": D, "centre": None},))  # fmt: skip
         opts = PackOptions.from_dict(keys)
 

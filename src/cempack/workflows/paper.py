@@ -277,12 +277,8 @@ def run_study(
 
             result["structure"] = study_section(rows, [float(v) for v in cs])
     if simulate and itz:
-        from .itz import paper_itz
-
         t0 = time.perf_counter()
-        mixes = [paper_mix(p, mats, K) for p in pastes]
-        result["itz"] = paper_itz(pastes, mixes, seeds=seeds, box_edge=box_edge, d_min=d_min,
-                                  progress=progress)  # fmt: skip
+        result["itz"] = _paper_itz(pastes, mats, K, seeds, box_edge, d_min, progress)
         stages["itz"] = time.perf_counter() - t0
     from .report import write_paper_figures, write_paper_report
 
@@ -297,6 +293,16 @@ def run_study(
         write_text(out / "report.md", write_paper_report(result, figs))
         write_json(out / "paper.json", result)
     return result
+
+
+def _paper_itz(pastes, mats, K, seeds, box_edge, d_min, progress):
+    """paper.json's ``itz``: each paste around an aggregate grain
+    (:func:`cempack.workflows.itz.paper_itz`)."""
+    from .itz import paper_itz
+
+    mixes = [paper_mix(p, mats, K) for p in pastes]
+    keys = [paper_pack_options(p, d_min=d_min) for p in pastes]
+    return paper_itz(pastes, mixes, keys, seeds=seeds, box_edge=box_edge, progress=progress)
 
 
 def _design_row(p, mats, K):

@@ -114,10 +114,7 @@ def _pack_result(s: dict[str, Any], folder: Path) -> None:
 
         z0, z1 = slab["z_range_um"]
         data = [trace(False), trace(True)]
-        for inc in slab.get("inclusions") or []:
-            band = _sphere_band(inc, z0, z1)
-            if band is not None:
-                data.append(band)
+        data += [_sphere_band(inc, z0, z1) for inc in slab.get("inclusions") or []]
         ui.plotly(
             {
                 "data": data,
@@ -145,15 +142,15 @@ def _pack_result(s: dict[str, Any], folder: Path) -> None:
     where.classes("text-caption text-grey-8").tooltip(str(folder / "packing"))
 
 
-def _sphere_band(inc: list[float], z0: float, z1: float) -> dict | None:
+def _sphere_band(inc: list[float], z0: float, z1: float) -> dict:
     """The part of an aggregate sphere (x, y, z, r) between heights z0 and z1, as a plotly
-    surface (None where the slab misses it)."""
+    surface (an empty one where the slab misses it)."""
     import math
 
     x, y, z, r = inc
     lo, hi = max(z0, z - r), min(z1, z + r)
     if lo >= hi:
-        return None
+        return {"type": "surface", "x": [], "y": [], "z": [], "showscale": False}
     t = [math.acos((hi - z) / r) + k / 12 * (math.acos((lo - z) / r) - math.acos((hi - z) / r))
          for k in range(13)]  # fmt: skip
     f = [2 * math.pi * k / 36 for k in range(37)]
@@ -231,10 +228,8 @@ def packing_page(job: str | None = None) -> None:
         )
         seed = tid(ui.number("seed", value=last.get("seed", 0), format="%d"), "pack-seed")
         k = tid(ui.number("PC neighbours k", value=last.get("k", 100), format="%d"), "pack-k")
-        agg = tid(
-            ui.number(f"aggregate grain [{UM}] (0: none)", value=last.get("aggregate_um", 0.0)),
-            "pack-aggregate",
-        ).tooltip("one sphere at the box centre the paste packs around (placement rsa)")
+        agg_d = last.get("aggregate_um", 0.0)  # a sphere at the box centre (placement rsa)
+        agg = tid(ui.number(f"aggregate grain [{UM}] (0: none)", value=agg_d), "pack-aggregate")
     pd_note = tid(ui.label(""), "pack-pd-source")
 
     def default_pd() -> None:
