@@ -33,6 +33,15 @@ def test_on_poisson_spheres_every_measure_matches_its_closed_form():
         assert row["excess"] == pytest.approx(0.0, abs=0.03 * abs(row["reference"]) + 0.02), row
     # labels drawn at random: no measure moves under the shuffle
     assert not any(row["survives_shuffle"] for row in res.rows)
+    # per size class (0.8 then 0.4 um), the gaps equal their closed forms too, and the
+    # classes hold every PC grain measured
+    by = res.gaps_by_class
+    assert [c["diameter_um"] for c in by] == [[1.6, 1.6], [0.8, 0.8]]
+    assert sum(c["n"] for c in by) == res.n_pc
+    for c in by:
+        for key in ("pc_gap", "any_gap"):
+            ref = c[f"{key}_poisson_um"]
+            assert c[f"{key}_mean_um"] == pytest.approx(ref, abs=0.04 * abs(ref) + 0.02), c
 
 
 def test_labels_placed_by_position_survive_the_shuffle():
@@ -94,6 +103,12 @@ def test_cempack_spacing_structure_reports_every_measure_and_keeps_it(run_cli, t
     rows = {r["name"]: r for r in summary["structure"]["rows"]}
     assert set(rows) == {m.name for m in MEASURES}
     assert rows["pc_any_gap_mean_um"]["value"] >= 0  # a packing has no overlaps
+    # the gaps by size class: every class's mean gap is that of its grains, from the files
+    by = summary["structure"]["gaps_by_class"]
+    assert "PC surface gaps by size class" in stdout
+    assert sum(c["n"] for c in by) == summary["structure"]["n_pc"]
+    n_weighted = sum(c["n"] * c["pc_gap_mean_um"] for c in by) / summary["structure"]["n_pc"]
+    assert n_weighted == pytest.approx(rows["pc_gap_mean_um"]["value"])
     from cempack.simulation.folder import read_packing_folder
 
     read_packing_folder(out)  # the summary rewritten with its manifest: still one unit

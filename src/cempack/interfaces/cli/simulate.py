@@ -163,6 +163,13 @@ def spacing_cmd(
             cols,
             srows,
         )
+        by = st.get("gaps_by_class", [])
+        table(
+            "PC surface gaps by size class (mean, and for Poisson centres) [\u00b5m]",
+            ["diameter", "PC grains", "to PC", "Poisson", "to any grain", "Poisson"],
+            [[f"{c['diameter_um'][0]:.3g}-{c['diameter_um'][1]:.3g}", c["n"], c["pc_gap_mean_um"],
+              c["pc_gap_poisson_um"], c["any_gap_mean_um"], c["any_gap_poisson_um"]] for c in by],
+        )  # fmt: skip
         for note in st["notes"]:
             err_console.print(f"[yellow]note:[/yellow] {escape(note)}", soft_wrap=True)
 

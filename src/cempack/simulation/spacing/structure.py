@@ -114,9 +114,10 @@ def _cluster_share(ctx: _Context, pc: NDArray) -> float:
     return res.largest_share
 
 
-def _boolean_mean_gap(ctx: _Context, pc: NDArray, to_pc: bool) -> float:
-    """Mean gap of the PC grains among Poisson centres of the targets' density and radii:
-    :math:`E[g] = g_0 + \\int_{g_0}^\\infty P(g > x) dx`, :math:`g_0 = -(r_i + R_{max})`."""
+def _boolean_gaps(ctx: _Context, pc: NDArray, to_pc: bool) -> NDArray:
+    """Per PC grain away from the walls, its mean gap among Poisson centres of the targets'
+    density and radii: :math:`E[g] = g_0 + \\int_{g_0}^\\infty P(g > x) dx`,
+    :math:`g_0 = -(r_i + R_{max})` (one quadrature per distinct radius, or per quantile)."""
     from scipy.integrate import quad
 
     tgt_r = ctx.r[pc] if to_pc else ctx.r
@@ -124,7 +125,7 @@ def _boolean_mean_gap(ctx: _Context, pc: NDArray, to_pc: bool) -> float:
     sample = _radius_sample(tgt_r)
     src_r = ctx.r[pc & ctx.inside]
     if src_r.size == 0:
-        return math.nan
+        return np.zeros(0)
     means = {}
     for ri in np.unique(_radius_sample(src_r)):
         g0 = -(ri + float(sample.max()))
@@ -132,7 +133,40 @@ def _boolean_mean_gap(ctx: _Context, pc: NDArray, to_pc: bool) -> float:
         means[float(ri)] = g0 + val
     keys = np.array(sorted(means))
     nearest = keys[np.abs(keys[None, :] - src_r[:, None]).argmin(axis=1)]
-    return float(np.mean([means[float(k)] for k in nearest]))
+    return np.array([means[float(k)] for k in nearest])
+
+
+def _boolean_mean_gap(ctx: _Context, pc: NDArray, to_pc: bool) -> float:
+    """The mean of :func:`_boolean_gaps` over the PC grains away from the walls."""
+    g = _boolean_gaps(ctx, pc, to_pc)
+    return float(g.mean()) if g.size else math.nan
+
+
+def _gaps_by_class(ctx: _Context, pc: NDArray) -> list[dict[str, Any]]:
+    """Per size class of the PC grains away from the walls (coarse to fine): their number,
+    their mean gap to the nearest PC surface and to the nearest grain of any kind, and the
+    Poisson reference of each."""
+    src = pc & ctx.inside
+    if not src.any() or pc.sum() < 2:
+        return []
+    kw = {"box_edge": ctx.box_edge, "periodic": ctx.periodic}
+    to_pc = surface_gaps(ctx.x, ctx.r, src, pc, **kw)
+    to_any = surface_gaps(ctx.x, ctx.r, src, np.ones_like(pc), **kw)
+    ref_pc, ref_any = _boolean_gaps(ctx, pc, True), _boolean_gaps(ctx, pc, False)
+    r = ctx.r[src]
+    cls = size_classes(ctx.r)[src]
+    out = []
+    for c in np.unique(cls)[::-1]:
+        k = cls == c
+        out.append({
+            "diameter_um": [float(2 * r[k].min()), float(2 * r[k].max())],
+            "n": int(k.sum()),
+            "pc_gap_mean_um": float(to_pc[k].mean()),
+            "pc_gap_poisson_um": float(ref_pc[k].mean()),
+            "any_gap_mean_um": float(to_any[k].mean()),
+            "any_gap_poisson_um": float(ref_any[k].mean()),
+        })  # fmt: skip
+    return out
 
 
 def _radius_sample(r: NDArray) -> NDArray:
@@ -226,6 +260,10 @@ class StructureResult:
         PC grains measured and liquid points drawn.
     shuffles : int
         Label shuffles.
+    gaps_by_class : list of dict
+        Per size class of the PC grains (coarse to fine): ``diameter_um`` (range), ``n``,
+        the mean gap to the nearest PC surface and to the nearest grain of any kind, and
+        their Poisson references.
     """
 
     rows: list[dict[str, Any]]
@@ -235,6 +273,7 @@ class StructureResult:
     shuffles: int
     seed: int
     notes: list[str] = field(default_factory=list)
+    gaps_by_class: list[dict[str, Any]] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-friendly dict."""
@@ -342,4 +381,4 @@ def structure_measures(
             "the measures are noisy"
         )
     return StructureResult(rows, guard, int(inside[pc].sum()), int(pts.shape[0]), int(shuffles),
-                           int(seed), notes)  # fmt: skip
+                           int(seed), notes, _gaps_by_class(ctx, pc))  # fmt: skip
