@@ -21,7 +21,6 @@ Writing the result to a folder is a separate step (:mod:`cempack.simulation.fold
 
 from __future__ import annotations
 
-import inspect
 import math
 import platform
 import time
@@ -145,11 +144,7 @@ class PackOptions:
             raise CempackError(
                 "relax_sweeps does not move grains around inclusions; set relax_sweeps = 0"
             )
-        fn = get_algorithm(self.algorithm).function
-        if self.inclusions and "inclusions" not in inspect.signature(fn).parameters:
-            raise CempackError(
-                f"algorithm {self.algorithm!r} cannot pack around inclusions; use 'rsa'"
-            )
+        get_algorithm(self.algorithm).check_inclusions(bool(self.inclusions))
         checked = get_algorithm(self.algorithm).check_options(dict(self.options))
         object.__setattr__(self, "options", checked)
 

@@ -20,14 +20,15 @@ from typing import Any
 import numpy as np
 
 from ..errors import CempackError
+from ..simulation.spacing.profiles import WIDTH_KEYS
 
 __all__ = [
     "ItzStudy", "run_itz", "itz_setup", "itz_study", "paper_itz", "paper_itz_lines", "ITZ_KEYS",
     "PAPER_ITZ_BOX",
 ]  # fmt: skip
 
-#: The profiles whose ITZ width the study reports.
-ITZ_KEYS = ("solid_fraction", "pc_share", "pc_number_density", "number_density")
+#: The profiles whose ITZ width the study reports: those of every profile.
+ITZ_KEYS = WIDTH_KEYS
 
 
 def _mean_sd(values: list[float]) -> dict[str, float]:

@@ -175,10 +175,10 @@ def spacing_cmd(
 
 
 def _print_wall_profiles(wp: dict[str, Any]) -> None:
-    from ...simulation.spacing.profiles import WallProfiles
+    from ...simulation.spacing.profiles import SurfaceProfiles
 
-    keep = WallProfiles.__dataclass_fields__
-    cols, rows = WallProfiles(**{k: v for k, v in wp.items() if k in keep}).table()
+    keep = SurfaceProfiles.__dataclass_fields__
+    cols, rows = SurfaceProfiles(**{k: v for k, v in wp.items() if k in keep}).table()
     table(f"against the distance from the walls ({wp['n_points']:,} random points)", cols, rows)
     w = wp["itz_width_um"]
 

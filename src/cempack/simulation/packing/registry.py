@@ -203,6 +203,17 @@ class Algorithm:
         """The names of its options."""
         return tuple(self.option_specs)
 
+    def check_inclusions(self, given: bool) -> None:
+        """Refuse inclusions unless its function takes an ``inclusions`` argument (``rsa``).
+
+        Parameters
+        ----------
+        given : bool
+            Whether inclusions are asked for.
+        """
+        if given and "inclusions" not in inspect.signature(self.function).parameters:
+            raise CempackError(f"algorithm {self.name!r} cannot pack around inclusions; use 'rsa'")
+
     def check_options(self, options: Mapping[str, Any]) -> dict[str, Any]:
         """The options given (None meaning the default, left out), each checked against its
         declaration; an unknown one is refused, naming what the algorithm takes.
@@ -412,8 +423,7 @@ def pack_spheres(
         allowed = ", ".join(repr(v) for v in alg.on_jam)
         raise CempackError(f"on_jam must be one of {allowed} for {algorithm!r}, got {on_jam!r}")
     if inclusions is not None and np.size(inclusions):
-        if "inclusions" not in inspect.signature(alg.function).parameters:
-            raise CempackError(f"algorithm {algorithm!r} cannot pack around inclusions; use 'rsa'")
+        alg.check_inclusions(True)
         given["inclusions"] = inclusions
     return alg.function(
         radii,

@@ -50,6 +50,8 @@ __all__ = [
 
 #: A slab is back to the bulk when it lies within this relative distance of the bulk value.
 ITZ_TOLERANCE = 0.05
+#: The profiles whose ITZ width is reported (:attr:`SurfaceProfiles.itz_width_um`).
+WIDTH_KEYS = ("solid_fraction", "pc_share", "pc_number_density", "number_density")
 
 
 def wall_distance(points: ArrayLike, box_edge: float) -> NDArray[np.float64]:
@@ -239,10 +241,6 @@ def relative_axes(ax: Any, where: str) -> Any:
     return ax
 
 
-#: The older name of :class:`SurfaceProfiles` (profiles from the walls only).
-WallProfiles = SurfaceProfiles
-
-
 def _check_bins(bin_um: float, depth: float, room: float, what: str) -> NDArray:
     """Slab edges from 0 to ``depth`` by ``bin_um``, refused where they do not fit ``room``."""
     if not (bin_um > 0 and 0 < depth < room and depth >= bin_um):
@@ -267,7 +265,7 @@ def _first_layer(t, r, pc, area, bin_um, depth) -> dict[str, float]:
     }
 
 
-def _profiles(x, r, pc, ty, y_solid, tc, vol, edges, meta) -> SurfaceProfiles:
+def _profiles(ty, y_solid, tc, vol, edges, meta) -> SurfaceProfiles:
     """The profiles from the points' slab distances ``ty`` and phases ``y_solid = (solid,
     in_pc)``, the centres' distances ``tc = (t of PC centres, t of all centres)`` and the
     slab volumes ``vol`` (bulk last); ``meta = (surface, n_points, notes, first_layer)``."""
@@ -288,8 +286,7 @@ def _profiles(x, r, pc, ty, y_solid, tc, vol, edges, meta) -> SurfaceProfiles:
               "pc_number_density": dens, "number_density": dens_all}  # fmt: skip
     bulk = {k: float(v[-1]) for k, v in values.items()}
     t = edges[:-1]
-    keys = ("solid_fraction", "pc_share", "pc_number_density", "number_density")
-    widths = {k: itz_width(t, values[k][:-1], bulk[k]) for k in keys}
+    widths = {k: itz_width(t, values[k][:-1], bulk[k]) for k in WIDTH_KEYS}
     first = {k: float(v) for k, v in first_layer.items()}
     first["solid_fraction_ratio"] = float(phi[0] / phi[-1]) if phi[-1] else math.nan
     if count[-1] < 1000:
@@ -367,7 +364,7 @@ def wall_profiles(
     vol = (L - 2 * edges[:-1]) ** 3 - (L - 2 * edges[1:]) ** 3
     vol = np.append(vol, (L - 2 * edges[-1]) ** 3)
     return _profiles(
-        x, r, pc, wall_distance(y, L), _phases(x, r, pc, y, L, False), (tc[pc], tc), vol, edges,
+        wall_distance(y, L), _phases(x, r, pc, y, L, False), (tc[pc], tc), vol, edges,
         ("walls", n_points, [], _first_layer(tc, r, pc, 6 * L**2, bin_um, depth)),
     )  # fmt: skip
 
@@ -440,8 +437,8 @@ def inclusion_profiles(
     area = float(np.sum(4 * np.pi * inc[:, 3] ** 2))
     first = _first_layer(tc[keep_c], r[keep_c], pc[keep_c], area, bin_um, depth)
     return _profiles(
-        x, r, pc, ty, _phases(x, r, pc, y, L, periodic), (tc[keep_c & pc], tc[keep_c]), vol,
-        edges, ("inclusions", n_points, notes, first),
+        ty, _phases(x, r, pc, y, L, periodic), (tc[keep_c & pc], tc[keep_c]), vol, edges,
+        ("inclusions", n_points, notes, first),
     )  # fmt: skip
 
 
