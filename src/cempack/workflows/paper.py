@@ -232,12 +232,14 @@ def run_study(
     mats = load_paper_materials(materials_dir)
     rows = []
     hist = {}
+    mixes = []  # the densest filler blend of each paste, by the CPM (for the ITZ study too)
     for p in pastes:
         t0 = time.perf_counter()
         row = _design_row(p, mats, K)
         stages["design_and_cpm"] += time.perf_counter() - t0
         if simulate:
             mix = paper_mix(p, mats, K)
+            mixes.append(mix)
             runs, first = _simulate_paste(
                 p, mix, (seeds, box_edge, d_min, k, structure), stages, progress
             )
@@ -278,7 +280,7 @@ def run_study(
             result["structure"] = study_section(rows, [float(v) for v in cs])
     if simulate and itz:
         t0 = time.perf_counter()
-        result["itz"] = _paper_itz(pastes, mats, K, seeds, box_edge, d_min, progress)
+        result["itz"] = _paper_itz(pastes, mixes, seeds, box_edge, d_min, progress)
         stages["itz"] = time.perf_counter() - t0
     from .report import write_paper_figures, write_paper_report
 
@@ -295,12 +297,11 @@ def run_study(
     return result
 
 
-def _paper_itz(pastes, mats, K, seeds, box_edge, d_min, progress):
-    """paper.json's ``itz``: each paste around an aggregate grain
-    (:func:`cempack.workflows.itz.paper_itz`)."""
+def _paper_itz(pastes, mixes, seeds, box_edge, d_min, progress):
+    """paper.json's ``itz``: each paste (with the mix the study packed) around an aggregate
+    grain (:func:`cempack.workflows.itz.paper_itz`)."""
     from .itz import paper_itz
 
-    mixes = [paper_mix(p, mats, K) for p in pastes]
     keys = [paper_pack_options(p, d_min=d_min) for p in pastes]
     return paper_itz(pastes, mixes, keys, seeds=seeds, box_edge=box_edge, progress=progress)
 

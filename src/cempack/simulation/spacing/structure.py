@@ -58,15 +58,32 @@ class _Context:
     periodic: bool
     inside: NDArray[np.bool_]  # centres at least the guard from every wall
     points: NDArray[np.float64]  # liquid points at least the guard from every wall
+    # per-grain arrays already computed, by (what, labels): the gaps of the packing's own
+    # labels serve both their measure and the table by size class
+    memo: dict = field(default_factory=dict)
+
+    def once(self, what: tuple, pc: NDArray, compute: Callable[[], NDArray]) -> NDArray:
+        """``compute()`` for the labels ``pc``, computed at most once per context."""
+        key = (what, np.packbits(pc).tobytes())
+        if key not in self.memo:
+            self.memo[key] = compute()
+        return self.memo[key]
+
+
+def _gaps(ctx: _Context, pc: NDArray, to_pc: bool) -> NDArray:
+    """The surface gap of each PC grain away from the walls to the nearest PC surface (or
+    to the nearest grain of any kind)."""
+    src = pc & ctx.inside
+    tgt = pc if to_pc else np.ones_like(pc)
+    return ctx.once(("gaps", to_pc), pc, lambda: surface_gaps(
+        ctx.x, ctx.r, src, tgt, box_edge=ctx.box_edge, periodic=ctx.periodic))  # fmt: skip
 
 
 def _mean_gap(ctx: _Context, pc: NDArray, to_pc: bool) -> float:
     src = pc & ctx.inside
     if not src.any() or (to_pc and pc.sum() < 2):
         return math.nan
-    tgt = pc if to_pc else np.ones_like(pc)
-    g = surface_gaps(ctx.x, ctx.r, src, tgt, box_edge=ctx.box_edge, periodic=ctx.periodic)
-    return float(g.mean())
+    return float(_gaps(ctx, pc, to_pc).mean())
 
 
 def _contact_mean(ctx: _Context, pc: NDArray | None) -> float:
@@ -118,6 +135,11 @@ def _boolean_gaps(ctx: _Context, pc: NDArray, to_pc: bool) -> NDArray:
     """Per PC grain away from the walls, its mean gap among Poisson centres of the targets'
     density and radii: :math:`E[g] = g_0 + \\int_{g_0}^\\infty P(g > x) dx`,
     :math:`g_0 = -(r_i + R_{max})` (one quadrature per distinct radius, or per quantile)."""
+    return ctx.once(("poisson gaps", to_pc), pc, lambda: _boolean_gaps_of(ctx, pc, to_pc))
+
+
+def _boolean_gaps_of(ctx: _Context, pc: NDArray, to_pc: bool) -> NDArray:
+    """:func:`_boolean_gaps`, computed."""
     from scipy.integrate import quad
 
     tgt_r = ctx.r[pc] if to_pc else ctx.r
@@ -149,9 +171,7 @@ def _gaps_by_class(ctx: _Context, pc: NDArray) -> list[dict[str, Any]]:
     src = pc & ctx.inside
     if not src.any() or pc.sum() < 2:
         return []
-    kw = {"box_edge": ctx.box_edge, "periodic": ctx.periodic}
-    to_pc = surface_gaps(ctx.x, ctx.r, src, pc, **kw)
-    to_any = surface_gaps(ctx.x, ctx.r, src, np.ones_like(pc), **kw)
+    to_pc, to_any = _gaps(ctx, pc, True), _gaps(ctx, pc, False)
     ref_pc, ref_any = _boolean_gaps(ctx, pc, True), _boolean_gaps(ctx, pc, False)
     r = ctx.r[src]
     cls = size_classes(ctx.r)[src]
