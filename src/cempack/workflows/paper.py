@@ -21,6 +21,7 @@ from ..mix.paste import Paste, paste_from_solids, paste_from_wc
 from ..simulation.population import D_MIN, DEFAULT_CLASSES_PER_DECADE
 from ..simulation.spacing import K_NEIGHBOURS
 from ..strength.regression import LinearFit, linear_fit
+from .paper_dmin import D_MIN_SERIES
 
 __all__ = [
     "PaperPaste",
@@ -199,6 +200,7 @@ def run_study(
     progress=None,
     structure: int = 0,
     itz: bool = False,
+    series: bool = True,
 ) -> dict:
     """Reproduce the paper's study with the example materials and write a report.
 
@@ -213,7 +215,9 @@ def run_study(
     packing, their excess over number density and the strength analysis of
     :mod:`cempack.workflows.paper_structure`. With ``itz``, also each paste's ITZ around an
     aggregate grain (:func:`cempack.workflows.itz.paper_itz`, ``seeds`` seeds, the periodic
-    box of ``box_edge`` or :data:`~cempack.workflows.itz.PAPER_ITZ_BOX`).
+    box of ``box_edge`` or :data:`~cempack.workflows.itz.PAPER_ITZ_BOX`). With ``series`` and a
+    ``d_min`` below the paper's 6 um, also the simulation at each coarser cut of
+    :data:`~cempack.workflows.paper_dmin.D_MIN_SERIES` (:mod:`cempack.workflows.paper_dmin`).
 
     Writes ``paper.json``, ``report.md`` and figures into ``out_dir``; returns paper.json's
     content. ``progress(text)`` is called as each paste starts.
@@ -278,6 +282,11 @@ def run_study(
             from .paper_structure import study_section
 
             result["structure"] = study_section(rows, [float(v) for v in cs])
+    if simulate and series and d_min < D_MIN_SERIES[0]:
+        t0 = time.perf_counter()
+        how = (seeds, box_edge, d_min, k)
+        result["d_min_series"] = _d_min_series(pastes, mixes, rows, mats, how, progress)
+        stages["d_min_series"] = time.perf_counter() - t0
     if simulate and itz:
         t0 = time.perf_counter()
         result["itz"] = _paper_itz(pastes, mixes, seeds, box_edge, d_min, progress)
@@ -295,6 +304,33 @@ def run_study(
         write_text(out / "report.md", write_paper_report(result, figs))
         write_json(out / "paper.json", result)
     return result
+
+
+def _d_min_series(pastes, mixes, rows, mats, how, progress):
+    """The d_min series of the study (:mod:`cempack.workflows.paper_dmin`): the study's own
+    cut from its ``rows``, each coarser cut of the series simulated for every paste with the
+    same seeds. ``how = (seeds, box_edge, d_min, k)``."""
+    from collections import defaultdict
+
+    from .paper_dmin import cut_entry, series_cuts
+
+    seeds, box_edge, d_min, k = how
+    cs = [p.cs_mpa for p in pastes]
+    out = [cut_entry(d_min, rows, cs, _material_rows(mats, d_min))]
+    for cut in series_cuts(d_min):
+
+        def note(text, cut=cut):
+            if progress is not None:
+                progress(f"{text}, d_min {cut:g} um")
+
+        sims = []
+        for p, mix in zip(pastes, mixes, strict=True):
+            runs, _ = _simulate_paste(
+                p, mix, (seeds, box_edge, cut, k, 0), defaultdict(float), note
+            )
+            sims.append({"mix": p.mix, "simulation": {"runs": runs, **_seed_summary(runs)}})
+        out.append(cut_entry(cut, sims, cs, _material_rows(mats, cut)))
+    return out
 
 
 def _paper_itz(pastes, mixes, seeds, box_edge, d_min, progress):

@@ -76,6 +76,13 @@ def write_paper_figures(result, mats, pastes, fits, hist, out: Path, d_min: floa
         ax.set_title("Distances to the 100 nearest PC neighbours, seed 0", fontsize=9)
         save_figure(ax, out / "spacing_histograms.png")
         files["histograms"] = "spacing_histograms.png"
+    if "d_min_series" in result:
+        from .paper_dmin import plot_series
+
+        ax = plot_series(result["d_min_series"])
+        ax.set_title("100-NN PC distance over its Poisson baseline, by PSD cut", fontsize=9)
+        save_figure(ax, out / "d_min_series.png")
+        files["d_min_series"] = "d_min_series.png"
     return files
 
 
@@ -257,6 +264,10 @@ def write_paper_report(r: dict, figs: dict) -> str:
     ]
     if "simulated_nn_um" in r["regressions"]:
         lines += _discussion(r)
+    if "d_min_series" in r:
+        from .paper_dmin import report_lines as d_min_lines
+
+        lines += d_min_lines(r["d_min_series"])
     if "structure" in r:
         from .paper_structure import report_lines
 

@@ -41,6 +41,17 @@ def paper_cmd(
     no_simulation: Annotated[
         bool, typer.Option("--no-simulation", help="Only the analytic part.")
     ] = False,
+    d_min: Annotated[
+        float | None,
+        typer.Option(
+            "--d-min",
+            help="PSD cut in um (default: the paper's 6); below 6 the report also shows the "
+            "coarser cuts of 6, 3, 2, 1.",
+        ),
+    ] = None,
+    no_series: Annotated[
+        bool, typer.Option("--no-series", help="With --d-min: only the study's own cut.")
+    ] = False,
     k: KOpt = K_NEIGHBOURS,
     structure: Annotated[
         bool, typer.Option("--structure", help="Also the structure measures of each packing.")
@@ -60,6 +71,8 @@ def paper_cmd(
         raise CempackError(f"--seeds must be >= 1, got {seeds}")
     if box is not None and not box > 0:
         raise CempackError(f"--box must be a positive container edge in um, got {box:g}")
+    if d_min is not None and not d_min > 0:
+        raise CempackError(f"--d-min must be a positive PSD cut in um, got {d_min:g}")
     check_output_dir(out)
     use_agg()
     with status_lines("the paper's study", not json_) as say:
@@ -77,6 +90,8 @@ def paper_cmd(
             progress=note,
             structure=shuffles if structure else 0,
             itz=itz,
+            **({} if d_min is None else {"d_min": d_min}),
+            series=not no_series,
         )
     if json_:
         emit_json(r)
@@ -127,6 +142,15 @@ def paper_cmd(
                 f"{escape(name)}: R2 with strength {a['r2_strength']:.3f}, R2 on the Poisson "
                 f"baseline {a['r2_on_baseline']:.3f}, partial r {part:+.2f}"
             )
+    for e in sorted(r.get("d_min_series", []), key=lambda e: -e["d_min_um"]):
+        ratios = [p["ratio_to_baseline"] for p in e["pastes"].values()]
+        shown = [v for v in ratios if v is not None]
+        r2 = e["r2_strength_on_spacing"]
+        console.print(
+            f"d_min {e['d_min_um']:g} \u00b5m: ratio to the Poisson baseline "
+            + (f"{min(shown):.3f}-{max(shown):.3f}" if shown else "-")
+            + (f", R2 with strength {r2:.3f}" if r2 is not None else ", incomplete")
+        )
     for mix, e in r.get("itz", {}).get("pastes", {}).items():
         w = e["itz_width_of_mean_profile_um"]
         console.print(
