@@ -115,6 +115,8 @@ def test_wrong_types_and_ranges_in_a_config_name_the_field(run_cli, tmp_path, ke
         ["sweep", "{sweep}", "--workers", "0"],
         ["sweep", "{sweep}", "--workers", "-1"],
         ["paper", "--box", "-5", "--no-simulation"],
+        ["paper", "--d-min", "0", "--no-simulation"],
+        ["paper", "--d-min", "nan", "--no-simulation"],
     ],
 )
 def test_bad_options_are_refused_before_any_work(tmp_path, args):

@@ -96,6 +96,11 @@ def paper_cmd(
     if json_:
         emit_json(r)
         return
+    _print_study(r, out)
+
+
+def _print_study(r: dict, out: Path) -> None:
+    """The seven-paste table and the one-line results of ``cempack paper``."""
     rows = []
     for p in r["pastes"]:
         sim = p.get("simulation", {})
