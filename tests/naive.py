@@ -605,3 +605,35 @@ def naive_near_contacts(points, radii, gap, box_edge=None):
                 n += 1
         out.append(n)
     return out
+
+
+def naive_window(ghost_pos, ghost_rad, rad, lo, hi, h, state, max_attempts):
+    """One subdomain of the split placement (``_split_kernels.place_in_window``), literally:
+    each sphere in turn draws centres uniformly in its window (per axis ``[lo, hi)``, or the
+    lattice points ``k * h`` with ``lo <= k <= hi``) from the same splitmix64 stream, and
+    keeps the first that overlaps none of the ghosts and the spheres placed before it
+    (centre distance < r_i + r_j, checked against every one). Returns the positions, None
+    for a sphere that used up ``max_attempts``."""
+    from cempack.simulation.packing._primitives import rand01, randint
+
+    placed = [(tuple(p), r) for p, r in zip(ghost_pos, ghost_rad, strict=True)]
+    out = []
+    for q, r in enumerate(rad):
+        got = None
+        if h > 0:
+            m = [int(hi[q][a] - lo[q][a]) + 1 for a in range(3)]
+            empty = min(m) <= 0
+        else:
+            empty = any(hi[q][a] <= lo[q][a] for a in range(3))
+        for _ in range(0 if empty else max_attempts):
+            if h > 0:
+                c = [(lo[q][a] + randint(state, m[a])) * h for a in range(3)]
+            else:
+                c = [lo[q][a] + rand01(state) * (hi[q][a] - lo[q][a]) for a in range(3)]
+            if all(sum((c[a] - p[a]) ** 2 for a in range(3)) >= (r + rj) ** 2 for p, rj in placed):
+                got = tuple(c)
+                break
+        if got is not None:
+            placed.append((got, r))
+        out.append(got)
+    return out

@@ -7,6 +7,8 @@ placement,
   largest first (paper, section 7; docs/placement.md).
 * ``dense`` - :func:`~cempack.simulation.packing.dense.pack_dense`, FIRE minimisation of the overlap
   energy for solid fractions random placement cannot reach (docs/dense.md).
+* ``split`` - :func:`~cempack.simulation.packing.split.pack_split`, the same placement in
+  subdomains run as Dask tasks, for packings beyond one machine (docs/placement.md).
 * ``auto`` - :func:`~cempack.simulation.packing.auto.pack_auto`, the first while it can proceed, the
   second for what it left out.
 * :func:`verify_packing` - the physical invariants, checked by code that shares nothing with
@@ -17,7 +19,7 @@ bands, threads), one module per algorithm, their numba kernels in ``_rsa_kernels
 ``_fire_kernels`` on the neighbour grid of ``_locality`` and the primitives of ``_primitives``.
 """
 
-from . import auto, dense, rsa
+from . import auto, dense, rsa, split
 from .auto import pack_auto
 from .core import Packing
 from .dense import pack_dense
@@ -32,6 +34,7 @@ from .registry import (
 )
 from .relax import relax_sweeps
 from .rsa import pack_rsa
+from .split import pack_split
 from .verify import ContactNetwork, PackingCheck, contact_network, verify_packing
 
 register_algorithm(
@@ -48,6 +51,14 @@ register_algorithm(
     options=dense.OPTIONS,
     description="FIRE minimisation of the overlap energy (exact radii, continuous positions)",
     cost=dense.COST,
+)
+register_algorithm(
+    "split",
+    pack_split,
+    options=split.OPTIONS,
+    on_jam=("raise", "stop", "defer"),
+    description="the paper's placement split into subdomains run as Dask tasks (walls)",
+    cost=split.COST,
 )
 register_algorithm(
     "auto",
@@ -69,6 +80,7 @@ __all__ = [
     "pack_rsa",
     "pack_dense",
     "pack_auto",
+    "pack_split",
     "PackingCheck",
     "verify_packing",
     "contact_network",
