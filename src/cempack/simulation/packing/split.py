@@ -87,7 +87,7 @@ def subdomain_task(own: dict, neighbours: list[dict], job: dict) -> dict:
     own : dict
         The subdomain's spheres (``pos``, ``rad``, ``idx``).
     neighbours : list of dict
-        The spheres of the adjacent subdomains.
+        The spheres of the adjacent subdomains within reach (:func:`halo`).
     job : dict
         ``rad``, ``idx`` (to place, largest first), ``lo``, ``hi`` (the subdomain), ``L``,
         ``h`` (lattice or 0), ``r_max`` (largest radius of the packing), ``state`` (the
@@ -137,6 +137,28 @@ def subdomain_task(own: dict, neighbours: list[dict], job: dict) -> dict:
     return out
 
 
+def halo(state: dict, lo: NDArray, hi: NDArray, reach: float) -> dict:
+    """The spheres of ``state`` whose centres lie within ``reach`` of the box [lo, hi] on
+    every axis: what a neighbouring task needs of this subdomain (run where ``state`` lives,
+    so that only these travel).
+
+    Parameters
+    ----------
+    state : dict
+        A subdomain's spheres (``pos``, ``rad``, ``idx``).
+    lo, hi : ndarray (3,)
+        The neighbouring subdomain.
+    reach : float
+        Largest centre distance that can still overlap (um).
+
+    Returns
+    -------
+    dict
+    """
+    near = np.all((state["pos"] >= lo - reach) & (state["pos"] <= hi + reach), axis=1)
+    return _own(state["pos"][near], state["rad"][near], state["idx"][near])
+
+
 def _meta(result: dict) -> tuple[NDArray, int]:
     return result["unplaced"], result["drawn"]
 
@@ -167,6 +189,11 @@ class _Runner:
         if self.client is None:
             return subdomain_task(own, neighbours, job)
         return self.client.submit(subdomain_task, own, neighbours, job, pure=False)
+
+    def halo(self, state, lo, hi, reach):
+        if self.client is None:
+            return halo(state, lo, hi, reach)
+        return self.client.submit(halo, state, lo, hi, reach, pure=False)
 
     def metas(self, futures):
         if self.client is None:
@@ -351,7 +378,8 @@ def _place(rs, geometry, how, on_jam, runner, progress) -> tuple[dict, list, tup
                     mine = pending[where == ci]
                     if mine.size == 0:
                         continue
-                    nbrs = [state[n] for n in _adjacent(c, p)]
+                    reach = float(rs[mine[0]]) + r_max
+                    nbrs = [runner.halo(state[n], lo[ci], hi[ci], reach) for n in _adjacent(c, p)]
                     job = {
                         "rad": rs[mine], "idx": mine, "lo": lo[ci], "hi": hi[ci], "L": L,
                         "h": h, "r_max": r_max, "max_attempts": max_attempts,
