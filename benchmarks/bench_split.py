@@ -2,8 +2,8 @@
 single-machine placement on the same radii: the paper paste M_C28_0.60 in its box at
 d_min 6 um (about 3.6e5 particles), walls, 1 um lattice.
 
-Run: ``python benchmarks/bench_split.py [--d-min 6] [--workers 2] [--parts 2]`` (writes
-benchmarks/results/split.json). Per run: wall time, candidates per sphere, solid fraction,
+Run: ``python benchmarks/bench_split.py [--d-min 6] [--workers 2] [--parts 2] [--d-max 250]``
+(writes benchmarks/results/split_parts<parts>.json). Per run: wall time, candidates per sphere, solid fraction,
 the mean distance to the nearest neighbour and the share of spheres within 0.1 um of a
 neighbour, overlaps by the independent check. The two placements sample close but not equal
 ensembles (docs/placement.md), so their statistics are compared, not their packings.
@@ -53,6 +53,7 @@ def main() -> None:
     ap.add_argument("--d-min", type=float, default=6.0)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--parts", type=int, default=2)
+    ap.add_argument("--d-max", type=float, default=None, help="PSD cut at the top (um)")
     args = ap.parse_args()
     from dataclasses import replace
 
@@ -61,6 +62,8 @@ def main() -> None:
 
     spec, mix, _ = load_pack_config(ROOT / "examples" / "paper" / "M_C28_0.60.toml")
     opts = replace(PackOptions.from_spec(spec), d_min=args.d_min, on_jam="stop")
+    if args.d_max is not None:  # the paper's box of several d_max: subdomains side by side
+        opts = replace(opts, d_max=args.d_max, box_edge=1000.0)
     rows = []
     runs = [("rsa (one machine)", opts)]
     for sched in ("serial", "local"):
@@ -72,8 +75,9 @@ def main() -> None:
         pk = simulate(mix, o).packing
         rows.append(_row(name, pk, time.perf_counter() - t))
     L = pk.box_edge
-    out = write("split", {"d_min_um": args.d_min, "box_edge_um": L, "parts": args.parts,
-                          "workers": args.workers, "rows": rows})  # fmt: skip
+    out = write(f"split_parts{args.parts}", {"d_min_um": args.d_min, "d_max_um": args.d_max,
+                "box_edge_um": L, "parts": args.parts, "workers": args.workers,
+                "rows": rows})  # fmt: skip
     print(f"wrote {out}")
 
 

@@ -10,8 +10,9 @@ each axis). Two subdomains of one colour are at least one subdomain apart, :math
 d_{max} \\ge r_i + r_j`, so no sphere placed in one can touch a sphere placed at the same time
 in the other: the tasks of one phase are independent, and the overlap test against the
 spheres of the neighbouring subdomains (the ghosts, those within reach) is exact. Spheres a
-subdomain cannot place in ``max_attempts`` draws are dealt again (up to :data:`ROUNDS` times)
-before the group counts as jammed.
+subdomain cannot place in ``max_attempts`` draws are dealt again to the subdomains that have
+not failed a sphere of the group (up to :data:`ROUNDS` deals) before the group counts as
+jammed.
 
 The ensemble is not exactly the sequential one: within a group a sphere lands in a subdomain
 in proportion to the volume of the subdomain, not to its free volume, and the colour phases
@@ -47,8 +48,9 @@ OPTIONS = (
     Option("max_attempts", "int", minimum=1, description="candidates for one sphere"),
     Option("group_ratio", "float", minimum=1.0, description="radius ratio of a size group"),
 )
-#: Times the spheres of a group that subdomains could not place are dealt again.
-ROUNDS = 3
+#: Deals of a group's spheres at most: those a subdomain could not place are dealt again to
+#: the subdomains that have not yet failed a sphere of the group.
+ROUNDS = 8
 #: The colour phases: the parity of a subdomain's index on each axis.
 COLOURS = tuple(itertools.product((0, 1), repeat=3))
 
@@ -87,7 +89,7 @@ def subdomain_task(own: dict, neighbours: list[dict], job: dict) -> dict:
     own : dict
         The subdomain's spheres (``pos``, ``rad``, ``idx``).
     neighbours : list of dict
-        The spheres of the adjacent subdomains within reach (:func:`halo`).
+        The spheres of the adjacent subdomains near their faces (:func:`shell`).
     job : dict
         ``rad``, ``idx`` (to place, largest first), ``lo``, ``hi`` (the subdomain), ``L``,
         ``h`` (lattice or 0), ``r_max`` (largest radius of the packing), ``state`` (the
@@ -137,17 +139,17 @@ def subdomain_task(own: dict, neighbours: list[dict], job: dict) -> dict:
     return out
 
 
-def halo(state: dict, lo: NDArray, hi: NDArray, reach: float) -> dict:
-    """The spheres of ``state`` whose centres lie within ``reach`` of the box [lo, hi] on
-    every axis: what a neighbouring task needs of this subdomain (run where ``state`` lives,
-    so that only these travel).
+def shell(state: dict, lo: NDArray, hi: NDArray, reach: float) -> dict:
+    """The spheres of a subdomain [lo, hi) whose centres lie within ``reach`` of its faces:
+    all that a neighbouring task can need of it while no sphere is larger than
+    ``reach - r_max`` (computed where ``state`` lives, so that only these travel).
 
     Parameters
     ----------
     state : dict
-        A subdomain's spheres (``pos``, ``rad``, ``idx``).
+        The subdomain's spheres (``pos``, ``rad``, ``idx``).
     lo, hi : ndarray (3,)
-        The neighbouring subdomain.
+        The subdomain.
     reach : float
         Largest centre distance that can still overlap (um).
 
@@ -155,8 +157,9 @@ def halo(state: dict, lo: NDArray, hi: NDArray, reach: float) -> dict:
     -------
     dict
     """
-    near = np.all((state["pos"] >= lo - reach) & (state["pos"] <= hi + reach), axis=1)
-    return _own(state["pos"][near], state["rad"][near], state["idx"][near])
+    x = state["pos"]
+    near = np.any((x - lo < reach) | (hi - x < reach), axis=1)
+    return _own(x[near], state["rad"][near], state["idx"][near])
 
 
 def _meta(result: dict) -> tuple[NDArray, int]:
@@ -190,10 +193,10 @@ class _Runner:
             return subdomain_task(own, neighbours, job)
         return self.client.submit(subdomain_task, own, neighbours, job, pure=False)
 
-    def halo(self, state, lo, hi, reach):
+    def shell(self, state, lo, hi, reach):
         if self.client is None:
-            return halo(state, lo, hi, reach)
-        return self.client.submit(halo, state, lo, hi, reach, pure=False)
+            return shell(state, lo, hi, reach)
+        return self.client.submit(shell, state, lo, hi, reach, pure=False)
 
     def metas(self, futures):
         if self.client is None:
@@ -335,7 +338,7 @@ def _jam(packing: Packing, rs: NDArray, leftover: list[NDArray], on_jam: str) ->
         "packing_fraction_reached": packing.packing_fraction,
         "criterion": "max_attempts",
         "proven": False,
-        "message": f"{left.size:,} spheres found no room in {ROUNDS} deals to the subdomains",
+        "message": f"{left.size:,} spheres found no room in up to {ROUNDS} deals to the subdomains",
     }
     if on_jam == "raise":
         raise JammingError(
@@ -358,13 +361,19 @@ def _place(rs, geometry, how, on_jam, runner, progress) -> tuple[dict, list, tup
     hi = lo + s
     hi[np.isclose(hi, L)] = L
     state: dict[tuple, Any] = {c: _own() for c in cells}
+    shells: dict[tuple, Any] = {c: _own() for c in cells}  # what neighbours see of each
     r_max = float(rs[0])
     leftover: list[NDArray] = []
     drawn = [0, 0]
+    # the share of a subdomain's draws that fitted when it last placed spheres: an estimate
+    # of the free share of its volume, so that a deal follows the free volume
+    free = np.ones(len(cells))
     for g, (a, b) in enumerate(_groups(rs, group_ratio, 1 << 62)):
         pending = np.arange(a, b)
+        full = np.zeros(len(cells), dtype=bool)  # left a sphere of this group: no more of it
         for rnd in range(ROUNDS):
-            w = _allowed_volume(float(rs[pending].mean()), lo, hi, L, h)
+            w = _allowed_volume(float(rs[pending].mean()), lo, hi, L, h) * free
+            w[full] = 0.0
             if not w.sum() > 0:
                 break
             rng = np.random.default_rng([int(seed), g, rnd])
@@ -378,8 +387,7 @@ def _place(rs, geometry, how, on_jam, runner, progress) -> tuple[dict, list, tup
                     mine = pending[where == ci]
                     if mine.size == 0:
                         continue
-                    reach = float(rs[mine[0]]) + r_max
-                    nbrs = [runner.halo(state[n], lo[ci], hi[ci], reach) for n in _adjacent(c, p)]
+                    nbrs = [shells[n] for n in _adjacent(c, p)]
                     job = {
                         "rad": rs[mine], "idx": mine, "lo": lo[ci], "hi": hi[ci], "L": L,
                         "h": h, "r_max": r_max, "max_attempts": max_attempts,
@@ -388,12 +396,16 @@ def _place(rs, geometry, how, on_jam, runner, progress) -> tuple[dict, list, tup
                         ),
                     }  # fmt: skip
                     futures.append(runner.submit(state[c], nbrs, job))
-                    ids.append(c)
-                for c, f in zip(ids, futures, strict=True):
-                    state[c] = f
-                for un, k in runner.metas(futures):
+                    ids.append(ci)
+                reach = float(rs[a]) + r_max  # no sphere to come is larger than rs[a]
+                for ci, f in zip(ids, futures, strict=True):
+                    state[cells[ci]] = f
+                    shells[cells[ci]] = runner.shell(f, lo[ci], hi[ci], reach)
+                for ci, (un, k) in zip(ids, runner.metas(futures), strict=True):
                     missed.append(un)
+                    full[ci] |= un.size > 0
                     drawn[0] += k
+                    free[ci] = max(int((where == ci).sum()) - un.size, 0.5) / max(k, 1)
                 drawn[1] += len(futures)
             pending = np.concatenate(missed) if missed else np.empty(0, dtype=np.int64)
             if pending.size == 0:
