@@ -3,10 +3,12 @@ single-machine placement on the same radii: the paper paste M_C28_0.60 in its bo
 d_min 6 um (about 3.6e5 particles), walls, 1 um lattice.
 
 Run: ``python benchmarks/bench_split.py [--d-min 6] [--workers 2] [--parts 2] [--d-max 250]``
-(writes benchmarks/results/split_parts<parts>.json). Per run: wall time, candidates per sphere, solid fraction,
-the mean distance to the nearest neighbour and the share of spheres within 0.1 um of a
-neighbour, overlaps by the independent check. The two placements sample close but not equal
-ensembles (docs/placement.md), so their statistics are compared, not their packings.
+(writes benchmarks/results/split_parts<parts>.json). Per run: wall time, candidates per
+sphere, solid fraction, the mean distance to the nearest neighbour and the share of spheres
+within 0.1 um of a neighbour, overlaps by the independent check. The two placements sample
+close but not equal ensembles (docs/placement.md), so their statistics are compared, not
+their packings. ``--d-max 250`` keeps the paper's 1000 um box with the PSDs cut at 250 um,
+so that ``--parts 4`` (subdomains of 250 um) is possible.
 """
 
 from __future__ import annotations
