@@ -91,9 +91,23 @@ def test_the_report_shows_the_series_as_a_table_and_a_figure(studies):
 
 def test_no_series_runs_only_the_studys_own_cut(run_cli, tmp_path):
     code, out, err = run_cli(
-        "paper", "--out", tmp_path, *SMALL, "--d-min", "5", "--no-series", "--json"
+        "paper", "--out", tmp_path, *SMALL, "--d-min", "2.5", "--no-series", "--json"
     )
     assert code == 0, err
     d = json.loads(out)
-    assert d["d_min_um"] == 5.0 and "d_min_series" not in d
+    assert d["d_min_um"] == 2.5 and "d_min_series" not in d
     assert not (tmp_path / "d_min_series.png").exists()
+    # below three lattice steps per smallest diameter the centres are continuous
+    assert {r["resolution_um"] for p in d["pastes"] for r in p["simulation"]["runs"]} == {None}
+
+
+def test_the_lattice_is_kept_only_where_it_is_fine_enough(studies):
+    from cempack.workflows.paper import paper_pack_options, paper_pastes
+
+    p = paper_pastes()[0]
+    assert paper_pack_options(p)["resolution"] == 1.0  # the paper's 1 um lattice (section 7)
+    assert paper_pack_options(p, d_min=3.0)["resolution"] == 1.0
+    assert paper_pack_options(p, d_min=2.0)["resolution"] is None
+    assert paper_pack_options(p, d_min=2.0, resolution=0.5)["resolution"] == 0.5
+    fine, _ = studies["fine"]  # d_min 3: on the lattice
+    assert {r["resolution_um"] for p in fine["pastes"] for r in p["simulation"]["runs"]} == {1.0}

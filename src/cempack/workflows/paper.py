@@ -14,7 +14,7 @@ import time
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from ..mix.cpm import DEFAULT_K
 from ..mix.paste import Paste, paste_from_solids, paste_from_wc
@@ -142,17 +142,26 @@ def load_paper_materials(materials_dir: str | Path | None = None):
     return [load_material(d / f"{stem}.toml") for stem in PAPER_MATERIAL_FILES]
 
 
+#: The paper's lattice of the centres (um, section 7).
+LATTICE_UM = 1.0
+#: Smallest diameter, in lattice steps, for which the study keeps the lattice: below it the
+#: lattice is too coarse for the finest spheres (a 1 um lattice against 1 um spheres) and the
+#: centres are continuous (docs/placement.md, "The lattice and fine cuts").
+LATTICE_STEPS_PER_D_MIN = 3.0
+
+
 def paper_pack_options(
     p: PaperPaste,
     *,
     seed: int = 0,
     box_edge: float | None = None,
     d_min: float = D_MIN,
-    resolution: float | None = 1.0,
+    resolution: float | None | Literal["auto"] = "auto",
 ) -> dict[str, Any]:
     """The paper's placement for one paste (section 7), as the keys of a ``[pack]`` table
     (:meth:`cempack.simulation.PackOptions.from_dict`): PD from Table 4, d_min 6 um, a cube of
-    2 x d_max, walls, 1 um lattice, largest first; stops (and says so) if the random placement
+    2 x d_max, walls, 1 um lattice (continuous centres below a d_min of 3 um), largest first;
+    stops (and says so) if the random placement
     jams.
 
     Parameters
@@ -166,13 +175,17 @@ def paper_pack_options(
         ratio of container to largest particle (the cut volume is reported).
     d_min : float
         PSD cut (um).
-    resolution : float, optional
-        Lattice of the centres (um).
+    resolution : float, None or 'auto'
+        Lattice of the centres (um), None for continuous positions; ``'auto'``: the paper's
+        1 um where ``d_min`` is at least :data:`LATTICE_STEPS_PER_D_MIN` lattice steps,
+        continuous below.
 
     Returns
     -------
     dict
     """
+    if resolution == "auto":
+        resolution = LATTICE_UM if d_min >= LATTICE_STEPS_PER_D_MIN * LATTICE_UM else None
     return {
         "packing_density": p.pd_exp,
         "d_min": d_min,
@@ -426,6 +439,7 @@ def _simulate_paste(p, mix, how, stages, progress):
             "requested_solid_fraction": packed.population.target_fraction,
             "realised_solid_fraction": pk.packing_fraction,
             "box_edge_um": pk.box_edge,
+            "resolution_um": pk.resolution,
             "jammed": pk.jammed,
             "jam": pk.jam,
             "finite_size": packed.population.finite_size(),

@@ -53,19 +53,19 @@ register_algorithm(
     cost=dense.COST,
 )
 register_algorithm(
+    "auto",
+    pack_auto,
+    options=auto.OPTIONS,
+    description="the paper's placement while it proceeds, then FIRE for the rest",
+    cost=auto.COST,
+)
+register_algorithm(
     "split",
     pack_split,
     options=split.OPTIONS,
     on_jam=("raise", "stop", "defer"),
     description="the paper's placement split into subdomains run as Dask tasks (walls)",
     cost=split.COST,
-)
-register_algorithm(
-    "auto",
-    pack_auto,
-    options=auto.OPTIONS,
-    description="the paper's placement while it proceeds, then FIRE for the rest",
-    cost=auto.COST,
 )
 
 __all__ = [
