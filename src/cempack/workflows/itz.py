@@ -21,6 +21,7 @@ import numpy as np
 
 from ..errors import CempackError
 from ..simulation.spacing.profiles import WIDTH_KEYS
+from ._summary import mean_sd
 
 __all__ = [
     "ItzStudy", "run_itz", "itz_setup", "itz_study", "paper_itz", "paper_itz_lines", "ITZ_KEYS",
@@ -29,16 +30,6 @@ __all__ = [
 
 #: The profiles whose ITZ width the study reports: those of every profile.
 ITZ_KEYS = WIDTH_KEYS
-
-
-def _mean_sd(values: list[float]) -> dict[str, float]:
-    """Mean and sample standard deviation of the finite values, and how many were finite."""
-    v = np.asarray([x for x in values if math.isfinite(x)], dtype=float)
-    return {
-        "mean": float(v.mean()) if v.size else math.nan,
-        "sd": float(v.std(ddof=1)) if v.size > 1 else math.nan,
-        "n_finite": int(v.size),
-    }
 
 
 @dataclass(frozen=True)
@@ -69,7 +60,7 @@ class ItzStudy:
     def widths(self) -> dict[str, dict[str, float]]:
         """Per profile, the ITZ width's mean and seed-to-seed sd (um); a seed whose profile
         does not return within its depth counts as not finite."""
-        return {k: _mean_sd([p.itz_width_um[k] for p in self.profiles]) for k in ITZ_KEYS}
+        return {k: mean_sd([p.itz_width_um[k] for p in self.profiles]) for k in ITZ_KEYS}
 
     @property
     def width_of_mean(self) -> dict[str, float]:
@@ -84,7 +75,7 @@ class ItzStudy:
     def first_layer(self) -> dict[str, dict[str, float]]:
         """Per first-layer number (:attr:`SurfaceProfiles.first_layer`), mean and sd."""
         keys = self.profiles[0].first_layer.keys()
-        return {k: _mean_sd([p.first_layer[k] for p in self.profiles]) for k in keys}
+        return {k: mean_sd([p.first_layer[k] for p in self.profiles]) for k in keys}
 
     def mean_profile(self, key: str) -> tuple[np.ndarray, np.ndarray]:
         """Mean and seed-to-seed sd per slab of the profile ``key`` over its bulk value.

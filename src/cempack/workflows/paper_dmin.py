@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from ._summary import cell
+
 __all__ = ["D_MIN_SERIES", "series_cuts", "cut_entry", "report_lines", "plot_series"]
 
 #: The cuts (um) of the d_min series: the paper's 6 um, then finer, down to the whole PSD.
@@ -111,10 +113,6 @@ def cut_entry(
     }
 
 
-def _f(v: Any, fmt: str) -> str:
-    return "-" if v is None else format(v, fmt)
-
-
 def report_lines(series: list[dict[str, Any]]) -> list[str]:
     """The report's section on the d_min series (cuts coarsest first).
 
@@ -140,13 +138,13 @@ def report_lines(series: list[dict[str, Any]]) -> list[str]:
         "| | " + head + " |",
         "|---|" + "---|" * len(cuts),
         "| cement volume in the packing | "
-        + " | ".join(_f(e["cement_volume_share"], ".3f") for e in cuts)
+        + " | ".join(cell(e["cement_volume_share"], ".3f") for e in cuts)
         + " |",
         "| R2 strength on simulated spacing | "
-        + " | ".join(_f(e["r2_strength_on_spacing"], ".3f") for e in cuts)
+        + " | ".join(cell(e["r2_strength_on_spacing"], ".3f") for e in cuts)
         + " |",
         "| R2 strength on Poisson baseline | "
-        + " | ".join(_f(e["r2_strength_on_baseline"], ".3f") for e in cuts)
+        + " | ".join(cell(e["r2_strength_on_baseline"], ".3f") for e in cuts)
         + " |",
         "",
         "Per paste: particles placed / solid fraction placed / 100-NN mean (um) / ratio to "
@@ -162,7 +160,7 @@ def report_lines(series: list[dict[str, Any]]) -> list[str]:
             what = "" if r["complete"] else (" (jammed)" if r["jammed"] else " (incomplete)")
             cells.append(
                 f"{r['n_placed']:,.0f} / {r['realised_solid_fraction']:.3f} / "
-                f"{_f(r['mean_um'], '.2f')} / {_f(r['ratio_to_baseline'], '.3f')}{what}"
+                f"{cell(r['mean_um'], '.2f')} / {cell(r['ratio_to_baseline'], '.3f')}{what}"
             )
         lines.append(f"| {mix} | " + " | ".join(cells) + " |")
     lines += [

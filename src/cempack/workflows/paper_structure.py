@@ -25,6 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from ._summary import mean_sd
+
 __all__ = ["seed_entry", "summarise", "strength_analysis", "report_lines", "BOOTSTRAP"]
 
 #: Bootstrap resamples of the seven pastes.
@@ -59,14 +61,6 @@ def seed_entry(sim: Any, shuffles: int, seed: int) -> dict[str, Any]:
     return res.to_dict()
 
 
-def _stats(v: list[float]) -> dict[str, float]:
-    a = np.asarray([x for x in v if x is not None and math.isfinite(x)], dtype=float)
-    return {
-        "mean": float(a.mean()) if a.size else math.nan,
-        "sd": float(a.std(ddof=1)) if a.size > 1 else math.nan,
-    }
-
-
 def summarise(runs: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     """Per measure, over one paste's seeds: value, reference and excess (mean, sd) and the
     seeds in which the measure survives the label shuffle.
@@ -85,9 +79,9 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     for i, row in enumerate(done[0]["rows"] if done else []):
         rows = [d["rows"][i] for d in done]
         out[row["name"]] = {
-            "value": _stats([r["value"] for r in rows]),
-            "reference": _stats([r["reference"] for r in rows]),
-            "excess": _stats([r["excess"] for r in rows]),
+            "value": mean_sd([r["value"] for r in rows]),
+            "reference": mean_sd([r["reference"] for r in rows]),
+            "excess": mean_sd([r["excess"] for r in rows]),
             "survives_shuffle": sum(bool(r["survives_shuffle"]) for r in rows),
             "seeds": len(rows),
         }

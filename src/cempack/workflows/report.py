@@ -7,7 +7,8 @@ computed.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+
+from ._summary import cell
 
 
 def write_paper_figures(result, mats, pastes, fits, hist, out: Path, d_min: float) -> dict:
@@ -86,10 +87,6 @@ def write_paper_figures(result, mats, pastes, fits, hist, out: Path, d_min: floa
     return files
 
 
-def _f(v: Any, fmt: str) -> str:
-    return "-" if v is None else format(v, fmt)
-
-
 def _simulation_section(r: dict) -> list[str]:
     """The report's section on the packing simulation and the k-NN PC spacing (paper,
     section 7): one table row per paste, and a note where the container holds few coarse
@@ -124,7 +121,7 @@ def _simulation_section(r: dict) -> list[str]:
             f"| {row['mix']} | {run0['n_placed']:,} / {run0['n_requested']:,} "
             f"| {run0['realised_solid_fraction']:.4f} | {run0['n_pc']:,} "
             f"| {sim['mean_um']:.2f} +- {sim['std_um']:.2f} "
-            f"| {_f(sim['seed_to_seed_std_um'], '.3f')} | {sim['guarded_mean_um']:.2f} "
+            f"| {cell(sim['seed_to_seed_std_um'], '.3f')} | {sim['guarded_mean_um']:.2f} "
             f"| {sim['poisson_baseline_um']:.2f} | {sim['ratio_to_baseline']:.3f} "
             f"| {row['paper']['nn100_um']:.2f} | {row['paper']['cs_mpa']:.2f} |"
         )
