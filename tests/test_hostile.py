@@ -159,9 +159,9 @@ def test_malformed_scheduler_address_is_one_sentence(run_cli, tmp_path, address)
 
 
 def test_unreachable_scheduler_is_one_sentence(run_cli, tmp_path, monkeypatch):
-    import cempack.workflows.sweep
+    import cempack._dask
 
-    monkeypatch.setattr(cempack.workflows.sweep, "CONNECT_TIMEOUT_S", 2)
+    monkeypatch.setattr(cempack._dask, "CONNECT_TIMEOUT_S", 2)
     cfg = small_config(tmp_path)
     sweep = tmp_path / "s.toml"
     sweep.write_text(f'[sweep]\nconfigs = ["{cfg}"]\nseeds = [0]\n')

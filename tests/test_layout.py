@@ -249,6 +249,7 @@ def test_the_top_level_holds_the_stages_and_a_few_shared_modules():
         "__init__",
         "__main__",
         "_compat",
+        "_dask",
         "_defaults",
         "_docs",
         "_files",

@@ -173,16 +173,12 @@ class _Runner:
         self.client = self.cluster = None
         if scheduler == "serial":
             return
-        from distributed import Client, LocalCluster
+        from ..._dask import dask_client
 
         if scheduler == "local":
-            self.cluster = LocalCluster(
-                n_workers=workers or 2, threads_per_worker=1, processes=True,
-                dashboard_address=None, host="127.0.0.1",
-            )  # fmt: skip
-            self.client = Client(self.cluster)
+            self.client, self.cluster = dask_client(None, workers or 2)
         elif scheduler.startswith("tcp://"):
-            self.client = Client(scheduler, timeout=30)
+            self.client, self.cluster = dask_client(scheduler, None)
         else:
             raise CempackError(
                 f"scheduler must be 'serial', 'local' or tcp://host:port, got {scheduler!r}"
