@@ -5,3 +5,5 @@ that `cempack --help` starts without numpy, scipy or numba)."""
 K_NEIGHBOURS = 100
 #: The most neighbours a spacing statistic takes (a config, an option or a call alike).
 K_MAX = 10_000
+#: Default PSD cut (um): the paper's "stored granulometry limited to 6 um" (section 7).
+D_MIN = 6.0

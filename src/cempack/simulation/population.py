@@ -32,6 +32,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._defaults import D_MIN
 from ..errors import CempackError
 from ..mix.materials import Mix
 from ..psd import PSD, geometric_edges
@@ -50,8 +51,6 @@ __all__ = [
 MIN_CLASS_COUNT = 20
 #: Size classes per decade for populations (ratio 10**(1/10) ~ 1.26 between class bounds).
 DEFAULT_CLASSES_PER_DECADE = 10
-#: Default PSD cut (um): the paper's "stored granulometry limited to 6 um" (section 7).
-D_MIN = 6.0
 
 
 @dataclass(frozen=True, eq=False)

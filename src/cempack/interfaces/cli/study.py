@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 from rich.markup import escape
 
-from ..._defaults import K_NEIGHBOURS
+from ..._defaults import D_MIN, K_NEIGHBOURS
 from ...errors import CempackError
 from ...limits import check_output_dir
 from .common import (
@@ -42,13 +42,13 @@ def paper_cmd(
         bool, typer.Option("--no-simulation", help="Only the analytic part.")
     ] = False,
     d_min: Annotated[
-        float | None,
+        float,
         typer.Option(
             "--d-min",
-            help="PSD cut in um (default: the paper's 6); below 6 the report also shows the "
-            "coarser cuts of 6, 3, 2, 1.",
+            help="PSD cut in um (the paper's 6); below 6 the report also shows the coarser "
+            "cuts of 6, 3, 2, 1.",
         ),
-    ] = None,
+    ] = D_MIN,
     no_series: Annotated[
         bool, typer.Option("--no-series", help="With --d-min: only the study's own cut.")
     ] = False,
@@ -71,7 +71,7 @@ def paper_cmd(
         raise CempackError(f"--seeds must be >= 1, got {seeds}")
     if box is not None and not box > 0:
         raise CempackError(f"--box must be a positive container edge in um, got {box:g}")
-    if d_min is not None and not d_min > 0:
+    if not d_min > 0:
         raise CempackError(f"--d-min must be a positive PSD cut in um, got {d_min:g}")
     check_output_dir(out)
     use_agg()
@@ -90,7 +90,7 @@ def paper_cmd(
             progress=note,
             structure=shuffles if structure else 0,
             itz=itz,
-            **({} if d_min is None else {"d_min": d_min}),
+            d_min=d_min,
             series=not no_series,
         )
     if json_:
