@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from cempack.errors import CempackError
 from cempack.simulation.spacing import knn_cross_spacing, knn_spacing, poisson_mean_knn_distance
@@ -103,6 +105,39 @@ def test_the_cell_kernel_is_its_naive_twin(n, k, cells, h0, clustered, surface):
     np.testing.assert_array_equal(got[4], ref[4])
     np.testing.assert_array_equal(got[5], ref[5])
     assert got[4].sum() == n * k
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    side=st.integers(3, 7),
+    k=st.integers(1, 60),
+    cells=st.integers(1, 6),
+    h0=st.integers(1, 3),
+    drop=st.integers(0, 2**20),
+)
+def test_the_cell_kernel_is_its_naive_twin_on_a_lattice(side, k, cells, h0, drop):
+    """Points on a cubic lattice (the paper's 1 um centres), where many distances are
+    equal: the selection must still return the k smallest values, whatever ties it breaks
+    (centre distances only: with ties the k nearest are a set of equal values, not one set
+    of points)."""
+    from cempack.simulation.spacing._knn_kernels import build_cells, knn_stats
+
+    g = np.arange(side) + 0.5
+    x = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
+    x = np.delete(x, drop % x.shape[0], axis=0)  # one point fewer: not every point alike
+    k = min(k, x.shape[0] - 1)
+    L = float(side)
+    edges = np.linspace(0.0, L * math.sqrt(3.0), 31)
+    c = L / cells
+    order, start = build_cells(x, 0.0, c, cells)
+    xs = x[order]
+    rs = np.zeros(xs.shape[0])
+    got = _run_kernel(knn_stats, xs, rs, start, c, cells, k, h0, False, L, True, edges)
+    ref = naive_knn_stats(xs.tolist(), rs.tolist(), k, L, False, edges.tolist())
+    for a, b in zip(got[:3], ref[:3], strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12)
+    np.testing.assert_array_equal(got[3], ref[3])
+    np.testing.assert_array_equal(got[4], ref[4])
 
 
 def test_surface_gaps():

@@ -10,6 +10,14 @@ N x k distance matrix is never stored:
   reach within ``g``; every point that close is in the cube, so if there are at least ``k``
   of them their ``k`` nearest are exact (quickselect; their order is not needed); otherwise
   ``h`` grows by one and the point is done again;
+* a point first searches only within ``rho``, :data:`RHO_MARGIN` times the k-th distance of
+  the point before it in cell order (a neighbour, so nearly the same), where that is inside
+  ``g``: every point within ``rho`` is in the cube too, so at least ``k`` of them again give
+  the exact answer, and fewer send the point to the whole cube. In a packing the PC centres
+  crowd between the coarse grains, so the k-th distance is often well below what the mean
+  density (and so the cell size) suggests, and ``g`` holds two or three times ``k`` points;
+* the scan and the selection count and partition without a branch per point (a mispredicted
+  branch per candidate cost more than the arithmetic);
 * the mean, variance and largest of the k distances (centre to centre, or surface gaps of the
   same k), the guard-zone test and the pooled histograms are taken from the selection.
 
@@ -40,27 +48,41 @@ def build_cells(x, lo, c, nc):
 
 @njit(cache=True)
 def _select(buf, ib, m, k):
-    """Quickselect: the ``k`` smallest of ``buf[:m]`` into ``buf[:k]`` (``ib`` alongside)."""
+    """Quickselect: the ``k`` smallest of ``buf[:m]`` into ``buf[:k]`` (``ib`` alongside).
+
+    Lomuto partitions around the median of three, each element swapped whatever its side
+    and the boundary moved by the comparison's result: no branch to mispredict per element
+    (the partitions of 100-NN selections are near random, and a mispredicted branch per
+    element cost more than the comparisons themselves)."""
     lo, hi = 0, m - 1
     while lo < hi:
-        piv = buf[(lo + hi) >> 1]
-        i, j = lo, hi
-        while i <= j:
-            while buf[i] < piv:
-                i += 1
-            while buf[j] > piv:
-                j -= 1
-            if i <= j:
-                buf[i], buf[j] = buf[j], buf[i]
-                ib[i], ib[j] = ib[j], ib[i]
-                i += 1
-                j -= 1
-        if k - 1 <= j:
-            hi = j
-        elif k - 1 >= i:
-            lo = i
+        mid = (lo + hi) >> 1
+        a, b, c = buf[lo], buf[mid], buf[hi]
+        p = hi
+        if (a <= b) == (b <= c):
+            p = mid
+        elif (b <= a) == (a <= c):
+            p = lo
+        buf[p], buf[hi] = buf[hi], buf[p]
+        ib[p], ib[hi] = ib[hi], ib[p]
+        piv = buf[hi]
+        s = lo
+        for i in range(lo, hi):
+            v = buf[i]
+            w = ib[i]
+            buf[i] = buf[s]
+            ib[i] = ib[s]
+            buf[s] = v
+            ib[s] = w
+            s += v < piv
+        buf[s], buf[hi] = buf[hi], buf[s]
+        ib[s], ib[hi] = ib[hi], ib[s]
+        if s == k - 1:
+            return
+        if s < k - 1:
+            lo = s + 1
         else:
-            break
+            hi = s - 1
 
 
 @njit(cache=True)
@@ -94,6 +116,11 @@ KnnQuery = namedtuple("KnnQuery", ["k", "h0", "surface", "L", "guard", "edges"])
 KnnOut = namedtuple("KnnOut", ["mean", "var", "kth", "keep", "hist", "hist_g"])
 
 
+#: The first radius searched for a point: this times the k-th distance of the point before
+#: it in cell order (its neighbour); wider if fewer than k points lie within.
+RHO_MARGIN = 1.1
+
+
 @njit(nogil=True, cache=True, error_model="python")
 def knn_stats(cells, query, q0, q1, out):
     """The k-NN statistics of the points ``q0 .. q1 - 1`` of ``xs`` (sorted by cell) among
@@ -124,13 +151,17 @@ def knn_stats(cells, query, q0, q1, out):
     buf = np.empty(cap)
     ib = np.empty(cap, np.int64)
     val = np.empty(k)
+    rho = 0.0
     for q in range(q0, q1):
         px, py, pz = xs[q, 0], xs[q, 1], xs[q, 2]
         ca = min(max(int((px - lo) / c), 0), nc - 1)
         cb = min(max(int((py - lo) / c), 0), nc - 1)
         cc = min(max(int((pz - lo) / c), 0), nc - 1)
-        h = h0
+        # the radius searched first: a little beyond the last point's k-th distance (its
+        # neighbour in cell order), when that is inside the cube's guaranteed radius
+        h = h0 if rho <= 0.0 else max(1, int(np.ceil(rho / c)))
         m = 0
+        use_rho = rho > 0.0
         while True:
             a0, a1 = max(ca - h, 0), min(ca + h, nc - 1)
             b0, b1 = max(cb - h, 0), min(cb + h, nc - 1)
@@ -150,14 +181,16 @@ def knn_stats(cells, query, q0, q1, out):
                 g = min(g, pz - (lo + c0 * c))
             if c1 < nc - 1:
                 g = min(g, lo + (c1 + 1) * c - pz)
-            g2 = g * g  # inf for the whole grid: every point counts
+            lim = rho if use_rho and rho < g else g
+            clip = lim < 1e300  # not the whole grid at any distance
+            g2 = lim * lim  # inf for the whole grid: every point counts
             m = 0
             for a in range(a0, a1 + 1):
                 ex = max(lo + a * c - px, px - (lo + (a + 1) * c), 0.0)
                 for b in range(b0, b1 + 1):
                     ey = max(lo + b * c - py, py - (lo + (b + 1) * c), 0.0)
                     z0, z1 = c0, c1
-                    if not whole:  # only the cells of the row within g of the point
+                    if clip:  # only the cells of the row within lim of the point
                         e2 = ex * ex + ey * ey
                         if e2 > g2:
                             continue
@@ -167,8 +200,8 @@ def knn_stats(cells, query, q0, q1, out):
                     base = (a * nc + b) * nc
                     s0 = start[base + z0]
                     s1 = start[base + z1 + 1]
-                    if m + (s1 - s0) > cap:
-                        cap = 2 * (m + s1 - s0)
+                    if m + (s1 - s0) + 1 > cap:  # one slot beyond: written, not counted
+                        cap = 2 * (m + s1 - s0 + 1)
                         nb = np.empty(cap)
                         ni = np.empty(cap, np.int64)
                         for t in range(m):  # loops: slice copies cost seconds to compile
@@ -177,19 +210,21 @@ def knn_stats(cells, query, q0, q1, out):
                         buf = nb
                         ib = ni
                     for j in range(s0, s1):
-                        if j == q:
-                            continue
                         dx = xs[j, 0] - px
                         dy = xs[j, 1] - py
                         dz = xs[j, 2] - pz
                         d2 = dx * dx + dy * dy + dz * dz
-                        if d2 <= g2:  # beyond g: not needed, or the cube grows
-                            buf[m] = d2
-                            ib[m] = j
-                            m += 1
-            if m >= k:  # every point within g is in buf: its k nearest are the answer
+                        # kept if within lim and not the point itself (beyond: not needed,
+                        # or the search widens); written either way, counted without a branch
+                        buf[m] = d2
+                        ib[m] = j
+                        m += (d2 <= g2) & (j != q)
+            if m >= k:  # every point within lim is in buf: its k nearest are the answer
                 _select(buf, ib, m, k)
                 break
+            if lim < g:  # fewer than k within rho: the whole cube next
+                use_rho = False
+                continue
             if whole:
                 break
             h += 1
@@ -212,6 +247,7 @@ def knn_stats(cells, query, q0, q1, out):
             s2 += (val[t] - mu) * (val[t] - mu)
         mean[q] = mu
         var[q] = s2 / k
+        rho = RHO_MARGIN * np.sqrt(dk2) if m >= k else 0.0
         kth[q] = val[tk]
         kept = False
         if guard:
