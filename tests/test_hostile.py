@@ -117,6 +117,7 @@ def test_wrong_types_and_ranges_in_a_config_name_the_field(run_cli, tmp_path, ke
         ["paper", "--box", "-5", "--no-simulation"],
         ["paper", "--d-min", "0", "--no-simulation"],
         ["paper", "--d-min", "nan", "--no-simulation"],
+        ["paper", "--d-min", "70", "--box", "120"],
     ],
 )
 def test_bad_options_are_refused_before_any_work(tmp_path, args):
@@ -135,6 +136,14 @@ def test_bad_options_are_refused_before_any_work(tmp_path, args):
     assert "Traceback" not in r.stderr
     assert not (tmp_path / "o" / "summary.json").exists()
     assert not (tmp_path / "o" / "results.parquet").exists()
+
+
+def test_a_d_min_above_what_the_box_keeps_is_refused_before_the_study(run_cli, tmp_path):
+    """Not from the population after the analytic part has run, but by the option itself."""
+    code, _, err = run_cli("paper", "--d-min", "70", "--box", "120", "--out", tmp_path / "o")
+    msg = one_sentence(code, err)
+    assert "--d-min 70" in msg and "120 um box" in msg
+    assert not (tmp_path / "o").exists()
 
 
 def test_sweep_seed_beyond_64_bits_is_refused_when_loading(run_cli, tmp_path):

@@ -73,6 +73,11 @@ def paper_cmd(
         raise CempackError(f"--box must be a positive container edge in um, got {box:g}")
     if not d_min > 0:
         raise CempackError(f"--d-min must be a positive PSD cut in um, got {d_min:g}")
+    if box is not None and not d_min < box / 2:
+        raise CempackError(
+            f"--d-min {d_min:g} um leaves nothing to place in a {box:g} um box, which keeps "
+            f"sizes up to {box / 2:g} um (half its edge)"
+        )
     check_output_dir(out)
     use_agg()
     with status_lines("the paper's study", not json_) as say:
