@@ -499,3 +499,22 @@ def test_the_voxel_estimate_is_the_array_the_placement_allocates(L, r_min, h, pe
     vox, _ = rsa._voxels(rad, L, h, periodic, 1, True)
     got = rsa.voxel_bytes(n, box_edge=L, r_min=r_min, resolution=h or None, periodic=periodic)
     assert got == vox.t.nbytes
+
+
+def test_the_time_estimate_knows_continuous_centres_are_slower():
+    # the rate measured with continuous centres (docs/performance.md, "The spacing of the
+    # whole PSD, and the paper's box with continuous centres") is used where the run has no
+    # lattice, the lattice rate where it has one
+    from cempack.simulation import PackOptions, estimate
+    from cempack.simulation.packing.rsa import COST
+    from cempack.workflows.paper import paper_mix, paper_pastes
+
+    mix = paper_mix(paper_pastes()[0])
+    geometry = {"box_edge": 200.0, "d_max": 100.0, "d_min": 1.0}
+    lattice = estimate(mix, PackOptions(0.6, **geometry, options={"resolution": 1.0}))
+    free = estimate(mix, PackOptions(0.6, **geometry))
+    assert lattice["n_particles"] == free["n_particles"] > 1e5
+    assert lattice["seconds"] == pytest.approx(free["n_particles"] / COST.particles_per_second)
+    rate = COST.continuous_particles_per_second
+    assert rate < COST.particles_per_second
+    assert free["seconds"] == pytest.approx(free["n_particles"] / rate)

@@ -473,7 +473,7 @@ def estimate(mix: Mix, options: PackOptions, max_memory_gb: float | None = None)
         "counts": counts,
         "per_material": {m.name: float(c) for m, c in zip(mix.materials, counts, strict=True)},
         "bytes": need,
-        "seconds": cost.seconds(n),
+        "seconds": cost.seconds(n, resolution=options.options.get("resolution")),
         "rate": cost.particles_per_second,
     }
 

@@ -125,12 +125,15 @@ class Cost:
     base_bytes : float
         What the process holds before the first particle (Python, numpy, numba, the
         compiled kernels), part of a peak RSS.
+    continuous_particles_per_second : float, optional
+        The rate where the centres are continuous (no lattice), if it differs.
     """
 
     bytes_per_particle: float = 1800.0
     particles_per_second: float = 3e4
     extra_bytes: Callable[..., float] | None = None
     base_bytes: float = 0.0
+    continuous_particles_per_second: float | None = None
 
     @shared
     def bytes(self, n: float, **geometry: Any) -> float:
@@ -156,18 +159,24 @@ class Cost:
         return self.base_bytes + self.bytes_per_particle * n + extra
 
     @shared
-    def seconds(self, n: float) -> float:
+    def seconds(self, n: float, resolution: float | None = 1.0) -> float:
         """Rough seconds for ``n`` particles (at least 1).
 
         Parameters
         ----------
         %(n_particles)s
+        resolution : float, optional
+            Lattice spacing of the centres (um); None for continuous centres, which use
+            ``continuous_particles_per_second`` where it is given.
 
         Returns
         -------
         float
         """
-        return max(n / self.particles_per_second, 1.0)
+        rate = self.particles_per_second
+        if resolution is None and self.continuous_particles_per_second is not None:
+            rate = self.continuous_particles_per_second
+        return max(n / rate, 1.0)
 
 
 @dataclass(frozen=True)

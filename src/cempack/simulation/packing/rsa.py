@@ -563,7 +563,10 @@ def voxel_bytes(
 #: paper's box at d_min 6, 3, 2 and 1 um (3.6e5 to 2.2e7 particles; benchmarks/bench_estimate.py,
 #: docs/performance.md): a peak RSS of 0.21 GB before the first particle (imports, kernels),
 #: 120 B per particle (population, packing, grid, labels) and the exclusion voxels; about
-#: 9e4 particles per second on 2 cores.
+#: 9e4 particles per second on 2 cores on the paper's 1 um lattice. With continuous centres
+#: the voxel test rejects fewer draws: 3.9e4 per second measured for d_min 1 um in the
+#: paper's box (22.3 million particles in 577 s), 4-7e4 in a 500 um box.
 COST = Cost(
-    bytes_per_particle=120, particles_per_second=9e4, extra_bytes=voxel_bytes, base_bytes=2.1e8
-)
+    bytes_per_particle=120, particles_per_second=9e4, extra_bytes=voxel_bytes, base_bytes=2.1e8,
+    continuous_particles_per_second=3.9e4,
+)  # fmt: skip
