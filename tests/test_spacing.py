@@ -72,6 +72,22 @@ def _run_kernel(knn_stats, xs, rs, start, c, nc, k, h0, surface, L, guard, edges
     return mean, var, kth, keep, hist, hist_g
 
 
+def _same_as_naive(x, r, k, L, cells, h0, surface, edges):
+    """knn_stats on ``cells`` cells per axis against its naive twin: every output."""
+    from cempack.simulation.spacing._knn_kernels import build_cells, knn_stats
+
+    c = L / cells
+    order, start = build_cells(x, 0.0, c, cells)
+    xs, rs = x[order], r[order]
+    got = _run_kernel(knn_stats, xs, rs, start, c, cells, k, h0, surface, L, True, edges)
+    ref = naive_knn_stats(xs.tolist(), rs.tolist(), k, L, surface, edges.tolist())
+    for a, b in zip(got[:3], ref[:3], strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12)
+    for a, b in zip(got[3:], ref[3:], strict=True):
+        np.testing.assert_array_equal(a, b)
+    return got
+
+
 @pytest.mark.parametrize(
     ("n", "k", "cells", "h0", "clustered", "surface"),
     [
@@ -85,8 +101,6 @@ def _run_kernel(knn_stats, xs, rs, start, c, nc, k, h0, surface, L, guard, edges
 def test_the_cell_kernel_is_its_naive_twin(n, k, cells, h0, clustered, surface):
     """knn_stats against brute force: cubes that grow, a grid of one cell, a cluster of
     points in one corner (far from the walls and the other points), surface gaps."""
-    from cempack.simulation.spacing._knn_kernels import build_cells, knn_stats
-
     rng = np.random.default_rng(n + k)
     L = 20.0
     x = rng.random((n, 3)) * L
@@ -94,16 +108,7 @@ def test_the_cell_kernel_is_its_naive_twin(n, k, cells, h0, clustered, surface):
         x[: n // 2] = 0.5 + rng.random((n // 2, 3))
     r = 0.05 + 0.2 * rng.random(n)
     edges = np.linspace(-1.0 if surface else 0.0, L * math.sqrt(3.0), 41)
-    c = L / cells
-    order, start = build_cells(x, 0.0, c, cells)
-    xs, rs = x[order], r[order]
-    got = _run_kernel(knn_stats, xs, rs, start, c, cells, k, h0, surface, L, True, edges)
-    ref = naive_knn_stats(xs.tolist(), rs.tolist(), k, L, surface, edges.tolist())
-    for a, b in zip(got[:3], ref[:3], strict=True):
-        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12)
-    np.testing.assert_array_equal(got[3], ref[3])
-    np.testing.assert_array_equal(got[4], ref[4])
-    np.testing.assert_array_equal(got[5], ref[5])
+    got = _same_as_naive(x, r, k, L, cells, h0, surface, edges)
     assert got[4].sum() == n * k
 
 
@@ -120,24 +125,13 @@ def test_the_cell_kernel_is_its_naive_twin_on_a_lattice(side, k, cells, h0, drop
     equal: the selection must still return the k smallest values, whatever ties it breaks
     (centre distances only: with ties the k nearest are a set of equal values, not one set
     of points)."""
-    from cempack.simulation.spacing._knn_kernels import build_cells, knn_stats
-
     g = np.arange(side) + 0.5
     x = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
     x = np.delete(x, drop % x.shape[0], axis=0)  # one point fewer: not every point alike
     k = min(k, x.shape[0] - 1)
     L = float(side)
     edges = np.linspace(0.0, L * math.sqrt(3.0), 31)
-    c = L / cells
-    order, start = build_cells(x, 0.0, c, cells)
-    xs = x[order]
-    rs = np.zeros(xs.shape[0])
-    got = _run_kernel(knn_stats, xs, rs, start, c, cells, k, h0, False, L, True, edges)
-    ref = naive_knn_stats(xs.tolist(), rs.tolist(), k, L, False, edges.tolist())
-    for a, b in zip(got[:3], ref[:3], strict=True):
-        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12)
-    np.testing.assert_array_equal(got[3], ref[3])
-    np.testing.assert_array_equal(got[4], ref[4])
+    _same_as_naive(x, np.zeros(x.shape[0]), k, L, cells, h0, False, edges)
 
 
 def test_surface_gaps():
