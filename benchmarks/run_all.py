@@ -1,8 +1,8 @@
 """Every performance benchmark in one go: ``make bench``.
 
-Run: ``python benchmarks/run_all.py [--only NAME ...] [--with dense trust]``. Runs each benchmark
-script as its own process (one after the other, so they do not compete for the cores),
-then writes
+Run: ``python benchmarks/run_all.py [--only NAME ...] [--with dense trust spacing_fine]``.
+Runs each benchmark script as its own process (one after the other, so they do not compete
+for the cores), then writes
 
 * ``benchmarks/results/bench.json``: the machine (CPUs, those this process may use, numba
   threads), the versions, the git commit, and per benchmark its command, wall time, exit
@@ -36,6 +36,7 @@ BENCHMARKS = [
 LONG = {
     "dense": ("dense", ["bench_dense.py", "--models-only"], "dense.json"),
     "trust": ("trust", ["bench_trust.py"], "trust.json"),
+    "spacing_fine": ("spacing_fine", ["bench_spacing_fine.py"], "spacing_fine_d1_box500.json"),
 }
 
 
