@@ -1,14 +1,27 @@
-"""Helpers shared by the benchmarks: machine description and JSON output."""
+"""Helpers shared by the benchmarks: machine description, repeated timings and JSON output."""
 
 from __future__ import annotations
 
 import json
 import os
 import platform
+import statistics
 import time
 from pathlib import Path
 
 RESULTS = Path(__file__).resolve().parent / "results"
+#: Runs of each timing (benchmarks quote min and median).
+REPEAT = 3
+
+
+def times(fn, repeat: int = REPEAT) -> dict:
+    """``fn()`` run ``repeat`` times: the min, median and every wall time (s)."""
+    ts = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return {"min_s": min(ts), "median_s": statistics.median(ts), "all_s": ts}
 
 
 def machine() -> dict:

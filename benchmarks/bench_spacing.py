@@ -9,44 +9,32 @@ methods give the same statistics.
 from __future__ import annotations
 
 import json
-import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
-from _common import write
+from _common import times, write
 
 from cempack.io import read_particles
 from cempack.simulation.spacing import knn_spacing
 
 ROOT = Path(__file__).resolve().parents[1]
 CLI = str(Path(sys.executable).with_name("cempack"))
-REPEAT = 3
-
-
-def _times(fn) -> dict:
-    ts = []
-    for _ in range(REPEAT):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return {"min_s": min(ts), "median_s": statistics.median(ts), "all_s": ts}
 
 
 def main(name: str) -> None:
     cfg = ROOT / "examples" / "paper" / f"{name}.toml"
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "pack"
-        pack = _times(
+        pack = times(
             lambda: subprocess.run(
                 [CLI, "pack", str(cfg), "--out", str(out), "--json"],
                 check=True,
                 capture_output=True,
             )
         )
-        cmd = _times(
+        cmd = times(
             lambda: subprocess.run(
                 [CLI, "spacing", str(out), "--json"], check=True, capture_output=True
             )
@@ -63,7 +51,7 @@ def main(name: str) -> None:
         def run(method=method, got=got):
             got["r"] = knn_spacing(x, 100, box_edge=L, radii=r, method=method)
 
-        res[method] = _times(run)
+        res[method] = times(run)
         res[method]["mean_um"] = got["r"].mean
         res[method]["guarded_mean_um"] = got["r"].guarded["mean_um"]
     same = abs(res["cells"]["mean_um"] - res["tree"]["mean_um"]) <= 1e-9 * res["tree"]["mean_um"]

@@ -4,23 +4,20 @@ PC particles by the cell kernel (min and median of 3).
 
 Run: ``python benchmarks/bench_spacing_fine.py [--d-min 1] [--box 500] [--workers 2]``
 (writes benchmarks/results/spacing_fine_d<d_min>_box<box>.json). The paper's own box at
-d_min 1 um (``--box 1000``, 2.2e7 particles) takes about 5 min to pack on 2 cores; the
+d_min 1 um (``--box 1000``, 2.2e7 particles) takes about 10 min to pack on 2 cores; the
 500 um box (2.9e6) about 1 min. The placement is timed once, for the record only.
 """
 
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
 
-from _common import write
+from _common import times, write
 
 from cempack.simulation import PackOptions, simulate
 from cempack.simulation.spacing import knn_spacing
 from cempack.workflows.paper import paper_mix, paper_pack_options, paper_pastes
-
-REPEAT = 3
 
 
 def main() -> None:
@@ -38,11 +35,13 @@ def main() -> None:
     pk = sim.packing
     x, r = pk.positions[sim.is_pc], pk.radii[sim.is_pc]
     knn_spacing(x[:5000], 100, box_edge=pk.box_edge, radii=r[:5000], workers=args.workers)
-    ts, res = [], None
-    for _ in range(REPEAT):
-        t = time.perf_counter()
-        res = knn_spacing(x, 100, box_edge=pk.box_edge, radii=r, workers=args.workers)
-        ts.append(time.perf_counter() - t)
+    got = {}
+
+    def run() -> None:
+        got["r"] = knn_spacing(x, 100, box_edge=pk.box_edge, radii=r, workers=args.workers)
+
+    spacing = times(run)
+    res = got["r"]
     n_pc = int(x.shape[0])
     data = {
         "mix": args.mix,
@@ -53,8 +52,8 @@ def main() -> None:
         "k": 100,
         "workers": args.workers,
         "pack_s": pack_s,
-        "spacing": {"min_s": min(ts), "median_s": statistics.median(ts), "all_s": ts},
-        "us_per_point_thread": min(ts) * args.workers / n_pc * 1e6,
+        "spacing": spacing,
+        "us_per_point_thread": spacing["min_s"] * args.workers / n_pc * 1e6,
         "mean_um": res.mean,
         "command": (
             f"python benchmarks/bench_spacing_fine.py --d-min {args.d_min:g} --box {args.box:g} "
@@ -64,8 +63,8 @@ def main() -> None:
     path = write(f"spacing_fine_d{args.d_min:g}_box{args.box:g}", data)
     print(
         f"{args.mix} at d_min {args.d_min:g} um, box {pk.box_edge:g} um: {pk.n:,} particles "
-        f"({n_pc:,} PC), packed in {pack_s:.1f} s; 100-NN spacing min {min(ts):.2f} s, median "
-        f"{statistics.median(ts):.2f} s on {args.workers} threads "
+        f"({n_pc:,} PC), packed in {pack_s:.1f} s; 100-NN spacing min {spacing['min_s']:.2f} s, "
+        f"median {spacing['median_s']:.2f} s on {args.workers} threads "
         f"({data['us_per_point_thread']:.2f} us per point per thread); mean {res.mean:.4f} um"
     )
     print(f"wrote {path}")
