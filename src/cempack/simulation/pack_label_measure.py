@@ -461,8 +461,8 @@ def estimate(mix: Mix, options: PackOptions, max_memory_gb: float | None = None)
     smallest = (
         float(edges[-1]) if options.diameters == "continuous" else math.sqrt(edges[-1] * edges[-2])
     )
-    need = cost.bytes(n, box_edge=L, r_min=smallest / 2, periodic=periodic,
-                      resolution=options.options.get("resolution"))  # fmt: skip
+    h = options.options.get("resolution")
+    need = cost.bytes(n, box_edge=L, r_min=smallest / 2, periodic=periodic, resolution=h)
     check_memory(
         need,
         f"packing mix {mix.name!r} (about {n:,.0f} particles, {options.algorithm})",
@@ -473,7 +473,7 @@ def estimate(mix: Mix, options: PackOptions, max_memory_gb: float | None = None)
         "counts": counts,
         "per_material": {m.name: float(c) for m, c in zip(mix.materials, counts, strict=True)},
         "bytes": need,
-        "seconds": cost.seconds(n, resolution=options.options.get("resolution")),
+        "seconds": cost.seconds(n, resolution=h),
         "rate": cost.particles_per_second,
     }
 
