@@ -134,6 +134,51 @@ def test_the_cell_kernel_is_its_naive_twin_on_a_lattice(side, k, cells, h0, drop
     _same_as_naive(x, np.zeros(x.shape[0]), k, L, cells, h0, False, edges)
 
 
+@settings(max_examples=25, deadline=None)
+@given(
+    n=st.integers(30, 160),
+    k=st.integers(1, 40),
+    cells=st.integers(2, 8),
+    dense=st.floats(0.02, 0.5),
+    seed=st.integers(0, 2**20),
+)
+def test_the_cell_kernel_is_its_naive_twin_where_the_density_jumps(n, k, cells, dense, seed):
+    """Half the points crowded into a thin slab across the box, the rest spread out: a block
+    of cells gathered for the k-th distances of the block before (in the slab) holds too few
+    for the first points beyond it, which must then be searched again, wider and by their
+    own cube of cells (docs/spacing.md, "How the neighbours are found")."""
+    rng = np.random.default_rng(seed)
+    L = 20.0
+    x = rng.random((n, 3)) * L
+    x[: n // 2, 2] = L * (0.4 + dense * 0.2 * rng.random(n // 2))
+    k = min(k, n - 1)
+    r = 0.05 + 0.2 * rng.random(n)
+    edges = np.linspace(0.0, L * math.sqrt(3.0), 31)
+    _same_as_naive(x, r, k, L, cells, 1, False, edges)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    values=st.lists(st.integers(0, 12), min_size=1, max_size=80),
+    k=st.integers(1, 80),
+    piv=st.floats(-1.0, 14.0),
+)
+def test_the_selection_from_a_guessed_pivot_gives_the_k_smallest(values, k, piv):
+    """``_select_near``, whatever the guess of the k-th value (below all, above all, equal
+    to some, between): its first k are the k smallest (ties included) and carry their own
+    indices."""
+    from cempack.simulation.spacing._knn_kernels import _select_near
+
+    buf = np.array(values, dtype=float)
+    k = min(k, buf.size)
+    ib = np.arange(buf.size, dtype=np.int64)
+    orig = buf.copy()
+    _select_near(buf, ib, buf.size, k, piv)
+    np.testing.assert_array_equal(np.sort(buf[:k]), np.sort(orig)[:k])
+    np.testing.assert_array_equal(orig[ib], buf)
+    np.testing.assert_array_equal(np.sort(ib), np.arange(orig.size))
+
+
 def test_surface_gaps():
     rng = np.random.default_rng(2)
     x = rng.random((80, 3)) * 40
