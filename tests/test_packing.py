@@ -518,3 +518,5 @@ def test_the_time_estimate_knows_continuous_centres_are_slower():
     rate = COST.continuous_particles_per_second
     assert rate < COST.particles_per_second
     assert free["seconds"] == pytest.approx(free["n_particles"] / rate)
+    # the rate printed beside the estimate is the one it used
+    assert (lattice["rate"], free["rate"]) == (COST.particles_per_second, rate)

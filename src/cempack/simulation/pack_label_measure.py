@@ -473,8 +473,8 @@ def estimate(mix: Mix, options: PackOptions, max_memory_gb: float | None = None)
         "counts": counts,
         "per_material": {m.name: float(c) for m, c in zip(mix.materials, counts, strict=True)},
         "bytes": need,
-        "seconds": cost.seconds(n, resolution=h),
-        "rate": cost.particles_per_second,
+        "seconds": cost.seconds(n, continuous=h is None),
+        "rate": cost.rate(continuous=h is None),
     }
 
 

@@ -159,23 +159,38 @@ class Cost:
         return self.base_bytes + self.bytes_per_particle * n + extra
 
     @shared
-    def seconds(self, n: float, resolution: float | None = 1.0) -> float:
-        """Rough seconds for ``n`` particles (at least 1).
+    def rate(self, continuous: bool = False) -> float:
+        """Particles per second: ``continuous_particles_per_second`` for continuous centres
+        where it is given, else ``particles_per_second`` (centres on a lattice).
 
         Parameters
         ----------
-        %(n_particles)s
-        resolution : float, optional
-            Lattice spacing of the centres (um); None for continuous centres, which use
-            ``continuous_particles_per_second`` where it is given.
+        continuous : bool, optional
+            Whether the centres are continuous (no lattice).
 
         Returns
         -------
         float
         """
-        rate = self.particles_per_second
-        if resolution is None and self.continuous_particles_per_second is not None:
-            rate = self.continuous_particles_per_second
+        if continuous and self.continuous_particles_per_second is not None:
+            return self.continuous_particles_per_second
+        return self.particles_per_second
+
+    @shared
+    def seconds(self, n: float, continuous: bool = False) -> float:
+        """Rough seconds for ``n`` particles (at least 1), at :meth:`rate`.
+
+        Parameters
+        ----------
+        %(n_particles)s
+        continuous : bool, optional
+            Whether the centres are continuous (no lattice).
+
+        Returns
+        -------
+        float
+        """
+        rate = self.rate(continuous)
         return max(n / rate, 1.0)
 
 
