@@ -51,14 +51,30 @@ def build_cells(x, lo, c, nc):
 
 
 @njit(nogil=True, cache=True)
+def _partition(buf, ib, lo, hi, piv):
+    """Lomuto partition of ``buf[lo:hi]`` (``ib`` alongside): the values below ``piv`` first;
+    returns where the others start. Each element is swapped whatever its side and the
+    boundary moved by the comparison's result: no branch to mispredict per element (the
+    partitions of 100-NN selections are near random, and a mispredicted branch per element
+    cost more than the comparisons themselves)."""
+    s = lo
+    for i in range(lo, hi):
+        v = buf[i]
+        w = ib[i]
+        buf[i] = buf[s]
+        ib[i] = ib[s]
+        buf[s] = v
+        ib[s] = w
+        s += v < piv
+    return s
+
+
+@njit(nogil=True, cache=True)
 def _select_range(buf, ib, lo, hi, kk):
     """Quickselect: ``buf[lo:hi + 1]`` partitioned so that ``buf[kk]`` is the value of that
     rank, the smaller before it (``ib`` alongside).
 
-    Lomuto partitions around the median of three, each element swapped whatever its side
-    and the boundary moved by the comparison's result: no branch to mispredict per element
-    (the partitions of 100-NN selections are near random, and a mispredicted branch per
-    element cost more than the comparisons themselves)."""
+    Lomuto partitions (:func:`_partition`) around the median of three."""
     while lo < hi:
         mid = (lo + hi) >> 1
         a, b, c = buf[lo], buf[mid], buf[hi]
@@ -69,16 +85,7 @@ def _select_range(buf, ib, lo, hi, kk):
             p = lo
         buf[p], buf[hi] = buf[hi], buf[p]
         ib[p], ib[hi] = ib[hi], ib[p]
-        piv = buf[hi]
-        s = lo
-        for i in range(lo, hi):
-            v = buf[i]
-            w = ib[i]
-            buf[i] = buf[s]
-            ib[i] = ib[s]
-            buf[s] = v
-            ib[s] = w
-            s += v < piv
+        s = _partition(buf, ib, lo, hi, buf[hi])
         buf[s], buf[hi] = buf[hi], buf[s]
         ib[s], ib[hi] = ib[hi], ib[s]
         if s == kk:
@@ -101,15 +108,7 @@ def _select_near(buf, ib, m, k, piv):
     ``piv`` (a guess of the k-th value: the point before's): then only the side that holds
     rank ``k`` is selected further, a few values where the guess is close. Any ``piv`` gives
     the same set of values."""
-    s = 0
-    for i in range(m):
-        v = buf[i]
-        w = ib[i]
-        buf[i] = buf[s]
-        ib[i] = ib[s]
-        buf[s] = v
-        ib[s] = w
-        s += v < piv
+    s = _partition(buf, ib, 0, m, piv)
     if s > k:
         _select_range(buf, ib, 0, s - 1, k - 1)
     elif s < k:
