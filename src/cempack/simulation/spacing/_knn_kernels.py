@@ -50,6 +50,13 @@ def build_cells(x, lo, c, nc):
     return order, start
 
 
+@njit(nogil=True, cache=True, inline="always")
+def _cell(v, lo, c, nc):
+    """The cell index of coordinate ``v`` along one axis, clipped to the grid (as
+    :func:`build_cells`)."""
+    return min(max(int((v - lo) / c), 0), nc - 1)
+
+
 @njit(nogil=True, cache=True)
 def _partition(buf, ib, lo, hi, piv):
     """Lomuto partition of ``buf[lo:hi]`` (``ib`` alongside): the values below ``piv`` first;
@@ -162,9 +169,7 @@ def _cube_knn(xs, start, q, k, grid, h, buf, ib):
     grid). Returns the count found and the buffers (grown if a cube held more)."""
     lo, c, nc = grid
     px, py, pz = xs[q, 0], xs[q, 1], xs[q, 2]
-    ca = min(max(int((px - lo) / c), 0), nc - 1)
-    cb = min(max(int((py - lo) / c), 0), nc - 1)
-    cc = min(max(int((pz - lo) / c), 0), nc - 1)
+    ca, cb, cc = _cell(px, lo, c, nc), _cell(py, lo, c, nc), _cell(pz, lo, c, nc)
     while True:
         a0, a1 = max(ca - h, 0), min(ca + h, nc - 1)
         b0, b1 = max(cb - h, 0), min(cb + h, nc - 1)
@@ -285,16 +290,15 @@ def _scan(gp, gi, m_g, xs, p, lim, buf, ib):
 
 
 @njit(nogil=True, cache=True)
-def _record(p, buf, ib, cells, query, out, val):
+def _record(p, buf, ib, cells, query, out, val, norm):
     """Write the statistics of point ``p`` from its ``k`` nearest in ``buf[:k]`` (squared
-    centre distances, indices in ``ib``); returns its k-th centre distance."""
+    centre distances, indices in ``ib``; ``norm``: bins per unit of the uniform histogram
+    edges); returns its k-th centre distance."""
     xs, rs, _, _, _, _ = cells
     k, _, surface, L, guard, edges = query
     mean, var, kth, keep, hist, hist_g = out
     nbins = edges.size - 1
     e0 = edges[0]
-    span = edges[-1] - edges[0]
-    norm = nbins / span if span > 0.0 else 0.0
     dk2 = -1.0
     tk = 0
     for t in range(k):
@@ -336,9 +340,8 @@ def _block(xs, start, grid, q, q1):
     """The end of the block that starts at point ``q`` (the points of the next
     :data:`BLOCK_CELLS` cells of its row, within ``q1``) and the block's bounding box."""
     lo, c, nc = grid
-    ca = min(max(int((xs[q, 0] - lo) / c), 0), nc - 1)
-    cb = min(max(int((xs[q, 1] - lo) / c), 0), nc - 1)
-    cc = min(max(int((xs[q, 2] - lo) / c), 0), nc - 1)
+    ca, cb = _cell(xs[q, 0], lo, c, nc), _cell(xs[q, 1], lo, c, nc)
+    cc = _cell(xs[q, 2], lo, c, nc)
     qe = min(q1, start[(ca * nc + cb) * nc + min(cc + BLOCK_CELLS, nc)])
     x0 = x1 = xs[q, 0]
     y0 = y1 = xs[q, 1]
@@ -371,7 +374,9 @@ def knn_stats(cells, query, q0, q1, out):
     """
     xs, _, start, lo, c, nc = cells
     grid = (lo, c, nc)
-    k, h0, _, _, _, _ = query
+    k, h0, _, _, _, edges = query
+    span = edges[-1] - edges[0]
+    norm = (edges.size - 1) / span if span > 0.0 else 0.0
     buf = np.empty(4096)
     ib = np.empty(4096, np.int64)
     gp = np.empty((3, 4096))
@@ -401,7 +406,7 @@ def knn_stats(cells, query, q0, q1, out):
                     _select(buf, ib, m, k)
             else:
                 m, buf, ib = _cube_knn(xs, start, p, k, grid, h0, buf, ib)
-            dk = _record(p, buf, ib, cells, query, out, val)
+            dk = _record(p, buf, ib, cells, query, out, val, norm)
             prev = dk if m >= k else 0.0
             widest = max(widest, dk)
         if widest > 0.0:
