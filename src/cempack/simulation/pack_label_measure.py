@@ -462,6 +462,7 @@ def estimate(mix: Mix, options: PackOptions, max_memory_gb: float | None = None)
         float(edges[-1]) if options.diameters == "continuous" else math.sqrt(edges[-1] * edges[-2])
     )
     h = options.options.get("resolution")
+    continuous = h is None  # no lattice: the rate measured with continuous centres
     need = cost.bytes(n, box_edge=L, r_min=smallest / 2, periodic=periodic, resolution=h)
     check_memory(
         need,
@@ -473,8 +474,8 @@ def estimate(mix: Mix, options: PackOptions, max_memory_gb: float | None = None)
         "counts": counts,
         "per_material": {m.name: float(c) for m, c in zip(mix.materials, counts, strict=True)},
         "bytes": need,
-        "seconds": cost.seconds(n, continuous=h is None),
-        "rate": cost.rate(continuous=h is None),
+        "seconds": cost.seconds(n, continuous=continuous),
+        "rate": cost.rate(continuous=continuous),
     }
 
 
