@@ -188,18 +188,16 @@ def test_profiles_around_a_large_sphere_agree_with_an_independent_count(tmp_path
         assert prof.pc_number_density[k] == pytest.approx(np.sum(pc[near][sel]) / vol)
         assert prof.number_density[k] == pytest.approx(sel.sum() / vol)
     # the PC volume fraction per shell against points on our own sampling (a regular
-    # grid of points), tested for lying in a PC grain with cKDTree
+    # grid of points), each marked when it lies in a PC grain: a cKDTree of the points
+    # asked once per PC grain near the shell for the points within the grain's radius
     g = np.arange(cx - R - 24, cx + R + 24, 1.3)
     pts = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
     tp = np.linalg.norm(pts - [cx, cy, cz], axis=1) - R
     pts, tp = pts[(tp >= 0) & (tp < 24.0)], tp[(tp >= 0) & (tp < 24.0)]
-    rmax = pk.radii.max()
+    grains = np.asarray(near)[pc[near]]
+    inside = cKDTree(pts % L, boxsize=L).query_ball_point(pk.positions[grains], pk.radii[grains])
     in_pc = np.zeros(len(pts), bool)
-    for i, js in enumerate(tree.query_ball_point(pts % L, rmax)):
-        js = np.asarray(js, dtype=int)
-        if js.size:
-            dd = np.linalg.norm((pk.positions[js] - pts[i] + L / 2) % L - L / 2, axis=1)
-            in_pc[i] = np.any((dd < pk.radii[js]) & pc[js])
+    in_pc[np.concatenate([np.asarray(js, dtype=int) for js in inside] + [np.zeros(0, int)])] = True
     for k, a in enumerate(np.arange(0.0, 24.0, 4.0)):
         sel = (tp >= a) & (tp < a + 4.0)
         ours = in_pc[sel].mean()
