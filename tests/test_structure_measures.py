@@ -147,7 +147,7 @@ def test_cempack_paper_structure_and_itz_report_each_measure_against_number_dens
     from scipy.stats import linregress
 
     out = tmp_path / "paper"
-    code, text, err = run_cli("paper", "--out", out, "--box", "240", "--seeds", "2",
+    code, text, err = run_cli("paper", "--out", out, "--box", "160", "--seeds", "2",
                               "--structure", "--shuffles", "2", "--itz")  # fmt: skip
     assert code == 0, err
     assert "partial r" in text and "ITZ of M_C28_0.60" in text
@@ -175,7 +175,7 @@ def test_cempack_paper_structure_and_itz_report_each_measure_against_number_dens
     assert "partial r given baseline" in report
     # the ITZ of every paste, around one aggregate of half the (periodic) box
     itz = r["itz"]
-    assert itz["box_edge_um"] == 240.0 and itz["aggregate_diameter_um"] == 120.0
+    assert itz["box_edge_um"] == 160.0 and itz["aggregate_diameter_um"] == 80.0
     assert len(itz["pastes"]) == 7
     for row in r["pastes"]:
         e = itz["pastes"][row["mix"]]
