@@ -289,6 +289,43 @@ def _scan(gp, gi, m_g, xs, p, lim, buf, ib):
     return m
 
 
+@njit(nogil=True, cache=True, inline="always")
+def _sum(v, k):
+    """The sum of ``v[:k]`` in four running sums (a fixed order: the same bits every run,
+    and no chain of k dependent additions)."""
+    a0 = a1 = a2 = a3 = 0.0
+    t = 0
+    while t + 4 <= k:
+        a0 += v[t]
+        a1 += v[t + 1]
+        a2 += v[t + 2]
+        a3 += v[t + 3]
+        t += 4
+    while t < k:
+        a0 += v[t]
+        t += 1
+    return (a0 + a1) + (a2 + a3)
+
+
+@njit(nogil=True, cache=True, inline="always")
+def _sum_sq(v, k, mu):
+    """The sum of ``(v[t] - mu)**2`` over ``v[:k]``, as :func:`_sum`."""
+    a0 = a1 = a2 = a3 = 0.0
+    t = 0
+    while t + 4 <= k:
+        d0, d1, d2, d3 = v[t] - mu, v[t + 1] - mu, v[t + 2] - mu, v[t + 3] - mu
+        a0 += d0 * d0
+        a1 += d1 * d1
+        a2 += d2 * d2
+        a3 += d3 * d3
+        t += 4
+    while t < k:
+        d0 = v[t] - mu
+        a0 += d0 * d0
+        t += 1
+    return (a0 + a1) + (a2 + a3)
+
+
 @njit(nogil=True, cache=True)
 def _record(p, buf, ib, cells, query, out, val, norm):
     """Write the statistics of point ``p`` from its ``k`` nearest in ``buf[:k]`` (squared
@@ -301,21 +338,19 @@ def _record(p, buf, ib, cells, query, out, val, norm):
     e0 = edges[0]
     dk2 = -1.0
     tk = 0
+    for t in range(k):  # the k-th nearest by centre (the first of equals)
+        b = buf[t]
+        tk = t if b > dk2 else tk
+        dk2 = max(dk2, b)
+    # loops without branches, so that the compiler can take several values at a time
     for t in range(k):
-        if buf[t] > dk2:  # the k-th nearest by centre
-            dk2 = buf[t]
-            tk = t
-        d = np.sqrt(buf[t])
-        if surface:
-            d = d - rs[p] - rs[ib[t]]
-        val[t] = d
-    s = 0.0
-    for t in range(k):
-        s += val[t]
-    mu = s / k
-    s2 = 0.0
-    for t in range(k):
-        s2 += (val[t] - mu) * (val[t] - mu)
+        val[t] = np.sqrt(buf[t])
+    if surface:
+        rp = rs[p]
+        for t in range(k):
+            val[t] = val[t] - rp - rs[ib[t]]
+    mu = _sum(val, k) / k
+    s2 = _sum_sq(val, k, mu)
     mean[p] = mu
     var[p] = s2 / k
     kth[p] = val[tk]
