@@ -520,3 +520,28 @@ def test_the_time_estimate_knows_continuous_centres_are_slower():
     assert free["seconds"] == pytest.approx(free["n_particles"] / rate)
     # the rate printed beside the estimate is the one it used
     assert (lattice["rate"], free["rate"]) == (COST.particles_per_second, rate)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64, np.int32, np.int64])
+def test_the_cache_prefetch_hint_changes_no_value(dtype):
+    # the placement's kernels ask the caches for voxels and grid cells ahead of their reads
+    # (_primitives.prefetch); a hint must leave every value, and what is read after it, as
+    # it was, for each array type it is given
+    import numba as nb
+
+    from cempack.simulation.packing._primitives import prefetch
+
+    @nb.njit
+    def read_after_hints(a, order):
+        s = 0.0
+        for q in range(order.size):
+            prefetch(a, order[min(q + 4, order.size - 1)])
+            s += a[order[q]]
+        return s
+
+    rng = np.random.default_rng(3)
+    a = rng.integers(-1000, 1000, 5000).astype(dtype)
+    before = a.copy()
+    order = rng.permutation(a.size)
+    assert read_after_hints(a, order) == float(a.astype(np.float64).sum())
+    np.testing.assert_array_equal(a, before)

@@ -30,6 +30,8 @@ from collections import namedtuple
 import numba as nb
 import numpy as np
 
+from ._primitives import prefetch
+
 #: The size bands' grid as linked lists: band radii ``band_R``, cell sizes ``band_cs``, cells
 #: per axis ``band_n``, offsets of each band's cells ``band_off``, spheres per band
 #: ``band_count``, first sphere of each cell ``head`` and next sphere ``nxt`` (-1 ends a list)
@@ -171,6 +173,25 @@ def _clear_cell(cell, ctx, best):
     return best, False
 
 
+@nb.njit(error_model="numpy", cache=True, inline="always")
+def _prefetch_heads(grid, b, x, y, z, reach, periodic):
+    """Ask the caches for the first cell of every row of cells :func:`visit_window` will
+    visit in band ``b``, so that the rows' first reads wait on memory together, not one
+    after another."""
+    cs = grid.band_cs[b]
+    n = grid.band_n[b]
+    off = grid.band_off[b]
+    x0, _, wx = cell_range(x, reach, cs, n, periodic)
+    y0, y1, wy = cell_range(y, reach, cs, n, periodic)
+    z0, z1, wz = cell_range(z, reach, cs, n, periodic)
+    ix = x0 % n if wx else x0
+    for kz in range(z0, z1 + 1):
+        iz = kz % n if wz else kz
+        for ky in range(y0, y1 + 1):
+            iy = ky % n if wy else ky
+            prefetch(grid.head, off + (iz * n + iy) * n + ix)
+
+
 @nb.njit(error_model="numpy", cache=True)
 def clearance(x, y, z, r_reach, r_floor, pos, rad, grid, L, periodic):
     """min_j (|x - x_j| - r_j) over placed spheres that could block a radius <= r_reach.
@@ -188,6 +209,7 @@ def clearance(x, y, z, r_reach, r_floor, pos, rad, grid, L, periodic):
         if grid.band_count[b] == 0:
             continue
         reach = r_reach + grid.band_R[b]
+        _prefetch_heads(grid, b, x, y, z, reach, periodic)
         best, stop = visit_window(grid, b, x, y, z, reach, periodic, _clear_cell, ctx, best)
         if stop:
             return best

@@ -1,4 +1,5 @@
-"""Numba primitives shared by the packing kernels: random numbers and the exclusion voxels.
+"""Numba primitives shared by the packing kernels: random numbers, the exclusion voxels and
+a hint to the caches (:func:`prefetch`).
 
 The neighbour grid of placed spheres and the searches over it are
 :mod:`cempack.simulation.packing._locality`; the voxels are the exclusion bounds of the
@@ -14,6 +15,9 @@ from collections import namedtuple
 
 import numba as nb
 import numpy as np
+from llvmlite import ir
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
 #: Exclusion voxels: bound ``t`` per voxel (a sphere of radius r > t[v] centred anywhere in
 #: voxel v overlaps a placed sphere), voxels per axis ``nv`` (0: none), voxel size ``vs``,
@@ -59,3 +63,25 @@ def counter_u01(key, t):
     z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
     z = z ^ (z >> np.uint64(31))
     return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@intrinsic
+def prefetch(typingctx, arr, idx):
+    """Ask the processor to bring ``arr[idx]`` into the caches (``llvm.prefetch``, for a
+    read, high locality): a hint that changes no value, so that a load a few iterations
+    later does not wait on memory. ``idx`` must lie in the array."""
+    sig = types.void(arr, idx)
+
+    def codegen(context, builder, signature, args):
+        aryty = signature.args[0]
+        ary = context.make_array(aryty)(context, builder, args[0])
+        ptr = cgutils.get_item_pointer(
+            context, builder, aryty, ary, [args[1]], wraparound=False, boundscheck=False
+        )
+        i8p, i32 = ir.IntType(8).as_pointer(), ir.IntType(32)
+        fnty = ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32])
+        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.prefetch.p0")
+        builder.call(fn, [builder.bitcast(ptr, i8p), i32(0), i32(3), i32(1)])
+        return context.get_dummy_value()
+
+    return sig, codegen

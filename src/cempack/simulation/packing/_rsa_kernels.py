@@ -43,7 +43,7 @@ from ._free_region_kernels import (
     list_free_points,
 )
 from ._locality import clearance, delta, gather, insert, overlaps
-from ._primitives import counter_u01, rand01, randint
+from ._primitives import counter_u01, prefetch, rand01, randint
 from ._voxel_kernels import (
     _batch_voxels,
     _inside_allowed,
@@ -59,6 +59,9 @@ JAM_NO_ROOM = 1  # the free-region list is empty: provably no room for radius r_
 JAM_MAX_ATTEMPTS = 2  # one sphere used up max_attempts
 SWITCH = 3  # a sphere used up its blind draws; continue with free-region sampling
 PROBE = 4  # the blind draws of this call reached their budget: time to weigh a switch
+
+#: Candidates ahead whose voxel the pretest asks the caches for (:func:`_pretest`).
+PREFETCH_AHEAD = 16
 
 # stats slots
 ST_ATTEMPTS = 0
@@ -193,11 +196,22 @@ def _counter_candidate(key, n, r, L, periodic, h):
     return r + u0 * w, r + u1 * w, r + u2 * w
 
 
+@nb.njit(error_model="numpy", cache=True, inline="always")
+def _voxel_of(x, y, z, vs, nv):
+    """The voxel that holds the point (x, y, z)."""
+    vx = min(int(x / vs), nv - 1)
+    vy = min(int(y / vs), nv - 1)
+    vz = min(int(z / vs), nv - 1)
+    return (vz * nv + vy) * nv + vx
+
+
 @nb.njit(error_model="numpy", cache=True, parallel=True)
 def _pretest(key, n0, nb_, r_reach, r_floor, pos, rad, grid, vox, box, cand, clear):
     """Blind candidates n0..n0 + nb_ - 1 of the counter stream ``key`` into ``cand``, and
     their clearances (:func:`clearance`) into ``clear``, in parallel; a candidate in a voxel
-    excluded for ``r_floor`` gets -inf without a neighbour search."""
+    excluded for ``r_floor`` gets -inf without a neighbour search. The voxel of the candidate
+    :data:`PREFETCH_AHEAD` further on is asked of the caches first: its read then does not
+    wait on memory (the placement of a 2e6-sphere paste spent 16 % of its samples there)."""
     L, periodic, h = box
     vox_t, nv, vs = vox.t, vox.nv, vox.vs
     for b in nb.prange(nb_):
@@ -206,10 +220,12 @@ def _pretest(key, n0, nb_, r_reach, r_floor, pos, rad, grid, vox, box, cand, cle
         cand[b, 1] = y
         cand[b, 2] = z
         if nv > 0:
-            vx = min(int(x / vs), nv - 1)
-            vy = min(int(y / vs), nv - 1)
-            vz = min(int(z / vs), nv - 1)
-            if vox_t[(vz * nv + vy) * nv + vx] < r_floor:
+            if b + PREFETCH_AHEAD < nb_:
+                ax, ay, az = _counter_candidate(
+                    key, n0 + b + PREFETCH_AHEAD, r_floor, L, periodic, h
+                )
+                prefetch(vox_t, _voxel_of(ax, ay, az, vs, nv))
+            if vox_t[_voxel_of(x, y, z, vs, nv)] < r_floor:
                 clear[b] = -np.inf  # inside an exclusion sphere for every radius it may serve
                 continue
         clear[b] = clearance(x, y, z, r_reach, r_floor, pos, rad, grid, L, periodic)

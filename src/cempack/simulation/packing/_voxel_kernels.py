@@ -10,6 +10,7 @@ import numba as nb
 import numpy as np
 
 from ._locality import delta
+from ._primitives import prefetch
 
 #: Relative margin added to an exclusion bound before it is stored as float32 (2**-22: two
 #: float32 ulps), so that rounding never makes it smaller than the true bound.
@@ -118,6 +119,10 @@ def _voxel_slab(x, y, z, rj, R, span, kz, vox, L, periodic):
         return
     for ky in range(lo_y, hi_y + 1):
         iy = ky % nv
+        if ky < hi_y:  # the next row's ends, so that its first reads do not wait on memory
+            nxt = (iz * nv + (ky + 1) % nv) * nv
+            prefetch(vox_t, nxt + lo_x % nv)
+            prefetch(vox_t, nxt + hi_x % nv)
         dy = abs(delta(iy * vs + half, y, L, periodic)) + half
         dyz = dy * dy + dz * dz
         if dyz > R2:
