@@ -9,7 +9,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ._locality import cell_range, delta, gather, sorted_cells
+from ._locality import delta, gather, sorted_cells, window
 from ._voxel_kernels import _pack, _unpack, list_blocks
 
 
@@ -279,12 +279,9 @@ def block_free_mask(jx0, jy0, jz0, mb, hl, r_lo, cells, L, periodic, scratch):
     # and the call per cell made the placement a third slower (docs/architecture.md)
     for b_ in range(grid.band_R.size):
         reach = r_lo + half + grid.band_R[b_]
-        cs = grid.band_cs[b_]
-        n = grid.band_n[b_]
-        off = grid.band_off[b_]
-        x0, x1, wx = cell_range(cx, reach, cs, n, periodic)
-        y0, y1, wy = cell_range(cy, reach, cs, n, periodic)
-        z0, z1, wz = cell_range(cz, reach, cs, n, periodic)
+        n, off, (x0, x1, wx), (y0, y1, wy), (z0, z1, wz) = window(
+            grid, b_, cx, cy, cz, reach, periodic
+        )
         for kz in range(z0, z1 + 1):
             iz = kz % n if wz else kz
             for ky in range(y0, y1 + 1):

@@ -92,6 +92,21 @@ def cell_of(x, y, z, b, band_cs, band_n, band_off):
 
 
 @nb.njit(error_model="numpy", cache=True, inline="always")
+def window(grid, b, x, y, z, reach, periodic):
+    """The cells of band ``b`` within ``reach`` of (x, y, z): cells per axis, the band's
+    offset in the global numbering, and (lo, hi, wrap) per axis (:func:`cell_range`)."""
+    cs = grid.band_cs[b]
+    n = grid.band_n[b]
+    return (
+        n,
+        grid.band_off[b],
+        cell_range(x, reach, cs, n, periodic),
+        cell_range(y, reach, cs, n, periodic),
+        cell_range(z, reach, cs, n, periodic),
+    )
+
+
+@nb.njit(error_model="numpy", cache=True, inline="always")
 def visit_window(grid, b, x, y, z, reach, periodic, visitor, ctx, st):
     """Hand every cell of band ``b`` within ``reach`` of (x, y, z) to ``visitor``.
 
@@ -100,12 +115,7 @@ def visit_window(grid, b, x, y, z, reach, periodic, visitor, ctx, st):
     visitor reads, ``st`` what it carries from cell to cell. The walk ends early when the
     visitor returns ``stop``. Returns ``(st, stopped)``.
     """
-    cs = grid.band_cs[b]
-    n = grid.band_n[b]
-    off = grid.band_off[b]
-    x0, x1, wx = cell_range(x, reach, cs, n, periodic)
-    y0, y1, wy = cell_range(y, reach, cs, n, periodic)
-    z0, z1, wz = cell_range(z, reach, cs, n, periodic)
+    n, off, (x0, x1, wx), (y0, y1, wy), (z0, z1, wz) = window(grid, b, x, y, z, reach, periodic)
     for kz in range(z0, z1 + 1):
         iz = kz % n if wz else kz
         for ky in range(y0, y1 + 1):
@@ -178,12 +188,7 @@ def _prefetch_heads(grid, b, x, y, z, reach, periodic):
     """Ask the caches for the first cell of every row of cells :func:`visit_window` will
     visit in band ``b``, so that the rows' first reads wait on memory together, not one
     after another."""
-    cs = grid.band_cs[b]
-    n = grid.band_n[b]
-    off = grid.band_off[b]
-    x0, _, wx = cell_range(x, reach, cs, n, periodic)
-    y0, y1, wy = cell_range(y, reach, cs, n, periodic)
-    z0, z1, wz = cell_range(z, reach, cs, n, periodic)
+    n, off, (x0, _, wx), (y0, y1, wy), (z0, z1, wz) = window(grid, b, x, y, z, reach, periodic)
     ix = x0 % n if wx else x0
     for kz in range(z0, z1 + 1):
         iz = kz % n if wz else kz
