@@ -545,3 +545,6 @@ def test_the_cache_prefetch_hint_changes_no_value(dtype):
     order = rng.permutation(a.size)
     assert read_after_hints(a, order) == float(a.astype(np.float64).sum())
     np.testing.assert_array_equal(a, before)
+    # and the hint is compiled in: a prefetch instruction (x86: prefetcht0, Arm: prfm)
+    asm = read_after_hints.inspect_asm(read_after_hints.signatures[0]).lower()
+    assert "prefetch" in asm or "prfm" in asm

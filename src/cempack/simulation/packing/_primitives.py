@@ -80,7 +80,9 @@ def prefetch(typingctx, arr, idx):
         )
         i8p, i32 = ir.IntType(8).as_pointer(), ir.IntType(32)
         fnty = ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32])
-        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.prefetch.p0")
+        # llvmlite names it by its pointer type (llvm.prefetch.p0i8); an LLVM with opaque
+        # pointers renames it llvm.prefetch.p0 (the instruction is there: prefetcht0)
+        fn = builder.module.declare_intrinsic("llvm.prefetch", [i8p], fnty)
         builder.call(fn, [builder.bitcast(ptr, i8p), i32(0), i32(3), i32(1)])
         return context.get_dummy_value()
 
