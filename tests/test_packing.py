@@ -542,7 +542,7 @@ def test_the_cache_prefetch_hint_changes_no_value(dtype):
     rng = np.random.default_rng(3)
     a = rng.integers(-1000, 1000, 5000).astype(dtype)
     before = a.copy()
-    order = rng.permutation(a.size)
+    order = rng.permutation(a.size).astype(np.int32)  # an index narrower than intp
     assert read_after_hints(a, order) == float(a.astype(np.float64).sum())
     np.testing.assert_array_equal(a, before)
     # and the hint is compiled in: a prefetch instruction (x86: prefetcht0, Arm: prfm)

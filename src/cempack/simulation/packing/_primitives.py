@@ -69,14 +69,18 @@ def counter_u01(key, t):
 def prefetch(typingctx, arr, idx):
     """Ask the processor to bring ``arr[idx]`` into the caches (``llvm.prefetch``, for a
     read, high locality): a hint that changes no value, so that a load a few iterations
-    later does not wait on memory. ``idx`` must lie in the array."""
+    later does not wait on memory. ``arr`` is 1-D; ``idx``, of any integer type, must lie in
+    the array."""
+    if not (isinstance(arr, types.Array) and arr.ndim == 1 and isinstance(idx, types.Integer)):
+        return None  # numba then says which argument types it cannot take
     sig = types.void(arr, idx)
 
     def codegen(context, builder, signature, args):
         aryty = signature.args[0]
         ary = context.make_array(aryty)(context, builder, args[0])
+        at = context.cast(builder, args[1], signature.args[1], types.intp)  # any integer
         ptr = cgutils.get_item_pointer(
-            context, builder, aryty, ary, [args[1]], wraparound=False, boundscheck=False
+            context, builder, aryty, ary, [at], wraparound=False, boundscheck=False
         )
         i8p, i32 = ir.IntType(8).as_pointer(), ir.IntType(32)
         fnty = ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32])
