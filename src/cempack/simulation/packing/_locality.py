@@ -115,7 +115,14 @@ def visit_window(grid, b, x, y, z, reach, periodic, visitor, ctx, st):
     visitor reads, ``st`` what it carries from cell to cell. The walk ends early when the
     visitor returns ``stop``. Returns ``(st, stopped)``.
     """
-    n, off, (x0, x1, wx), (y0, y1, wy), (z0, z1, wz) = window(grid, b, x, y, z, reach, periodic)
+    return walk_window(window(grid, b, x, y, z, reach, periodic), visitor, ctx, st)
+
+
+@nb.njit(error_model="numpy", cache=True, inline="always")
+def walk_window(win, visitor, ctx, st):
+    """:func:`visit_window` over a :func:`window` found already (a caller that also reads
+    the window for something else finds it once)."""
+    n, off, (x0, x1, wx), (y0, y1, wy), (z0, z1, wz) = win
     for kz in range(z0, z1 + 1):
         iz = kz % n if wz else kz
         for ky in range(y0, y1 + 1):
@@ -184,17 +191,17 @@ def _clear_cell(cell, ctx, best):
 
 
 @nb.njit(error_model="numpy", cache=True, inline="always")
-def _prefetch_heads(grid, b, x, y, z, reach, periodic):
-    """Ask the caches for the first cell of every row of cells :func:`visit_window` will
-    visit in band ``b``, so that the rows' first reads wait on memory together, not one
-    after another."""
-    n, off, (x0, _, wx), (y0, y1, wy), (z0, z1, wz) = window(grid, b, x, y, z, reach, periodic)
+def _prefetch_heads(head, win):
+    """Ask the caches for the first cell of every row of cells of the :func:`window`
+    ``win``, before :func:`walk_window` visits them, so that the rows' first reads wait on
+    memory together, not one after another."""
+    n, off, (x0, _, wx), (y0, y1, wy), (z0, z1, wz) = win
     ix = x0 % n if wx else x0
     for kz in range(z0, z1 + 1):
         iz = kz % n if wz else kz
         for ky in range(y0, y1 + 1):
             iy = ky % n if wy else ky
-            prefetch(grid.head, off + (iz * n + iy) * n + ix)
+            prefetch(head, off + (iz * n + iy) * n + ix)
 
 
 @nb.njit(error_model="numpy", cache=True)
@@ -213,9 +220,9 @@ def clearance(x, y, z, r_reach, r_floor, pos, rad, grid, L, periodic):
         b = grid.band_R.size - 1 - bb
         if grid.band_count[b] == 0:
             continue
-        reach = r_reach + grid.band_R[b]
-        _prefetch_heads(grid, b, x, y, z, reach, periodic)
-        best, stop = visit_window(grid, b, x, y, z, reach, periodic, _clear_cell, ctx, best)
+        win = window(grid, b, x, y, z, r_reach + grid.band_R[b], periodic)
+        _prefetch_heads(grid.head, win)
+        best, stop = walk_window(win, _clear_cell, ctx, best)
         if stop:
             return best
     return best
