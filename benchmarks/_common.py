@@ -49,5 +49,7 @@ def write(name: str, data: dict) -> Path:
         "machine": machine(),
         **data,
     }
-    out.write_text(json.dumps(payload, indent=2) + "\n")
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")  # renamed into place whole
+    tmp.write_text(json.dumps(payload, indent=2) + "\n")
+    os.replace(tmp, out)
     return out

@@ -31,6 +31,7 @@ BENCHMARKS = [
     ("threads", ["bench_threads.py", "M_C28_0.60"], "threads.json"),
     ("shared", ["bench_shared.py"], "shared.json"),
     ("spacing", ["bench_spacing.py", "M_C28_0.60"], "spacing.json"),
+    ("clearance", ["bench_clearance.py"], "clearance_d3_box1000.json"),
 ]
 #: Long ones (each many minutes on 2 cores), run on request.
 LONG = {
