@@ -25,10 +25,9 @@ import numpy as np
 from _common import times, write
 
 from cempack.simulation import PackOptions, simulate
-from cempack.simulation.packing import _voxel_kernels as VK
-from cempack.simulation.packing._locality import clearance, insert
-from cempack.simulation.packing._primitives import Voxels, rand01
-from cempack.simulation.packing._rsa_kernels import _voxel_of
+from cempack.simulation.packing._locality import clearance
+from cempack.simulation.packing._primitives import Voxels
+from cempack.simulation.packing._rsa_kernels import _draw_blind, _voxel_of, place_fixed
 from cempack.simulation.packing.core import linked_grid
 from cempack.simulation.packing.rsa import voxel_grid
 from cempack.workflows.paper import paper_mix, paper_pack_options, paper_pastes
@@ -37,22 +36,13 @@ REPEAT = 5
 
 
 @nb.njit(cache=True)
-def _fill(grid, vox, pos, rad, k, r, L):
-    """The first k spheres in the grid, and the voxel bounds they set for radius r."""
-    for j in range(k):
-        insert(j, pos, rad, grid)
-        VK.update_voxels(pos[j, 0], pos[j, 1], pos[j, 2], rad[j], r, vox, L, False)
-
-
-@nb.njit(cache=True)
 def _candidates(vox, r, m, seed, L):
     """m uniform centres for radius r (walls) whose voxel is not excluded for r."""
     state = np.array([seed], dtype=np.uint64)
     out = np.empty((m, 3))
-    w = L - 2 * r
     n = 0
     while n < m:
-        x, y, z = r + rand01(state) * w, r + rand01(state) * w, r + rand01(state) * w
+        x, y, z = _draw_blind(state, r, L, False, 0.0)
         if vox.t[_voxel_of(x, y, z, vox.vs, vox.nv)] >= r:
             out[n, 0], out[n, 1], out[n, 2] = x, y, z
             n += 1
@@ -91,7 +81,7 @@ def main() -> None:
         r = float(rad[k])
         grid = linked_grid(float(rad[0]), float(rad[-1]), L, rad.size)
         vox = Voxels(np.full(nv**3, np.inf, np.float32), nv, vs, vs)
-        _fill(grid, vox, pos, rad, k, r, L)
+        place_fixed(pos, rad, k, grid, vox, r, L, False)  # the first k, as if placed
         cand = _candidates(vox, r, args.queries, 1, L)
         _search(grid, pos, rad, L, r, cand[:100])  # compiled before the timing
         got: dict[str, int] = {}
@@ -125,7 +115,8 @@ def main() -> None:
         "rows": rows,
         "command": (
             f"python benchmarks/bench_clearance.py --d-min {args.d_min:g} --box {args.box:g} "
-            f"--queries {args.queries}"
+            f"--mix {args.mix} --queries {args.queries} "
+            f"--shares {' '.join(f'{x:g}' for x in args.shares)}"
         ),
     }
     print(f"wrote {write(f'clearance_d{args.d_min:g}_box{args.box:g}', data)}")
